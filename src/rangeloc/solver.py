@@ -1,0 +1,390 @@
+"""The solver: every pose consistent with the readings of a rig.
+
+Algorithm (two readings, beams k1 and k2)
+-----------------------------------------
+1. *Pairs.*  Beam k hits at ``H_k = p + R(theta) g_k`` (g_k: hit point in the
+   body frame), so ``|H_2 - H_1| = D = |g_2 - g_1|`` is fixed.  Only edge pairs
+   (i, j) whose distance range contains D can carry a locus; they come from
+   the workspace's STR tree and an exact segment-distance filter.
+2. *Curves.*  For a non-parallel pair, both "hit point on its wall line"
+   conditions are linear in p for fixed theta: p(theta) is an ellipse.  For a
+   parallel (or identical) pair they fix theta to at most two roots of
+   ``a cos + b sin + c = 0`` and p slides along a line: segments.
+3. *Trim, first part.*  Both hit points within their edges and both rays
+   reaching their walls from the free side: six degree-1 inequalities in
+   theta (linear in s for segments).  Their roots split the circle; the
+   midpoint of each piece decides it.
+4. *Trim, second part.*  Nothing blocks either ray before its hit point.  For
+   each piece and each edge near its swept region, the blocking status of that
+   edge can only change at the four orientation events (degree 2 and 1 in
+   theta); midpoints decide, and the union of blocked parts is removed.  With
+   unblocked rays that reach their walls from the free side, the beam origins
+   are in free space.
+
+End points are roots throughout; nothing is sampled.  Readings of three or
+more beams: see :func:`locate` and ``_isolate``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Sequence
+
+import numpy as np
+import shapely
+
+from . import tolerance as tol
+from .errors import InputError
+from .hazmat import trig
+from .hazmat.intervals import IntervalSet, breakpoints, midpoints, runs, subtract_union, wrap_circle
+from .hazmat.raycast import first_hits, segments_block
+from .hazmat.segments import segment_distance, segment_max_distance
+from .loci import EllipticArc, IsolatedPose, Locus, Query, Result, Segment
+from .rig import Rig
+from .traits import ArcFamily, SegmentFamily, perp
+from .workspace import Workspace
+
+TWO_PI = 2.0 * math.pi
+
+#: Rows processed at once in the vectorised stages (bounds peak memory).
+CHUNK = 65536
+
+
+def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
+    """Every pose of ``rig`` in ``workspace`` that explains ``readings``.
+
+    Parameters
+    ----------
+    workspace : Workspace
+    rig : Rig
+        Two or more beams (body frame, metres and radians).
+    readings : sequence of float
+        One distance per beam, metres, finite and positive.
+
+    Returns
+    -------
+    Result
+        ``.loci`` holds :class:`~rangeloc.loci.EllipticArc` and
+        :class:`~rangeloc.loci.Segment` pieces (two readings, or more readings
+        that do not isolate the pose) and :class:`~rangeloc.loci.IsolatedPose`
+        (three or more readings).  An empty list is a valid answer.
+
+    Raises
+    ------
+    InputError
+        Wrong number of readings, a non-positive or non-finite reading, or a
+        query whose answer is two-dimensional (every pair of beams ends at the
+        same body-frame point).
+    """
+    t0 = time.perf_counter()
+    query = readings if isinstance(readings, Query) else Query(rig, tuple(readings))
+    stats: dict = {}
+    K = len(rig)
+    base = _base_pair(query, workspace)
+    if K == 2:
+        loci = _two_beam_loci(workspace, query, base, stats)
+    else:
+        loci = _isolate(workspace, query, base, stats)
+    stats["seconds"] = time.perf_counter() - t0
+    stats["edges"] = workspace.n_edges
+    stats["loci"] = len(loci)
+    return Result(query, loci, stats)
+
+
+def simulate(workspace: Workspace, rig: Rig, pose: Sequence[float]) -> np.ndarray:
+    """Readings of ``rig`` at ``pose`` = (x, y, theta): metres, metres, radians.
+
+    Raises
+    ------
+    InputError
+        If a beam origin is not in free space, or a ray escapes (cannot happen
+        from free space of a bounded workspace).
+    """
+    x, y, th = (float(v) for v in pose)
+    if not all(math.isfinite(v) for v in (x, y, th)):
+        raise InputError(f"pose must be finite numbers, got {tuple(pose)!r}")
+    origins, dirs = beam_rays(rig, (x, y, th))
+    inside = workspace.contains(origins)
+    for k in np.flatnonzero(~inside):
+        where = "" if k == 0 else f" (beam {k + 1}'s origin)"
+        raise InputError(
+            f"sensor origin ({origins[k, 0]:.6g}, {origins[k, 1]:.6g}){where} is not in free space of {workspace.source}"
+        )
+    dist, _ = first_hits(origins, dirs, workspace.a, workspace.b)
+    if not np.all(np.isfinite(dist)):
+        raise InputError("a ray leaves the workspace without hitting a wall")
+    return dist
+
+
+def beam_rays(rig: Rig, pose: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """World origins (K, 2) and unit directions (K, 2) of the beams at a pose."""
+    x, y, th = pose
+    c, s = math.cos(th), math.sin(th)
+    R = np.array([[c, -s], [s, c]])
+    origins = np.array([x, y]) + rig.origins @ R.T
+    ang = th + rig.angles
+    return origins, np.column_stack([np.cos(ang), np.sin(ang)])
+
+
+# ----------------------------------------------------------------------
+# two readings
+def _base_pair(query: Query, ws: Workspace) -> tuple[int, int]:
+    """The pair of beams whose hit points are farthest apart in the body frame.
+
+    If every pair's hit points coincide the answer would be a region, which
+    rangeloc does not represent.
+    """
+    g = query.hits_body
+    K = len(g)
+    best, pair = -1.0, (0, 1)
+    for k in range(K):
+        for m in range(k + 1, K):
+            dist = float(np.hypot(*(g[m] - g[k])))
+            if dist > best + 1e-12 * ws.scale:
+                best, pair = dist, (k, m)
+    if best <= 1e-12 * max(ws.scale, 1.0):
+        raise InputError(
+            "every beam ends at the same point of the body frame (origin + reading * direction), "
+            "so the readings allow a two-dimensional set of poses; rangeloc answers only curves and points"
+        )
+    return pair
+
+
+def _two_beam_loci(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) -> list[Locus]:
+    arcs, segs = _candidates(ws, query, base, stats)
+    beams = list(base)
+    loci: list[Locus] = []
+    if len(arcs):
+        kept = _trim_blocked(ws, arcs, beams, stats, "arc")
+        loci += _arc_loci(arcs, kept, query, base)
+    if len(segs):
+        kept = _trim_blocked(ws, segs, beams, stats, "segment")
+        loci += _segment_loci(segs, kept, query, base)
+    return loci
+
+
+def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict):
+    """Edge pairs and their curves trimmed by on-edge and facing conditions."""
+    k1, k2 = base
+    g = query.hits_body
+    s = query.rig.origins
+    phi = query.rig.angles
+    D = float(np.hypot(*(g[k2] - g[k1])))
+    i, j = _candidate_pairs(ws, D)
+    stats["pairs"] = int(len(i))
+    cross = trig.cross2(ws.normals[i], ws.normals[j])
+    par = np.abs(cross) < tol.PARALLEL_SIN
+    arc_parts, seg_parts = [], []
+    for lo in range(0, len(i), CHUNK):
+        sl = slice(lo, lo + CHUNK)
+        ii, jj, pp = i[sl], j[sl], par[sl]
+        if (~pp).any():
+            arc_parts.append(_arc_stage1(ws, ii[~pp], jj[~pp], g, phi, k1, k2))
+        if pp.any():
+            seg_parts.append(_segment_stage1(ws, ii[pp], jj[pp], g, phi, k1, k2))
+    arcs = _concat_arcs(arc_parts, s, g)
+    segs = _concat_segments(seg_parts, s, g)
+    stats["arc_pieces"] = len(arcs)
+    stats["segment_pieces"] = len(segs)
+    return arcs, segs
+
+
+def _candidate_pairs(ws: Workspace, D: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ordered edge pairs (i, j) with min distance <= D <= max distance."""
+    a, b = ws.a, ws.b
+    lo = np.minimum(a, b) - D
+    hi = np.maximum(a, b) + D
+    boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
+    i, j = ws.edge_tree.query(boxes)
+    slack = 1e-9 * max(D, 1.0)
+    ok = segment_max_distance(a[i], b[i], a[j], b[j]) >= D - slack
+    i, j = i[ok], j[ok]
+    ok = segment_distance(a[i], b[i], a[j], b[j]) <= D + slack
+    return i[ok].astype(np.int64), j[ok].astype(np.int64)
+
+
+def _arc_stage1(ws, i, j, g, phi, k1, k2):
+    ni, nj = ws.normals[i], ws.normals[j]
+    det = trig.cross2(ni, nj)
+    g1, g2 = g[k1], g[k2]
+
+    def solve(r1, r2):  # M^-1 [r1, r2] with M = [ni; nj]
+        return np.column_stack([(nj[:, 1] * r1 - ni[:, 1] * r2) / det, (-nj[:, 0] * r1 + ni[:, 0] * r2) / det])
+
+    center = solve(ws.offsets[i], ws.offsets[j])
+    u = solve(-(ni @ g1), -(nj @ g2))
+    v = solve(-(ni @ perp(g1)), -(nj @ perp(g2)))
+    P = np.stack([center, u, v], axis=1)
+    conds = []
+    for edge, gk, phik in ((i, g1, phi[k1]), (j, g2, phi[k2])):
+        H = P.copy()
+        H[:, 1] += gk
+        H[:, 2] += perp(gk)
+        t = trig.dot_form(H, ws.directions[edge])
+        t[:, 2] -= np.einsum("ij,ij->i", ws.directions[edge], ws.a[edge])
+        conds.append(t)  # position along the edge >= 0
+        upper = -t
+        upper[:, 2] += ws.lengths[edge]
+        conds.append(upper)  # ... <= length
+        n = ws.normals[edge]
+        e = np.array([math.cos(phik), math.sin(phik)])
+        # The ray must travel against the free-side normal: -n . e(theta + phi) > 0.
+        conds.append(np.column_stack([-(n @ e), -(n @ perp(e)), np.zeros(len(edge))]))
+    coef = np.stack(conds, axis=1)  # (n, 6, 3)
+    n_rows = len(i)
+    roots = trig.linear_roots(coef.reshape(-1, 3)).reshape(n_rows, -1)
+    lo = np.zeros(n_rows)
+    hi = np.full(n_rows, TWO_PI)
+    bp = breakpoints(lo, hi, roots)
+    mid = midpoints(bp)
+    val = (
+        coef[:, None, :, 0] * np.cos(mid)[:, :, None]
+        + coef[:, None, :, 1] * np.sin(mid)[:, :, None]
+        + coef[:, None, :, 2]
+    )
+    keep = np.all(val >= 0, axis=2)
+    sets = wrap_circle(runs(bp, keep))
+    r = sets.group
+    return dict(i=i[r], j=j[r], center=center[r], u=u[r], v=v[r], lo=sets.lo, hi=sets.hi)
+
+
+def _segment_stage1(ws, i, j, g, phi, k1, k2):
+    ni, nj = ws.normals[i], ws.normals[j]
+    sigma = np.sign(np.einsum("ij,ij->i", ni, nj))
+    g1, g2 = g[k1], g[k2]
+    w = g2 - g1
+    coef = np.column_stack([ni @ w, ni @ perp(w), ws.offsets[i] - sigma * ws.offsets[j]])
+    roots = trig.linear_roots(coef)
+    # A tangent root comes back twice: keep one copy.
+    dup = np.abs(np.angle(np.exp(1j * (roots[:, 0] - roots[:, 1])))) < 1e-12
+    roots[dup, 1] = np.nan
+    rows, col = np.nonzero(np.isfinite(roots))
+    th = roots[rows, col]
+    i, j, ni, nj = i[rows], j[rows], ni[rows], nj[rows]
+    c, s_ = np.cos(th), np.sin(th)
+
+    def rot(w):
+        return np.column_stack([c * w[0] - s_ * w[1], s_ * w[0] + c * w[1]])
+
+    Rg1, Rg2 = rot(g1), rot(g2)
+    rho = ws.offsets[i] - np.einsum("ij,ij->i", ni, Rg1)
+    p0 = rho[:, None] * ni
+    tau = ws.directions[i]
+    q1 = np.einsum("ij,ij->i", tau, p0 + Rg1 - ws.a[i])
+    lo1, hi1 = -q1, ws.lengths[i] - q1
+    kappa = np.einsum("ij,ij->i", ws.directions[j], tau)
+    q2 = np.einsum("ij,ij->i", ws.directions[j], p0 + Rg2 - ws.a[j])
+    e1 = np.column_stack([np.cos(th + phi[k1]), np.sin(th + phi[k1])])
+    e2 = np.column_stack([np.cos(th + phi[k2]), np.sin(th + phi[k2])])
+    r_a, r_b = (0.0 - q2) / kappa, (ws.lengths[j] - q2) / kappa
+    lo = np.maximum(lo1, np.minimum(r_a, r_b))
+    hi = np.minimum(hi1, np.maximum(r_a, r_b))
+    facing = (np.einsum("ij,ij->i", ni, e1) < 0) & (np.einsum("ij,ij->i", nj, e2) < 0)
+    ok = facing & (hi - lo > tol.MIN_PIECE * max(ws.scale, 1.0))
+    return dict(i=i[ok], j=j[ok], p0=p0[ok], tau=tau[ok], theta=np.mod(th[ok], TWO_PI), lo=lo[ok], hi=hi[ok])
+
+
+def _concat(parts, keys):
+    if not parts:
+        return None
+    return {k: np.concatenate([p[k] for p in parts]) for k in keys}
+
+
+def _concat_arcs(parts, s, g) -> ArcFamily:
+    d = _concat(parts, ["i", "j", "center", "u", "v", "lo", "hi"])
+    if d is None:
+        z2 = np.zeros((0, 2))
+        z = np.zeros(0)
+        fam = ArcFamily(z2, z2, z2, z, z, s, g)
+        fam.i = fam.j = np.zeros(0, dtype=np.int64)
+        return fam
+    fam = ArcFamily(d["center"], d["u"], d["v"], d["lo"], d["hi"], s, g)
+    fam.i, fam.j = d["i"], d["j"]
+    return fam
+
+
+def _concat_segments(parts, s, g) -> SegmentFamily:
+    d = _concat(parts, ["i", "j", "p0", "tau", "theta", "lo", "hi"])
+    if d is None:
+        z2 = np.zeros((0, 2))
+        z = np.zeros(0)
+        fam = SegmentFamily(z2, z2, z, z, z, s, g)
+        fam.i = fam.j = np.zeros(0, dtype=np.int64)
+        return fam
+    fam = SegmentFamily(d["p0"], d["tau"], d["theta"], d["lo"], d["hi"], s, g)
+    fam.i, fam.j = d["i"], d["j"]
+    return fam
+
+
+def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: str) -> IntervalSet:
+    """The parts of each piece where no edge blocks any of ``beams``."""
+    m = len(fam)
+    all_rows = np.arange(m)
+    blocked_parts = []
+    n_rows = 0
+    for k in beams:
+        mn, mx = fam.extent(all_rows, k)
+        boxes = shapely.box(mn[:, 0], mn[:, 1], mx[:, 0], mx[:, 1])
+        piece, edge = ws.edge_tree.query(boxes)
+        n_rows += len(piece)
+        for lo in range(0, len(piece), CHUNK):
+            pc, ed = piece[lo : lo + CHUNK], edge[lo : lo + CHUNK]
+            ev = fam.events(pc, k, ws.a[ed], ws.b[ed], ws.normals[ed], ws.offsets[ed])
+            bp = breakpoints(fam.lo[pc], fam.hi[pc], ev)
+            mid = midpoints(bp)
+            O, H = fam.points(pc, k, mid)
+            q1 = np.broadcast_to(ws.a[ed][:, None, :], O.shape)
+            q2 = np.broadcast_to(ws.b[ed][:, None, :], O.shape)
+            blocked = segments_block(O.reshape(-1, 2), H.reshape(-1, 2), q1.reshape(-1, 2), q2.reshape(-1, 2))
+            blocked_parts.append(runs(bp, blocked.reshape(mid.shape), rows=pc))
+    stats[f"{label}_blocker_rows"] = stats.get(f"{label}_blocker_rows", 0) + n_rows
+    if blocked_parts:
+        blocked = IntervalSet(
+            np.concatenate([b.group for b in blocked_parts]),
+            np.concatenate([b.lo for b in blocked_parts]),
+            np.concatenate([b.hi for b in blocked_parts]),
+        )
+    else:
+        blocked = IntervalSet.empty()
+    return subtract_union(all_rows, fam.lo, fam.hi, blocked)
+
+
+def _arc_loci(fam: ArcFamily, kept: IntervalSet, query: Query, base) -> list[Locus]:
+    out = []
+    for g, lo, hi in zip(kept.group.tolist(), kept.lo.tolist(), kept.hi.tolist()):
+        shift = math.floor(lo / TWO_PI) * TWO_PI
+        lo, hi = lo - shift, hi - shift
+        if lo >= TWO_PI:
+            lo, hi = lo - TWO_PI, hi - TWO_PI
+        edges = _edges_by_beam(query, base, fam.i[g], fam.j[g])
+        out.append(EllipticArc(edges, lo, hi, fam.center[g].copy(), np.stack([fam.u[g], fam.v[g]]), query))
+    return out
+
+
+def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query, base) -> list[Locus]:
+    out = []
+    for g, lo, hi in zip(kept.group.tolist(), kept.lo.tolist(), kept.hi.tolist()):
+        start = fam.p0[g] + lo * fam.tau[g]
+        end = fam.p0[g] + hi * fam.tau[g]
+        edges = _edges_by_beam(query, base, fam.i[g], fam.j[g])
+        out.append(Segment(edges, float(fam.theta[g]), start, end, query))
+    return out
+
+
+def _edges_by_beam(query: Query, base, i, j, extra: dict | None = None) -> tuple[int, ...]:
+    K = len(query.rig)
+    edges = [-1] * K
+    edges[base[0]] = int(i)
+    edges[base[1]] = int(j)
+    for k, e in (extra or {}).items():
+        edges[k] = int(e)
+    if K == 2:
+        return tuple(edges)
+    return tuple(edges)
+
+
+# ----------------------------------------------------------------------
+# three or more readings
+def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) -> list[Locus]:
+    raise InputError("three or more readings are not supported yet")

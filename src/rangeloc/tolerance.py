@@ -1,0 +1,58 @@
+"""The tolerance policy of rangeloc, in one place.
+
+Every comparison against a tolerance in the library goes through the constants
+below, so that the policy can be read (and changed) here alone.
+
+Principles
+----------
+* Interval end points (where a locus starts or stops) are computed as roots of
+  trigonometric or linear polynomials, never by sampling.  A root finder may
+  return *extra* candidate roots (near-tangencies, spurious roots from the
+  polynomial solver): they are harmless, because the status of every open
+  sub-interval between consecutive candidates is decided by evaluating the
+  exact predicates at its midpoint.  Missing a root would be harmful, so root
+  acceptance is generous (``ROOT_ACCEPT``) and every accepted root is polished
+  by Newton steps on the original trigonometric form.
+* Predicates evaluated at midpoints are far from their zero set, so they use
+  tiny *relative* slacks only to absorb rounding (``RAY_PARAM``).
+* Lengths are in metres, angles in radians.  Map-dependent scales are
+  derived from the workspace's size (``Workspace.scale``).
+"""
+
+from __future__ import annotations
+
+#: Two edge normals whose cross product (sine of the angle between the
+#: supporting lines) is below this are treated as parallel: the locus is then a
+#: set of straight segments instead of an ellipse.
+PARALLEL_SIN = 1e-12
+
+#: A complex root z of the half-angle polynomial is accepted as a real angle
+#: when | |z| - 1 | is below this; it is then polished on the real form.
+#: Near-double roots split off the unit circle by about sqrt(machine eps).
+ROOT_ACCEPT = 1e-5
+
+#: Newton polishing steps applied to every accepted root.
+ROOT_POLISH_STEPS = 3
+
+#: Sub-intervals shorter than this (radians, or metres along a segment locus,
+#: relative to the workspace scale) carry no midpoint test; they are merged
+#: into their neighbours' status.
+MIN_PIECE = 1e-13
+
+#: A blocker intersecting a ray at parameter u (0 at the origin, 1 at the hit
+#: point) blocks it when RAY_PARAM < u < 1 - RAY_PARAM; its intersection with
+#: the blocker's segment is inclusive within RAY_PARAM at both end points (a
+#: ray touching a vertex stops there).
+RAY_PARAM = 1e-10
+
+#: A reading is reproduced by a pose when the ray-cast distance equals it
+#: within this relative tolerance (used when *verifying* isolated poses).
+READING_REL = 1e-7
+
+#: A trigonometric equation whose coefficients are all below this (relative
+#: to their natural scale) is treated as identically zero: the constraint holds
+#: for every angle (continuum answers, degenerate rigs).
+IDENTICALLY_ZERO = 1e-10
+
+#: Newton polishing of isolated three-reading poses stops at this step size.
+POSE_POLISH = 1e-15

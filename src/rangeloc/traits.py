@@ -1,0 +1,195 @@
+"""Geometric traits of candidate loci: what a curve is and where its events are.
+
+The solver's combinatorial part (:mod:`rangeloc.solver`) is written against
+two families of candidate curves, each holding many pieces at once:
+
+* :class:`ArcFamily` -- for a pair of non-parallel walls the position is
+  ``p(theta) = c + cos(theta) u + sin(theta) v``; the parameter is theta.
+* :class:`SegmentFamily` -- for parallel (or identical) walls the heading is
+  fixed and ``p(s) = p0 + s tau``; the parameter is s (metres).
+
+For every beam k the world origin ``O_k`` and hit point ``H_k`` are curves of
+the same kind (``O_k = p + R(theta) s_k``, ``H_k = p + R(theta) g_k`` with g_k
+the hit point in the body frame).  A family answers, vectorised over rows:
+the points at given parameters, the bounding box swept over a piece, and the
+parameters where a fixed point crosses a beam's line or a beam's end points
+cross a fixed line (the *events*).  Event equations are degree <= 2
+trigonometric polynomials for arcs and linear for segments.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .hazmat import trig
+
+TWO_PI = 2.0 * np.pi
+
+
+def perp(v: np.ndarray) -> np.ndarray:
+    """Rotate (..., 2) vectors by +90 degrees."""
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+class ArcFamily:
+    """Pieces of ellipses p(theta) = c + cos u + sin v, theta in [lo, hi]."""
+
+    periodic = True
+
+    def __init__(self, center, u, v, lo, hi, s_body: np.ndarray, g_body: np.ndarray):
+        self.center, self.u, self.v = center, u, v
+        self.lo, self.hi = lo, hi
+        self.s_body = s_body  # (K, 2) beam origins in the body frame
+        self.g_body = g_body  # (K, 2) hit points in the body frame
+
+    def __len__(self) -> int:
+        return len(self.lo)
+
+    def _form(self, rows, offset: np.ndarray) -> np.ndarray:
+        # R(theta) w = cos * w + sin * perp(w): add w and perp(w) to the basis.
+        return np.stack(
+            [self.center[rows], self.u[rows] + offset, self.v[rows] + perp(offset)], axis=1
+        )
+
+    def origin_form(self, rows, k: int) -> np.ndarray:
+        return self._form(rows, np.broadcast_to(self.s_body[k], (len(rows), 2)))
+
+    def hit_form(self, rows, k: int) -> np.ndarray:
+        return self._form(rows, np.broadcast_to(self.g_body[k], (len(rows), 2)))
+
+    def points(self, rows, k: int, param: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Origin and hit of beam k at param (rows, m) -> two (rows, m, 2) arrays."""
+        return (
+            trig.evaluate_form(self.origin_form(rows, k), param),
+            trig.evaluate_form(self.hit_form(rows, k), param),
+        )
+
+    def extent(self, rows, k: int) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self.lo[rows], self.hi[rows]
+        a0, a1 = trig.form_extent(self.origin_form(rows, k), lo, hi)
+        b0, b1 = trig.form_extent(self.hit_form(rows, k), lo, hi)
+        return np.minimum(a0, b0), np.maximum(a1, b1)
+
+    def events(self, rows, k: int, a: np.ndarray, b: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Parameters where the blocking status of segment [a, b] (line n.x = c) may change.
+
+        The four orientation tests of segment (O_k, H_k) against [a, b]: a or b on
+        the beam's line (degree 2), O_k or H_k on the line of [a, b] (degree 1).
+        Roots are mapped into [lo, lo + 2 pi).
+        """
+        O = self.origin_form(rows, k)
+        H = self.hit_form(rows, k)
+        ray = H - O  # constant part cancels: R(theta) (g_k - s_k)
+        roots = [
+            trig.quadratic_roots(trig.cross_forms(ray, _point_minus(a, O))),
+            trig.quadratic_roots(trig.cross_forms(ray, _point_minus(b, O))),
+            trig.linear_roots(_line_value(O, n, c)),
+            trig.linear_roots(_line_value(H, n, c)),
+        ]
+        r = np.concatenate(roots, axis=1)
+        lo = self.lo[rows][:, None]
+        return lo + np.mod(r - lo, TWO_PI)
+
+    def line_crossings(self, rows, k: int, n: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters in the piece where H_k lies on the line n.x = c; and rows where that holds throughout.
+
+        Returns (roots (rows, 2) NaN-padded, identically (rows,) bool).
+        """
+        H = self.hit_form(rows, k)
+        coef = _line_value(H, n, c)
+        scale = np.abs(c) + np.abs(H).reshape(len(rows), -1).max(axis=1) + 1.0
+        ident = trig.is_identically_zero(coef, scale)
+        r = trig.linear_roots(coef)
+        lo = self.lo[rows][:, None]
+        r = lo + np.mod(r - lo, TWO_PI)
+        r = np.where(r <= self.hi[rows][:, None], r, np.nan)
+        return r, ident
+
+    def pose(self, rows, param: np.ndarray) -> np.ndarray:
+        """Poses (x, y, theta) at param (rows,) -> (rows, 3)."""
+        P = np.stack([self.center[rows], self.u[rows], self.v[rows]], axis=1)
+        xy = trig.evaluate_form(P, param)
+        return np.column_stack([xy, np.mod(param, TWO_PI)])
+
+
+class SegmentFamily:
+    """Straight pieces p(s) = p0 + s tau at fixed heading theta, s in [lo, hi]."""
+
+    periodic = False
+
+    def __init__(self, p0, tau, theta, lo, hi, s_body: np.ndarray, g_body: np.ndarray):
+        self.p0, self.tau, self.theta = p0, tau, theta
+        self.lo, self.hi = lo, hi
+        self.s_body = s_body
+        self.g_body = g_body
+
+    def __len__(self) -> int:
+        return len(self.lo)
+
+    def _rot(self, rows, w: np.ndarray) -> np.ndarray:
+        th = self.theta[rows]
+        c, s = np.cos(th), np.sin(th)
+        return np.column_stack([c * w[0] - s * w[1], s * w[0] + c * w[1]])
+
+    def origin0(self, rows, k: int) -> np.ndarray:
+        return self.p0[rows] + self._rot(rows, self.s_body[k])
+
+    def hit0(self, rows, k: int) -> np.ndarray:
+        return self.p0[rows] + self._rot(rows, self.g_body[k])
+
+    def points(self, rows, k: int, param: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = self.tau[rows][:, None, :] * param[..., None]
+        return self.origin0(rows, k)[:, None, :] + t, self.hit0(rows, k)[:, None, :] + t
+
+    def extent(self, rows, k: int) -> tuple[np.ndarray, np.ndarray]:
+        ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)
+        O, H = self.points(rows, k, ends)
+        pts = np.concatenate([O, H], axis=1)
+        return pts.min(axis=1), pts.max(axis=1)
+
+    def events(self, rows, k: int, a: np.ndarray, b: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
+        O0 = self.origin0(rows, k)
+        H0 = self.hit0(rows, k)
+        tau = self.tau[rows]
+        ray = H0 - O0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            den = trig.cross2(ray, tau)
+            ra = trig.cross2(ray, a - O0) / den
+            rb = trig.cross2(ray, b - O0) / den
+            nt = trig.dot2(n, tau)
+            ro = (c - trig.dot2(n, O0)) / nt
+            rh = (c - trig.dot2(n, H0)) / nt
+        r = np.stack([ra, rb, ro, rh], axis=1)
+        return np.where(np.isfinite(r), r, np.nan)
+
+    def line_crossings(self, rows, k: int, n: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        H0 = self.hit0(rows, k)
+        tau = self.tau[rows]
+        nt = trig.dot2(n, tau)
+        val = trig.dot2(n, H0) - c
+        scale = np.abs(c) + np.abs(H0).max(axis=1) + 1.0
+        ident = (np.abs(nt) <= 1e-10) & (np.abs(val) <= 1e-10 * scale)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = -val / nt
+        inside = np.isfinite(r) & (r >= self.lo[rows]) & (r <= self.hi[rows])
+        out = np.full((len(rows), 2), np.nan)
+        out[:, 0] = np.where(inside, r, np.nan)
+        return out, ident
+
+    def pose(self, rows, param: np.ndarray) -> np.ndarray:
+        xy = self.p0[rows] + self.tau[rows] * param[:, None]
+        return np.column_stack([xy, self.theta[rows]])
+
+
+def _point_minus(q: np.ndarray, form: np.ndarray) -> np.ndarray:
+    """Trig form of q - F(theta) for fixed points q (n, 2)."""
+    out = -form
+    out[:, 0] = q - form[:, 0]
+    return out
+
+
+def _line_value(form: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Degree-1 coefficients of n . F(theta) - c."""
+    coef = trig.dot_form(form, n)
+    coef[:, 2] -= c
+    return coef
