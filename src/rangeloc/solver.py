@@ -42,7 +42,7 @@ from .hazmat.raycast import first_hits, segments_block
 from .hazmat.segments import segment_distance, segment_max_distance
 from .loci import EllipticArc, IsolatedPose, Locus, Query, Result, Segment
 from .rig import Rig
-from .traits import ArcFamily, SegmentFamily, perp
+from .traits import ArcFamily, SegmentFamily, pair_ellipse, perp
 from .workspace import Workspace
 
 TWO_PI = 2.0 * math.pi
@@ -205,16 +205,8 @@ def _candidate_pairs(ws: Workspace, D: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _arc_stage1(ws, i, j, g, phi, k1, k2):
-    ni, nj = ws.normals[i], ws.normals[j]
-    det = trig.cross2(ni, nj)
     g1, g2 = g[k1], g[k2]
-
-    def solve(r1, r2):  # M^-1 [r1, r2] with M = [ni; nj]
-        return np.column_stack([(nj[:, 1] * r1 - ni[:, 1] * r2) / det, (-nj[:, 0] * r1 + ni[:, 0] * r2) / det])
-
-    center = solve(ws.offsets[i], ws.offsets[j])
-    u = solve(-(ni @ g1), -(nj @ g2))
-    v = solve(-(ni @ perp(g1)), -(nj @ perp(g2)))
+    center, u, v = pair_ellipse(ws.normals[i], ws.offsets[i], ws.normals[j], ws.offsets[j], g1, g2)
     P = np.stack([center, u, v], axis=1)
     conds = []
     for edge, gk, phik in ((i, g1, phi[k1]), (j, g2, phi[k2])):

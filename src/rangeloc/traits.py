@@ -181,6 +181,30 @@ class SegmentFamily:
         return np.column_stack([xy, self.theta[rows]])
 
 
+def pair_ellipse(n1, c1, n2, c2, g1, g2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ellipse of positions for two non-parallel wall lines, vectorised.
+
+    Beam hits ``H_k = p + R(theta) g_k`` (g_k: body-frame hit points, (2,))
+    lie on the lines ``n1 . x = c1`` and ``n2 . x = c2`` (n: (n, 2), c: (n,))
+    exactly when ``p(theta) = center + cos(theta) u + sin(theta) v``.
+
+    Returns
+    -------
+    center, u, v : (n, 2) arrays, metres.
+    """
+    n1 = np.atleast_2d(n1)
+    n2 = np.atleast_2d(n2)
+    det = trig.cross2(n1, n2)
+
+    def solve(r1, r2):  # M^-1 [r1, r2] with M = [n1; n2]
+        return np.column_stack([(n2[:, 1] * r1 - n1[:, 1] * r2) / det, (-n2[:, 0] * r1 + n1[:, 0] * r2) / det])
+
+    center = solve(np.asarray(c1, dtype=float), np.asarray(c2, dtype=float))
+    u = solve(-(n1 @ g1), -(n2 @ g2))
+    v = solve(-(n1 @ perp(g1)), -(n2 @ perp(g2)))
+    return center, u, v
+
+
 def _point_minus(q: np.ndarray, form: np.ndarray) -> np.ndarray:
     """Trig form of q - F(theta) for fixed points q (n, 2)."""
     out = -form
