@@ -154,15 +154,30 @@ class EllipticArc(Locus):
 
     @property
     def length(self) -> float:
-        """Arc length of the position curve, metres (Gauss-Legendre quadrature)."""
-        x, w = np.polynomial.legendre.leggauss(32)
-        segs = max(1, int(math.ceil((self.theta_hi - self.theta_lo) / (math.pi / 8))))
-        edges = np.linspace(self.theta_lo, self.theta_hi, segs + 1)
+        """Arc length of the position curve, metres.
+
+        Gauss-Legendre quadrature on pieces split where the speed is smallest:
+        for a flat ellipse the speed |p'(theta)| has kinks there (it touches 0).
+        """
+        u, v = self.basis
+        # speed^2 = a + b cos 2t + c sin 2t; its minima sit at 2t = atan2(c, b) + pi.
+        b = 0.5 * (float(v @ v) - float(u @ u))
+        c = -float(u @ v)
+        t_min = 0.5 * (math.atan2(c, b) + math.pi)
+        cuts = {self.theta_lo, self.theta_hi}
+        for k in range(-2, 6):
+            t = t_min + k * math.pi
+            if self.theta_lo < t < self.theta_hi:
+                cuts.add(t)
+        edges = sorted(cuts)
+        x, w = np.polynomial.legendre.leggauss(24)
         total = 0.0
-        for a, b in zip(edges[:-1], edges[1:]):
-            t = 0.5 * (b - a) * x + 0.5 * (a + b)
-            dx = -np.sin(t)[:, None] * self.basis[0] + np.cos(t)[:, None] * self.basis[1]
-            total += 0.5 * (b - a) * float(np.sum(w * np.hypot(dx[:, 0], dx[:, 1])))
+        for a0, a1 in zip(edges[:-1], edges[1:]):
+            segs = max(1, int(math.ceil((a1 - a0) / (math.pi / 16))))
+            for lo, hi in zip(np.linspace(a0, a1, segs + 1)[:-1], np.linspace(a0, a1, segs + 1)[1:]):
+                t = 0.5 * (hi - lo) * x + 0.5 * (lo + hi)
+                dx = -np.sin(t)[:, None] * u + np.cos(t)[:, None] * v
+                total += 0.5 * (hi - lo) * float(np.sum(w * np.hypot(dx[:, 0], dx[:, 1])))
         return total
 
     def to_json(self) -> dict:

@@ -54,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"rangeloc: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `rangeloc locate ... --json - | head`
+        return 0
     except (OSError, UnicodeDecodeError) as exc:
         print(f"rangeloc: error: {exc}", file=sys.stderr)
         return 2

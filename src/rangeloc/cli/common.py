@@ -58,3 +58,103 @@ def join_negative_values(argv: list[str]) -> list[str]:
 def require(condition: bool, message: str) -> None:
     if not condition:
         raise InputError(message)
+
+
+# ----------------------------------------------------------------------
+# rigs from the command line
+def add_rig_arguments(parser: argparse.ArgumentParser, readings: bool) -> None:
+    """The rig options shared by ``locate`` and ``simulate`` (degrees, metres)."""
+    g = parser.add_argument_group("rig (degrees and metres)")
+    g.add_argument("--alpha", type=number, metavar="DEG", help="turn (CCW) of beam 2 relative to beam 1")
+    g.add_argument("--t", type=numbers(2), metavar="TX,TY", help="beam 2's origin in beam 1's frame (two-sensor rig)")
+    g.add_argument("--alpha2", type=number, metavar="DEG", help="a third beam, turned a further DEG from beam 2 (same origin as beam 2)")
+    g.add_argument("--rig", metavar="RIG", help="rig file (JSON or YAML) with any number of beams, instead of --alpha/--t/--alpha2")
+    if readings:
+        r = parser.add_argument_group("readings (metres)")
+        r.add_argument("--d1", type=number, help="reading of beam 1")
+        r.add_argument("--d2", type=number, help="reading of beam 2")
+        r.add_argument("--d3", type=number, help="reading of beam 3 (with --alpha2)")
+        r.add_argument("--readings", type=numbers(), metavar="D1,D2,...", help="all readings, in beam order (with --rig)")
+
+
+def rig_from_args(args: argparse.Namespace):
+    """Build the :class:`~rangeloc.rig.Rig` the options describe."""
+    import math
+
+    from ..rig import Beam, Rig
+
+    if args.rig is not None:
+        if args.alpha is not None or args.t is not None or args.alpha2 is not None:
+            raise InputError("--rig replaces --alpha, --t and --alpha2: give one or the other")
+        return Rig.load(args.rig)
+    if args.alpha is None:
+        raise InputError("give the turn of beam 2 with --alpha DEG (or a rig file with --rig)")
+    t = args.t if args.t is not None else (0.0, 0.0)
+    if math.fmod(args.alpha, 360.0) == 0.0 and t == (0.0, 0.0):
+        raise InputError(
+            f"--alpha {args.alpha:g} is a whole turn: without an offset --t both readings are the same ray"
+        )
+    beams = [Beam(), Beam(t, math.radians(args.alpha))]
+    if args.alpha2 is not None:
+        beams.append(Beam(t, math.radians(args.alpha + args.alpha2)))
+    return Rig(tuple(beams))
+
+
+def readings_from_args(args: argparse.Namespace, n_beams: int) -> tuple[float, ...]:
+    if args.readings is not None:
+        if any(v is not None for v in (args.d1, args.d2, args.d3)):
+            raise InputError("--readings replaces --d1/--d2/--d3: give one or the other")
+        values = args.readings
+    else:
+        values = tuple(v for v in (args.d1, args.d2, args.d3) if v is not None)
+        names = ["--d1", "--d2", "--d3"][:n_beams]
+        missing = [n for n, v in zip(names, (args.d1, args.d2, args.d3)) if v is None]
+        if n_beams > 3:
+            raise InputError(f"the rig has {n_beams} beams: give all readings with --readings D1,D2,...")
+        if missing:
+            raise InputError(f"missing reading {', '.join(missing)} for a rig of {n_beams} beams")
+        if args.d3 is not None and n_beams < 3:
+            raise InputError("--d3 needs a third beam (--alpha2 DEG)")
+    if len(values) != n_beams:
+        raise InputError(f"got {len(values)} readings for a rig of {n_beams} beams")
+    for k, v in enumerate(values):
+        if not v > 0:
+            raise InputError(f"reading d{k + 1} must be a positive distance in metres, got {v:g}")
+    return tuple(values)
+
+
+def load_map(path: str):
+    from ..workspace import Workspace
+
+    return Workspace.load(path)
+
+
+def format_table(rows: list[list[str]], header: list[str]) -> str:
+    widths = [max(len(h), *(len(r[c]) for r in rows)) if rows else len(h) for c, h in enumerate(header)]
+    line = "  ".join(h.ljust(w) for h, w in zip(header, widths))
+    out = [line, "  ".join("-" * w for w in widths)]
+    for r in rows:
+        out.append("  ".join(v.ljust(w) for v, w in zip(r, widths)))
+    return "\n".join(out)
+
+
+def loci_table(result) -> str:
+    """The readable table of a result: one row per locus."""
+    import math
+
+    rows = []
+    for n, locus in enumerate(result.loci):
+        edges = ",".join(str(e) for e in locus.edges)
+        if locus.kind == "arc":
+            theta = f"{math.degrees(locus.theta_lo):.4f} .. {math.degrees(locus.theta_hi):.4f}"
+            rows.append([str(n), "arc", edges, theta, f"{locus.length:.6g}", ""])
+        elif locus.kind == "segment":
+            rows.append([str(n), "segment", edges, f"{math.degrees(locus.theta):.4f}", f"{locus.length:.6g}", ""])
+        else:
+            x, y, th = locus.pose()
+            rows.append([str(n), "point", edges, f"{math.degrees(th):.4f}", "0", f"({x:.6f}, {y:.6f})"])
+    header = ["#", "kind", "edges", "theta (deg)", "length (m)", "position (m)"]
+    if not any(r[5] for r in rows):
+        header = header[:5]
+        rows = [r[:5] for r in rows]
+    return format_table(rows, header)

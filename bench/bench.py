@@ -1,0 +1,175 @@
+"""Query-time benchmark of rangeloc on generated office-like maps.
+
+Usage::
+
+    python bench/bench.py                 # 100, 1,000 and 10,000 edges, 50 queries each
+    python bench/bench.py --edges 1000 --queries 20 --seed 3
+
+For each map it simulates random true poses (uniform in free space, random
+heading), reads them with the rig, locates from the readings and prints the
+median and 95th-percentile query time, the median number of loci and the
+process's peak resident memory.  Rigs: the rotating sensor (random alpha),
+the two-sensor rig, and (three readings) K = 3 and K = 6 rigs.
+
+Targets (2-core machine): median <= 20 ms at 1,000 edges, <= 200 ms at 10,000
+edges, peak memory <= 1 GB; K = 3 and K = 6 median <= 1.5x the two-reading
+median on the same map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon, box
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from rangeloc import Beam, Rig, Workspace, locate, simulate  # noqa: E402
+
+
+def office_map(target_edges: int, seed: int = 0) -> Workspace:
+    """An office-like floor: outer walls with notches, pillars and furniture blocks.
+
+    Size grows with the edge count so that the density of walls stays that of
+    a real office (a few metres between obstacles).
+    """
+    rng = np.random.default_rng(seed)
+    # About 10 edges per obstacle on average; an obstacle per ~12 m^2.
+    n_obstacles = max(2, target_edges // 10)
+    area = 12.0 * n_obstacles
+    W = math.sqrt(area * 1.6)
+    H = area / W
+    # Outer wall with rectangular notches (4 extra edges each).
+    n_notch = max(2, target_edges // 50)
+    per_side = max(1, n_notch // 4)
+    pts = []
+    for side in range(4):
+        (x0, y0), (x1, y1) = [((0, 0), (W, 0)), ((W, 0), (W, H)), ((W, H), (0, H)), ((0, H), (0, 0))][side]
+        length = math.hypot(x1 - x0, y1 - y0)
+        dx, dy = (x1 - x0) / length, (y1 - y0) / length
+        nx, ny = -dy, dx  # inward normal (ring is CCW)
+        pts.append((x0, y0))
+        slots = np.linspace(0, length, per_side + 2)[1:-1]
+        for s in slots:
+            w = rng.uniform(0.4, 1.2)
+            depth = rng.uniform(0.2, 0.6) * (1 if rng.random() < 0.5 else -1)
+            a = s - w / 2
+            b = s + w / 2
+            pts += [
+                (x0 + dx * a, y0 + dy * a),
+                (x0 + dx * a + nx * depth, y0 + dy * a + ny * depth),
+                (x0 + dx * b + nx * depth, y0 + dy * b + ny * depth),
+                (x0 + dx * b, y0 + dy * b),
+            ]
+    outer = Polygon(pts)
+    holes = []
+    cell = math.sqrt(W * H / n_obstacles)
+    nx_c, ny_c = int(W // cell), int(H // cell)
+    edges = len(pts)
+    for gx in range(nx_c):
+        for gy in range(ny_c):
+            if edges >= target_edges:
+                break
+            cx = (gx + 0.5) * cell + rng.uniform(-0.15, 0.15) * cell
+            cy = (gy + 0.5) * cell + rng.uniform(-0.15, 0.15) * cell
+            kind = rng.random()
+            if kind < 0.35:  # round-ish pillar
+                k = int(rng.integers(6, 17))
+                r = rng.uniform(0.15, 0.35) * cell * 0.5
+                ang = np.linspace(0, 2 * np.pi, k, endpoint=False) + rng.uniform(0, np.pi)
+                poly = Polygon(np.column_stack([cx + r * np.cos(ang), cy + r * np.sin(ang)]))
+            elif kind < 0.7:  # desk block, rotated
+                w, h = rng.uniform(0.3, 0.6) * cell, rng.uniform(0.15, 0.35) * cell
+                poly = shapely.affinity.rotate(box(cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2), rng.uniform(0, 180))
+            else:  # L-shaped furniture
+                w, h = rng.uniform(0.35, 0.6) * cell, rng.uniform(0.35, 0.6) * cell
+                t = 0.35
+                poly = Polygon(
+                    [
+                        (cx - w / 2, cy - h / 2),
+                        (cx + w / 2, cy - h / 2),
+                        (cx + w / 2, cy - h / 2 + t * h),
+                        (cx - w / 2 + t * w, cy - h / 2 + t * h),
+                        (cx - w / 2 + t * w, cy + h / 2),
+                        (cx - w / 2, cy + h / 2),
+                    ]
+                )
+                poly = shapely.affinity.rotate(poly, float(rng.integers(0, 4)) * 90.0)
+            if not outer.buffer(-0.3).contains(poly):
+                continue
+            if any(poly.distance(h_) < 0.2 for h_ in holes[-(nx_c + 2):]):
+                continue
+            holes.append(poly)
+            edges += len(poly.exterior.coords) - 1
+    geom = Polygon(outer.exterior.coords, [h.exterior.coords for h in holes])
+    return Workspace.from_shapely(geom, source=f"office-{target_edges}")
+
+
+def random_free_pose(ws: Workspace, rng) -> tuple[float, float, float]:
+    x0, y0, x1, y1 = ws.bounds
+    while True:
+        p = rng.uniform([x0, y0], [x1, y1])
+        if ws.contains(p[None])[0]:
+            return float(p[0]), float(p[1]), float(rng.uniform(0, 2 * np.pi))
+
+
+def make_rig(kind: str, rng) -> Rig:
+    if kind == "rotating":
+        return Rig.rotating(rng.uniform(0.2, 2 * np.pi - 0.2))
+    if kind == "two-sensor":
+        return Rig.two_sensor(rng.uniform(0.2, 2 * np.pi - 0.2), rng.uniform(-0.3, 0.3, 2))
+    K = int(kind.split("=")[1])
+    angles = np.sort(rng.uniform(0.2, 2 * np.pi - 0.2, K - 1))
+    return Rig((Beam(),) + tuple(Beam((0.0, 0.0), float(a)) for a in angles))
+
+
+def run_queries(ws: Workspace, kind: str, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    times, counts = [], []
+    for _ in range(n):
+        rig = make_rig(kind, rng)
+        while True:
+            pose = random_free_pose(ws, rng)
+            try:
+                readings = simulate(ws, rig, pose)
+                break
+            except ValueError:
+                continue  # a second sensor origin outside free space
+        t0 = time.perf_counter()
+        res = locate(ws, rig, readings)
+        times.append(time.perf_counter() - t0)
+        counts.append(len(res.loci))
+    return np.array(times), np.array(counts)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--edges", type=int, nargs="*", default=[100, 1000, 10000])
+    ap.add_argument("--queries", type=int, default=50)
+    ap.add_argument("--rigs", nargs="*", default=["rotating", "two-sensor", "K=3", "K=6"])
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args(argv)
+    print(f"{'map':<14}{'edges':>7}  {'rig':<11}{'queries':>8}{'median ms':>11}{'p95 ms':>9}{'loci (med)':>11}{'peak MB':>9}")
+    for target in args.edges:
+        ws = office_map(target, seed=args.seed)
+        ws.edge_tree  # built once per map, like any index a caller keeps
+        for kind in args.rigs:
+            times, counts = run_queries(ws, kind, args.queries, args.seed)
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            print(
+                f"{ws.source:<14}{ws.n_edges:>7}  {kind:<11}{len(times):>8}{1000 * np.median(times):>11.1f}"
+                f"{1000 * np.percentile(times, 95):>9.1f}{np.median(counts):>11.0f}{peak:>9.0f}",
+                flush=True,
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

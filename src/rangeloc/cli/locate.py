@@ -1,0 +1,66 @@
+"""``rangeloc locate``: every pose consistent with the readings."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .common import add_rig_arguments, load_map, loci_table, numbers, readings_from_args, rig_from_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "locate",
+        help="find every pose consistent with the readings",
+        description="Find every pose (x, y, theta) of the rig in MAP that explains the readings. "
+        "Prints a table of loci; --json writes the rangeloc-loci/1 JSON.",
+    )
+    p.add_argument("map", metavar="MAP", help="map file: GeoJSON, FDML scene JSON, paper .txt, .poly, ROS .yaml")
+    add_rig_arguments(p, readings=True)
+    out = p.add_argument_group("output")
+    out.add_argument("--json", metavar="PATH", help="write the rangeloc-loci/1 JSON to PATH ('-' for stdout)")
+    out.add_argument("--geojson", metavar="PATH", help="write the loci as GeoJSON features")
+    out.add_argument("--plot", metavar="FILE", help="draw the map, loci and witnesses (.png, .svg or .pdf)")
+    out.add_argument("--dpi", type=int, default=150, help="figure resolution (default 150)")
+    out.add_argument("--size", type=numbers(2), default=(7.0, 7.0), metavar="W,H", help="figure size in inches (default 7,7)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..solver import locate
+
+    rig = rig_from_args(args)
+    readings = readings_from_args(args, len(rig))
+    workspace = load_map(args.map)
+    result = locate(workspace, rig, readings)
+    # With the JSON on stdout the table goes to stderr, so stdout stays parseable.
+    table_out = sys.stderr if args.json == "-" else sys.stdout
+    s = result.stats
+    print(
+        f"{workspace.source}: {workspace.n_edges} edges; readings "
+        + ", ".join(f"d{k + 1}={d:g}" for k, d in enumerate(readings))
+        + f"; {len(result.loci)} loci in {1000 * s['seconds']:.1f} ms",
+        file=table_out,
+    )
+    if result.loci:
+        print(loci_table(result), file=table_out)
+    if args.json:
+        text = json.dumps(result.to_json(), indent=1)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+    if args.geojson:
+        from ..io.export import result_to_geojson
+
+        with open(args.geojson, "w", encoding="utf-8") as fh:
+            json.dump(result_to_geojson(result), fh, indent=1)
+    if args.plot:
+        from ..plot import plot_result
+
+        plot_result(workspace, result, args.plot, dpi=args.dpi, size=tuple(args.size))
+        print(f"figure written to {args.plot}", file=table_out)
+    return 0
