@@ -37,7 +37,7 @@ import shapely
 from . import tolerance as tol
 from .errors import InputError
 from .hazmat import trig
-from .hazmat.intervals import IntervalSet, breakpoints, midpoints, runs, subtract_union, wrap_circle
+from .hazmat.intervals import IntervalSet, breakpoints, merge_adjacent, midpoints, runs, subtract_union, wrap_circle
 from .hazmat.raycast import first_hits, segments_block
 from .hazmat.segments import segment_distance, segment_max_distance
 from .loci import EllipticArc, IsolatedPose, Locus, Query, Result, Segment
@@ -157,10 +157,10 @@ def _two_beam_loci(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     loci: list[Locus] = []
     if len(arcs):
         kept = _trim_blocked(ws, arcs, beams, stats, "arc")
-        loci += _arc_loci(arcs, kept, query, base)
+        loci += _arc_loci(arcs, kept, query)
     if len(segs):
         kept = _trim_blocked(ws, segs, beams, stats, "segment")
-        loci += _segment_loci(segs, kept, query, base)
+        loci += _segment_loci(segs, kept, query)
     return loci
 
 
@@ -183,8 +183,8 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
             arc_parts.append(_arc_stage1(ws, ii[~pp], jj[~pp], g, phi, k1, k2))
         if pp.any():
             seg_parts.append(_segment_stage1(ws, ii[pp], jj[pp], g, phi, k1, k2))
-    arcs = _concat_arcs(arc_parts, s, g)
-    segs = _concat_segments(seg_parts, s, g)
+    arcs = _concat_arcs(arc_parts, s, g, phi, base)
+    segs = _concat_segments(seg_parts, s, g, phi, base)
     stats["arc_pieces"] = len(arcs)
     stats["segment_pieces"] = len(segs)
     return arcs, segs
@@ -283,100 +283,284 @@ def _concat(parts, keys):
     return {k: np.concatenate([p[k] for p in parts]) for k in keys}
 
 
-def _concat_arcs(parts, s, g) -> ArcFamily:
+def _edge_table(d, K: int, base) -> np.ndarray:
+    """(m, K) edge index per beam, -1 where not known yet."""
+    n = 0 if d is None else len(d["i"])
+    edges = np.full((n, K), -1, dtype=np.int64)
+    if n:
+        edges[:, base[0]] = d["i"]
+        edges[:, base[1]] = d["j"]
+    return edges
+
+
+def _concat_arcs(parts, s, g, phi, base) -> ArcFamily:
     d = _concat(parts, ["i", "j", "center", "u", "v", "lo", "hi"])
     if d is None:
-        z2 = np.zeros((0, 2))
-        z = np.zeros(0)
-        fam = ArcFamily(z2, z2, z2, z, z, s, g)
-        fam.i = fam.j = np.zeros(0, dtype=np.int64)
-        return fam
-    fam = ArcFamily(d["center"], d["u"], d["v"], d["lo"], d["hi"], s, g)
-    fam.i, fam.j = d["i"], d["j"]
+        z2, z = np.zeros((0, 2)), np.zeros(0)
+        fam = ArcFamily(z2, z2, z2, z, z, s, g, phi)
+    else:
+        fam = ArcFamily(d["center"], d["u"], d["v"], d["lo"], d["hi"], s, g, phi)
+    fam.edges = _edge_table(d, len(s), base)
     return fam
 
 
-def _concat_segments(parts, s, g) -> SegmentFamily:
+def _concat_segments(parts, s, g, phi, base) -> SegmentFamily:
     d = _concat(parts, ["i", "j", "p0", "tau", "theta", "lo", "hi"])
     if d is None:
-        z2 = np.zeros((0, 2))
-        z = np.zeros(0)
-        fam = SegmentFamily(z2, z2, z, z, z, s, g)
-        fam.i = fam.j = np.zeros(0, dtype=np.int64)
-        return fam
-    fam = SegmentFamily(d["p0"], d["tau"], d["theta"], d["lo"], d["hi"], s, g)
-    fam.i, fam.j = d["i"], d["j"]
+        z2, z = np.zeros((0, 2)), np.zeros(0)
+        fam = SegmentFamily(z2, z2, z, z, z, s, g, phi)
+    else:
+        fam = SegmentFamily(d["p0"], d["tau"], d["theta"], d["lo"], d["hi"], s, g, phi)
+    fam.edges = _edge_table(d, len(s), base)
     return fam
+
+
+#: Longest sub-piece (radians) in the blocking stage: short pieces sweep thin
+#: regions, so few edges are near them and most root searches end at once.
+MAX_SPAN = 0.25
 
 
 def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: str) -> IntervalSet:
-    """The parts of each piece where no edge blocks any of ``beams``."""
-    m = len(fam)
-    all_rows = np.arange(m)
-    blocked_parts = []
-    n_rows = 0
+    """The parts of each piece where no edge blocks any of ``beams``.
+
+    Each (sub-)piece's rays sweep a region inside an oriented box aligned with
+    the ray at mid-piece.  An edge that meets the box can only change its
+    blocking status where one of its vertices crosses the ray (the vertex must
+    be in the box) or where the ray's origin or hit point crosses the edge (the
+    edge must meet that end point's path); an edge with neither keeps one
+    status over the piece, decided by one test, and kills the piece when it
+    blocks.  Only the remaining edges go through root isolation.
+    """
+    sub, parent = fam.split(MAX_SPAN)
+    m = len(sub)
+    rows_all = np.arange(m)
+    alive = np.ones(m, dtype=bool)
+    margin = 1e-9 * max(ws.scale, 1.0)
+    dynamic_rows = []
+    n_candidates = 0
     for k in beams:
-        mn, mx = fam.extent(all_rows, k)
-        boxes = shapely.box(mn[:, 0], mn[:, 1], mx[:, 0], mx[:, 1])
-        piece, edge = ws.edge_tree.query(boxes)
-        n_rows += len(piece)
-        for lo in range(0, len(piece), CHUNK):
-            pc, ed = piece[lo : lo + CHUNK], edge[lo : lo + CHUNK]
-            ev = fam.events(pc, k, ws.a[ed], ws.b[ed], ws.normals[ed], ws.offsets[ed])
-            bp = breakpoints(fam.lo[pc], fam.hi[pc], ev)
+        e = sub.mid_direction(rows_all, k)
+        nrm = perp(e)
+        u0, u1 = sub.projected_extent(rows_all, k, e)
+        v0, v1 = sub.projected_extent(rows_all, k, nrm)
+        u0, u1, v0, v1 = u0 - margin, u1 + margin, v0 - margin, v1 + margin
+        cx = np.stack([u * e[:, 0] + v * nrm[:, 0] for u in (u0, u1) for v in (v0, v1)], axis=1)
+        cy = np.stack([u * e[:, 1] + v * nrm[:, 1] for u in (u0, u1) for v in (v0, v1)], axis=1)
+        boxes = shapely.box(cx.min(1), cy.min(1), cx.max(1), cy.max(1))
+        pc, ed = ws.edge_tree.query(boxes)
+        A, B = ws.a[ed], ws.b[ed]
+        ek, nk = e[pc], nrm[pc]
+        ua, va = np.einsum("ij,ij->i", A, ek), np.einsum("ij,ij->i", A, nk)
+        ub, vb = np.einsum("ij,ij->i", B, ek), np.einsum("ij,ij->i", B, nk)
+        U0, U1, V0, V1 = u0[pc], u1[pc], v0[pc], v1[pc]
+        # Separating axes of a segment and a box: the box axes, then the segment's normal.
+        meets = (np.maximum(ua, ub) >= U0) & (np.minimum(ua, ub) <= U1)
+        meets &= (np.maximum(va, vb) >= V0) & (np.minimum(va, vb) <= V1)
+        ns = perp(B - A)
+        pa, pb = np.einsum("ij,ij->i", ns, ek), np.einsum("ij,ij->i", ns, nk)
+        lo_c = np.minimum(U0 * pa, U1 * pa) + np.minimum(V0 * pb, V1 * pb)
+        hi_c = np.maximum(U0 * pa, U1 * pa) + np.maximum(V0 * pb, V1 * pb)
+        line = np.einsum("ij,ij->i", ns, A)
+        meets &= (line >= lo_c - margin * np.hypot(*ns.T)) & (line <= hi_c + margin * np.hypot(*ns.T))
+        pc, ed, A, B = pc[meets], ed[meets], A[meets], B[meets]
+        ua, va, ub, vb = ua[meets], va[meets], ub[meets], vb[meets]
+        U0, U1, V0, V1 = U0[meets], U1[meets], V0[meets], V1[meets]
+        n_candidates += len(pc)
+        a_in = (ua >= U0) & (ua <= U1) & (va >= V0) & (va <= V1)
+        b_in = (ub >= U0) & (ub <= U1) & (vb >= V0) & (vb <= V1)
+        (o_lo, o_hi), (h_lo, h_hi) = sub.path_boxes(rows_all, k)
+        s_lo, s_hi = np.minimum(A, B) - margin, np.maximum(A, B) + margin
+        touch_o = np.all((s_hi >= o_lo[pc]) & (s_lo <= o_hi[pc]), axis=1)
+        touch_h = np.all((s_hi >= h_lo[pc]) & (s_lo <= h_hi[pc]), axis=1)
+        dynamic = a_in | b_in | touch_o | touch_h
+        st = ~dynamic
+        if st.any():
+            mid = 0.5 * (sub.lo[pc[st]] + sub.hi[pc[st]])
+            O, H = sub.points(pc[st], k, mid[:, None])
+            blocked = segments_block(O[:, 0], H[:, 0], A[st], B[st])
+            alive[pc[st][blocked]] = False
+        dynamic_rows.append((pc[dynamic], ed[dynamic], k))
+    blocked_parts = [IntervalSet(rows_all[~alive], sub.lo[~alive], sub.hi[~alive])]
+    n_event_rows = 0
+    for pc_all, ed_all, k in dynamic_rows:
+        keep = alive[pc_all]
+        pc_all, ed_all = pc_all[keep], ed_all[keep]
+        n_event_rows += len(pc_all)
+        for lo in range(0, len(pc_all), CHUNK):
+            pc, ed = pc_all[lo : lo + CHUNK], ed_all[lo : lo + CHUNK]
+            ev = sub.events(pc, k, ws.a[ed], ws.b[ed], ws.normals[ed], ws.offsets[ed])
+            bp = breakpoints(sub.lo[pc], sub.hi[pc], ev)
             mid = midpoints(bp)
-            O, H = fam.points(pc, k, mid)
+            O, H = sub.points(pc, k, mid)
             q1 = np.broadcast_to(ws.a[ed][:, None, :], O.shape)
             q2 = np.broadcast_to(ws.b[ed][:, None, :], O.shape)
             blocked = segments_block(O.reshape(-1, 2), H.reshape(-1, 2), q1.reshape(-1, 2), q2.reshape(-1, 2))
             blocked_parts.append(runs(bp, blocked.reshape(mid.shape), rows=pc))
-    stats[f"{label}_blocker_rows"] = stats.get(f"{label}_blocker_rows", 0) + n_rows
-    if blocked_parts:
-        blocked = IntervalSet(
-            np.concatenate([b.group for b in blocked_parts]),
-            np.concatenate([b.lo for b in blocked_parts]),
-            np.concatenate([b.hi for b in blocked_parts]),
-        )
-    else:
-        blocked = IntervalSet.empty()
-    return subtract_union(all_rows, fam.lo, fam.hi, blocked)
+    stats[f"{label}_subpieces"] = stats.get(f"{label}_subpieces", 0) + m
+    stats[f"{label}_candidate_rows"] = stats.get(f"{label}_candidate_rows", 0) + n_candidates
+    stats[f"{label}_event_rows"] = stats.get(f"{label}_event_rows", 0) + n_event_rows
+    blocked = IntervalSet(
+        np.concatenate([b.group for b in blocked_parts]),
+        np.concatenate([b.lo for b in blocked_parts]),
+        np.concatenate([b.hi for b in blocked_parts]),
+    )
+    kept = subtract_union(rows_all, sub.lo, sub.hi, blocked)
+    return merge_adjacent(IntervalSet(parent[kept.group], kept.lo, kept.hi))
 
 
-def _arc_loci(fam: ArcFamily, kept: IntervalSet, query: Query, base) -> list[Locus]:
+def _arc_loci(fam: ArcFamily, kept: IntervalSet, query: Query) -> list[Locus]:
     out = []
     for g, lo, hi in zip(kept.group.tolist(), kept.lo.tolist(), kept.hi.tolist()):
         shift = math.floor(lo / TWO_PI) * TWO_PI
         lo, hi = lo - shift, hi - shift
         if lo >= TWO_PI:
             lo, hi = lo - TWO_PI, hi - TWO_PI
-        edges = _edges_by_beam(query, base, fam.i[g], fam.j[g])
+        edges = tuple(int(e) for e in fam.edges[g])
         out.append(EllipticArc(edges, lo, hi, fam.center[g].copy(), np.stack([fam.u[g], fam.v[g]]), query))
     return out
 
 
-def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query, base) -> list[Locus]:
+def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query) -> list[Locus]:
     out = []
     for g, lo, hi in zip(kept.group.tolist(), kept.lo.tolist(), kept.hi.tolist()):
         start = fam.p0[g] + lo * fam.tau[g]
         end = fam.p0[g] + hi * fam.tau[g]
-        edges = _edges_by_beam(query, base, fam.i[g], fam.j[g])
+        edges = tuple(int(e) for e in fam.edges[g])
         out.append(Segment(edges, float(fam.theta[g]), start, end, query))
     return out
-
-
-def _edges_by_beam(query: Query, base, i, j, extra: dict | None = None) -> tuple[int, ...]:
-    K = len(query.rig)
-    edges = [-1] * K
-    edges[base[0]] = int(i)
-    edges[base[1]] = int(j)
-    for k, e in (extra or {}).items():
-        edges[k] = int(e)
-    if K == 2:
-        return tuple(edges)
-    return tuple(edges)
 
 
 # ----------------------------------------------------------------------
 # three or more readings
 def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) -> list[Locus]:
-    raise InputError("three or more readings are not supported yet")
+    """Poses explaining K >= 3 readings.
+
+    From each two-beam candidate piece (on-edge and facing conditions of the
+    base beams, before any blocking test), the next beam's "hit on the line of
+    edge e" condition is one degree-1 equation in theta (linear in s on
+    segments): its roots are candidate poses, each verified by ray casting
+    every beam.  Where the condition holds along a whole piece (symmetric or
+    degenerate rigs and maps), the piece is kept as a continuum: restricted to
+    where that beam's hit lies on e, then treated the same way for the
+    remaining beams, and finally trimmed for blocking like a two-beam locus.
+    """
+    arcs, segs = _candidates(ws, query, base, stats)
+    rest = [k for k in range(len(query.rig)) if k not in base]
+    poses: list[np.ndarray] = []
+    pose_edges: list[np.ndarray] = []
+    loci: list[Locus] = []
+    for fam, label in ((arcs, "arc"), (segs, "segment")):
+        cont = fam
+        for step, k in enumerate(rest):
+            if len(cont) == 0:
+                break
+            rows_all = np.arange(len(cont))
+            mn, mx = _hit_path_box(cont, k)
+            # A margin keeps boxes of straight hit paths (zero width) from degenerating.
+            margin = 1e-9 * max(ws.scale, 1.0)
+            boxes = shapely.box(mn[:, 0] - margin, mn[:, 1] - margin, mx[:, 0] + margin, mx[:, 1] + margin)
+            pc, e = ws.edge_tree.query(boxes)
+            roots, ident = cont.line_crossings(pc, k, ws.normals[e], ws.offsets[e])
+            r_rows, r_col = np.nonzero(np.isfinite(roots) & ~ident[:, None])
+            if len(r_rows):
+                prow = pc[r_rows]
+                par = roots[r_rows, r_col]
+                poses.append(cont.pose(prow, par))
+                ed = cont.edges[prow].copy()
+                ed[:, k] = e[r_rows]
+                pose_edges.append(ed)
+            # Continuum: beam k's line condition holds along the whole piece.
+            if ident.any():
+                rows, ee = pc[ident], e[ident]
+                parts = cont.restrict(rows, k, ws, ee)
+                nxt = cont.take(rows[parts.group], parts.lo, parts.hi)
+                nxt.edges[:, k] = ee[parts.group]
+                cont = nxt
+            else:
+                cont = cont.take(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
+        if len(cont):
+            beams = list(base) + rest
+            kept = _trim_blocked(ws, cont, beams, stats, f"continuum_{label}")
+            loci += _arc_loci(cont, kept, query) if label == "arc" else _segment_loci(cont, kept, query)
+    stats["candidate_poses"] = int(sum(len(p) for p in poses))
+    if poses:
+        P = np.concatenate(poses)
+        E = np.concatenate(pose_edges)
+        ok, hit_edges = _verify_poses(ws, query, P)
+        P, E, hit_edges = P[ok], E[ok], hit_edges[ok]
+        E = np.where(E >= 0, E, hit_edges)
+        for p, ed in _dedupe_poses(P, E, ws.scale):
+            loci.append(IsolatedPose(tuple(int(v) for v in ed), float(p[2]), p[:2].copy(), query))
+    return loci
+
+
+def _hit_path_box(fam, k: int) -> tuple[np.ndarray, np.ndarray]:
+    rows = np.arange(len(fam))
+    (_, _), (h_lo, h_hi) = fam.path_boxes(rows, k)
+    return h_lo, h_hi
+
+
+def _verify_poses(ws: Workspace, query: Query, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which poses (n, 3) reproduce every reading by ray casting; and each beam's first edge.
+
+    A pose passes when every beam origin is in free space and every ray's
+    first boundary point is at its reading within ``tolerance.READING_REL``.
+    """
+    n, K = len(poses), len(query.rig)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    origins = query.rig.origins
+    ang = query.rig.angles
+    d = np.asarray(query.readings)
+    ok = np.ones(n, dtype=bool)
+    edges = np.full((n, K), -1, dtype=np.int64)
+    for k in range(K):
+        o = poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]])
+        dirs = np.column_stack([np.cos(poses[:, 2] + ang[k]), np.sin(poses[:, 2] + ang[k])])
+        ok &= ws.contains(o)
+        # Only edges near the expected ray can be hit first: query boxes of the ray to a bit past d_k.
+        far = o + dirs * (d[k] * (1 + 1e-6) + 1e-9 * ws.scale)
+        lo, hi = np.minimum(o, far), np.maximum(o, far)
+        pi, ei = ws.edge_tree.query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+        dist = np.full(n, np.inf)
+        first = np.full(n, -1, dtype=np.int64)
+        if len(pi):
+            t = _ray_edge_param(o[pi], dirs[pi], ws.a[ei], ws.b[ei])
+            order = np.lexsort((t, pi))
+            pi_s, t_s, e_s = pi[order], t[order], ei[order]
+            head = np.concatenate([[True], pi_s[1:] != pi_s[:-1]])
+            dist[pi_s[head]] = t_s[head]
+            first[pi_s[head]] = e_s[head]
+        ok &= np.abs(dist - d[k]) <= tol.READING_REL * d[k]
+        edges[:, k] = first
+    return ok, edges
+
+
+def _ray_edge_param(o, d, a, b) -> np.ndarray:
+    """Distance along rays (o, d) to segments [a, b] row by row; inf where missed."""
+    e = b - a
+    den = trig.cross2(d, e)
+    w = a - o
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = trig.cross2(w, e) / den
+        u = trig.cross2(w, d) / den
+    hit = (den != 0) & (t > 0) & (u >= -tol.RAY_PARAM) & (u <= 1 + tol.RAY_PARAM)
+    return np.where(hit, t, np.inf)
+
+
+def _dedupe_poses(P: np.ndarray, E: np.ndarray, scale: float):
+    """Drop poses found more than once (e.g. a hit at a vertex shared by two edges)."""
+    out = []
+    order = np.lexsort((P[:, 2], P[:, 1], P[:, 0]))
+    P, E = P[order], E[order]
+    kept: list[np.ndarray] = []
+    tol_xy = 1e-9 * max(scale, 1.0)
+    for p, e in zip(P, E):
+        dup = False
+        for q in kept[-8:]:
+            if abs(q[0] - p[0]) <= tol_xy and abs(q[1] - p[1]) <= tol_xy and abs(math.remainder(q[2] - p[2], TWO_PI)) <= 1e-9:
+                dup = True
+                break
+        if not dup:
+            kept.append(p)
+            out.append((p, e))
+    return out

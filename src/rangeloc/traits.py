@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import tolerance as tol
 from .hazmat import trig
+from .hazmat.intervals import IntervalSet, breakpoints, midpoints, runs
 
 TWO_PI = 2.0 * np.pi
 
@@ -36,11 +38,12 @@ class ArcFamily:
 
     periodic = True
 
-    def __init__(self, center, u, v, lo, hi, s_body: np.ndarray, g_body: np.ndarray):
+    def __init__(self, center, u, v, lo, hi, s_body: np.ndarray, g_body: np.ndarray, angles: np.ndarray):
         self.center, self.u, self.v = center, u, v
         self.lo, self.hi = lo, hi
         self.s_body = s_body  # (K, 2) beam origins in the body frame
         self.g_body = g_body  # (K, 2) hit points in the body frame
+        self.angles = angles  # (K,) beam directions in the body frame
 
     def __len__(self) -> int:
         return len(self.lo)
@@ -80,15 +83,76 @@ class ArcFamily:
         O = self.origin_form(rows, k)
         H = self.hit_form(rows, k)
         ray = H - O  # constant part cancels: R(theta) (g_k - s_k)
+        lo, hi = self.lo[rows], self.hi[rows]
+        lin = np.concatenate([trig.linear_roots(_line_value(O, n, c)), trig.linear_roots(_line_value(H, n, c))], axis=1)
+        lin = lo[:, None] + np.mod(lin - lo[:, None], TWO_PI)
         roots = [
-            trig.quadratic_roots(trig.cross_forms(ray, _point_minus(a, O))),
-            trig.quadratic_roots(trig.cross_forms(ray, _point_minus(b, O))),
-            trig.linear_roots(_line_value(O, n, c)),
-            trig.linear_roots(_line_value(H, n, c)),
+            trig.isolate_quadratic_roots(trig.cross_forms(ray, _point_minus(a, O)), lo, hi),
+            trig.isolate_quadratic_roots(trig.cross_forms(ray, _point_minus(b, O)), lo, hi),
+            lin,
         ]
-        r = np.concatenate(roots, axis=1)
-        lo = self.lo[rows][:, None]
-        return lo + np.mod(r - lo, TWO_PI)
+        return np.concatenate(roots, axis=1)
+
+    def mid_direction(self, rows, k: int) -> np.ndarray:
+        """Unit direction of beam k at the middle of each piece, (rows, 2)."""
+        t = 0.5 * (self.lo[rows] + self.hi[rows]) + self.angles[k]
+        return np.column_stack([np.cos(t), np.sin(t)])
+
+    def projected_extent(self, rows, k: int, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(min, max) over each piece of w . O_k and w . H_k together (w: (rows, 2))."""
+        lo, hi = self.lo[rows], self.hi[rows]
+        a0, a1 = trig.linear_extent(trig.dot_form(self.origin_form(rows, k), w), lo, hi)
+        b0, b1 = trig.linear_extent(trig.dot_form(self.hit_form(rows, k), w), lo, hi)
+        return np.minimum(a0, b0), np.maximum(a1, b1)
+
+    def path_boxes(self, rows, k: int):
+        """Axis-aligned boxes of the origin path and of the hit path: ((min, max), (min, max))."""
+        lo, hi = self.lo[rows], self.hi[rows]
+        return (
+            trig.form_extent(self.origin_form(rows, k), lo, hi),
+            trig.form_extent(self.hit_form(rows, k), lo, hi),
+        )
+
+    def split(self, max_span: float) -> tuple["ArcFamily", np.ndarray]:
+        """Sub-pieces no longer than ``max_span`` radians, and each one's parent piece."""
+        span = self.hi - self.lo
+        count = np.maximum(1, np.ceil(span / max_span - 1e-12)).astype(np.int64)
+        parent = np.repeat(np.arange(len(span)), count)
+        first = np.cumsum(count) - count
+        idx = np.arange(len(parent)) - first[parent]
+        step = span[parent] / count[parent]
+        lo = self.lo[parent] + idx * step
+        # The same expression for a piece's end and its successor's start, so they touch exactly.
+        hi = np.where(idx == count[parent] - 1, self.hi[parent], self.lo[parent] + (idx + 1) * step)
+        return self.take(parent, lo, hi), parent
+
+    def take(self, rows, lo: np.ndarray, hi: np.ndarray) -> "ArcFamily":
+        """Pieces on the same curves as ``rows`` with new parameter ranges."""
+        fam = ArcFamily(self.center[rows], self.u[rows], self.v[rows], lo, hi, self.s_body, self.g_body, self.angles)
+        fam.edges = self.edges[rows].copy()
+        return fam
+
+    def restrict(self, rows, k: int, ws, e: np.ndarray) -> IntervalSet:
+        """Parts of pieces ``rows`` where beam k's hit lies within edge e and faces it from free space.
+
+        Returns intervals grouped by position in ``rows``.
+        """
+        H = self.hit_form(rows, k)
+        t = trig.dot_form(H, ws.directions[e])
+        t[:, 2] -= np.einsum("ij,ij->i", ws.directions[e], ws.a[e])
+        upper = -t
+        upper[:, 2] += ws.lengths[e]
+        ray = np.array([np.cos(self.angles[k]), np.sin(self.angles[k])])
+        n = ws.normals[e]
+        facing = np.column_stack([-(n @ ray), -(n @ perp(ray)), np.zeros(len(e))])
+        coef = np.stack([t, upper, facing], axis=1)
+        lo, hi = self.lo[rows], self.hi[rows]
+        r = trig.linear_roots(coef.reshape(-1, 3)).reshape(len(e), -1)
+        r = lo[:, None] + np.mod(r - lo[:, None], TWO_PI)
+        bp = breakpoints(lo, hi, r)
+        mid = midpoints(bp)
+        val = trig.eval_linear(coef.reshape(-1, 3), np.repeat(mid, 3, axis=0)).reshape(len(e), 3, -1)
+        return runs(bp, np.all(val >= 0, axis=1))
 
     def line_crossings(self, rows, k: int, n: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Parameters in the piece where H_k lies on the line n.x = c; and rows where that holds throughout.
@@ -117,11 +181,12 @@ class SegmentFamily:
 
     periodic = False
 
-    def __init__(self, p0, tau, theta, lo, hi, s_body: np.ndarray, g_body: np.ndarray):
+    def __init__(self, p0, tau, theta, lo, hi, s_body: np.ndarray, g_body: np.ndarray, angles: np.ndarray):
         self.p0, self.tau, self.theta = p0, tau, theta
         self.lo, self.hi = lo, hi
         self.s_body = s_body
         self.g_body = g_body
+        self.angles = angles
 
     def __len__(self) -> int:
         return len(self.lo)
@@ -161,6 +226,50 @@ class SegmentFamily:
             rh = (c - trig.dot2(n, H0)) / nt
         r = np.stack([ra, rb, ro, rh], axis=1)
         return np.where(np.isfinite(r), r, np.nan)
+
+    def mid_direction(self, rows, k: int) -> np.ndarray:
+        t = self.theta[rows] + self.angles[k]
+        return np.column_stack([np.cos(t), np.sin(t)])
+
+    def projected_extent(self, rows, k: int, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)
+        O, H = self.points(rows, k, ends)
+        v = np.einsum("rmk,rk->rm", np.concatenate([O, H], axis=1), w)
+        return v.min(axis=1), v.max(axis=1)
+
+    def path_boxes(self, rows, k: int):
+        ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)
+        O, H = self.points(rows, k, ends)
+        return (O.min(axis=1), O.max(axis=1)), (H.min(axis=1), H.max(axis=1))
+
+    def split(self, max_span: float) -> tuple["SegmentFamily", np.ndarray]:
+        # Segment pieces keep their ray direction; their swept region is a parallelogram already.
+        return self, np.arange(len(self.lo))
+
+    def take(self, rows, lo: np.ndarray, hi: np.ndarray) -> "SegmentFamily":
+        fam = SegmentFamily(self.p0[rows], self.tau[rows], self.theta[rows], lo, hi, self.s_body, self.g_body, self.angles)
+        fam.edges = self.edges[rows].copy()
+        return fam
+
+    def restrict(self, rows, k: int, ws, e: np.ndarray) -> IntervalSet:
+        H0 = self.hit0(rows, k)
+        d = ws.directions[e]
+        slope = np.einsum("ij,ij->i", d, self.tau[rows])
+        q = np.einsum("ij,ij->i", d, H0 - ws.a[e])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ra, rb = -q / slope, (ws.lengths[e] - q) / slope
+        ray = self.mid_direction(rows, k)
+        facing = np.einsum("ij,ij->i", ws.normals[e], ray) < 0
+        lo = np.maximum(self.lo[rows], np.minimum(ra, rb))
+        hi = np.minimum(self.hi[rows], np.maximum(ra, rb))
+        # Hit moving along the edge's own line (slope 0 happens only off parallel edges): inside or not at all.
+        flat = ~np.isfinite(ra) | ~np.isfinite(rb)
+        inside_flat = (q >= 0) & (q <= ws.lengths[e])
+        lo = np.where(flat, np.where(inside_flat, self.lo[rows], np.inf), lo)
+        hi = np.where(flat, np.where(inside_flat, self.hi[rows], -np.inf), hi)
+        ok = facing & (hi - lo > tol.MIN_PIECE)
+        idx = np.flatnonzero(ok)
+        return IntervalSet(idx, lo[ok], hi[ok])
 
     def line_crossings(self, rows, k: int, n: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         H0 = self.hit0(rows, k)

@@ -172,6 +172,134 @@ def polish_quadratic(coef: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return np.mod(theta, TWO_PI)
 
 
+def linear_extent(coef: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact (min, max) of ``a cos + b sin + c`` over [lo, hi], row by row."""
+    phi = np.arctan2(coef[:, 1], coef[:, 0])
+    cand = [lo, hi]
+    for shift in (0.0, np.pi):
+        t = lo + np.mod(phi + shift - lo, TWO_PI)
+        cand.append(np.where(t <= hi, t, lo))
+    vals = eval_linear(coef, np.stack(cand, axis=1))
+    return vals.min(axis=1), vals.max(axis=1)
+
+
+def isolate_quadratic_roots(coef: np.ndarray, lo: np.ndarray, hi: np.ndarray, width: int = 4) -> np.ndarray:
+    """Sign-changing roots of degree-2 trig polynomials inside (lo, hi), (n, width).
+
+    Root isolation with proofs instead of samples: an interval [m - h, m + h] is
+    root-free when |f(m)| > L1 h (L1 bounds |f'|), and f is monotone on it when
+    |f'(m)| > L2 h (L2 bounds |f''|); a monotone interval holds one root exactly
+    when f changes sign across it, which safeguarded Newton steps then find to
+    rounding accuracy.  Undecided intervals are halved.  Roots of even
+    multiplicity (tangencies) change no sign; they are returned only when an
+    interval stays undecided down to ``tolerance.MIN_PIECE``, as a candidate
+    break point (harmless, see :mod:`rangeloc.tolerance`).
+    """
+    coef = np.asarray(coef, dtype=float)
+    n = len(coef)
+    out = np.full((n, width), np.nan)
+    if n == 0:
+        return out
+    a1 = np.abs(coef[:, 1]) + np.abs(coef[:, 2])
+    a2 = np.abs(coef[:, 3]) + np.abs(coef[:, 4])
+    L1 = a1 + 2 * a2
+    L2 = a1 + 4 * a2
+    row = np.arange(n)
+    a, b = lo.astype(float).copy(), hi.astype(float).copy()
+    found_row, found_a, found_b, cand_row, cand_t = [], [], [], [], []
+    for _ in range(60):
+        if len(row) == 0:
+            break
+        m = 0.5 * (a + b)
+        h = 0.5 * (b - a)
+        k = coef[row]
+        fm = eval_quadratic(k, m)
+        free = np.abs(fm) > L1[row] * h
+        dfm = _d_quadratic(k, m)
+        mono = ~free & (np.abs(dfm) > L2[row] * h)
+        if mono.any():
+            fa = eval_quadratic(k[mono], a[mono])
+            fb = eval_quadratic(k[mono], b[mono])
+            noise = 8e-16 * np.abs(k[mono]).sum(axis=1)
+            # A root within rounding of an end point is that end point: no search needed.
+            at_a = np.abs(fa) <= noise
+            at_b = ~at_a & (np.abs(fb) <= noise)
+            sc = ~at_a & ~at_b & ((fa < 0) != (fb < 0))
+            found_row.append(row[mono][sc])
+            found_a.append(a[mono][sc])
+            found_b.append(b[mono][sc])
+            cand_row += [row[mono][at_a], row[mono][at_b]]
+            cand_t += [a[mono][at_a], b[mono][at_b]]
+        rest = ~free & ~mono
+        tiny = rest & (h < tol.MIN_PIECE)
+        if tiny.any():
+            cand_row.append(row[tiny])
+            cand_t.append(m[tiny])
+        split = rest & ~tiny
+        row = np.concatenate([row[split], row[split]])
+        a, b = np.concatenate([a[split], m[split]]), np.concatenate([m[split], b[split]])
+    if row.size:  # depth exhausted: keep the midpoints as candidates
+        cand_row.append(row)
+        cand_t.append(0.5 * (a + b))
+    rows = np.concatenate(found_row + cand_row) if (found_row or cand_row) else np.zeros(0, dtype=np.int64)
+    if len(rows) == 0:
+        return out
+    fr = np.concatenate(found_row) if found_row else np.zeros(0, dtype=np.int64)
+    roots = _bracketed_newton(coef[fr], np.concatenate(found_a) if found_a else np.zeros(0), np.concatenate(found_b) if found_b else np.zeros(0))
+    vals = np.concatenate([roots] + cand_t)
+    order = np.lexsort((vals, rows))
+    rows, vals = rows[order], vals[order]
+    first = np.concatenate([[True], rows[1:] != rows[:-1]])
+    start = np.maximum.accumulate(np.where(first, np.arange(len(rows)), 0))
+    rank = np.arange(len(rows)) - start
+    ok = rank < width
+    out[rows[ok], rank[ok]] = vals[ok]
+    return out
+
+
+def _d_quadratic(k: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return -k[:, 1] * np.sin(t) + k[:, 2] * np.cos(t) - 2 * k[:, 3] * np.sin(2 * t) + 2 * k[:, 4] * np.cos(2 * t)
+
+
+def _bracketed_newton(k: np.ndarray, a: np.ndarray, b: np.ndarray, steps: int = 60) -> np.ndarray:
+    """The root of monotone f in [a, b] with f(a), f(b) of opposite signs.
+
+    Newton steps, replaced by bisection whenever a step leaves the bracket;
+    rows leave the iteration as soon as they have converged.
+    """
+    a, b = a.copy(), b.copy()
+    fa = eval_quadratic(k, a)
+    # |f| below its rounding noise: nothing more to gain.
+    noise = 8e-16 * np.abs(k).sum(axis=1)
+    x = 0.5 * (a + b)
+    out = x.copy()
+    act = np.arange(len(a))
+    for _ in range(steps):
+        if len(act) == 0:
+            break
+        kk = k[act]
+        xa = x[act]
+        fx = eval_quadratic(kk, xa)
+        right = (fx <= 0) == (fa[act] <= 0)  # the root lies right of x
+        aa = np.where(right, xa, a[act])
+        bb = np.where(right, b[act], xa)
+        a[act], b[act] = aa, bb
+        fa[act] = np.where(right, fx, fa[act])
+        dfx = _d_quadratic(kk, xa)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            nx = xa - fx / dfx
+        bad = ~np.isfinite(nx) | (nx < aa) | (nx > bb)
+        nx = np.where(bad, 0.5 * (aa + bb), nx)
+        eps = 4e-16 * (1.0 + np.abs(xa))
+        at_root = np.abs(fx) <= noise[act]
+        done = (np.abs(nx - xa) <= eps) | at_root | (bb - aa <= eps)
+        nx = np.where(at_root, xa, nx)
+        x[act] = nx
+        out[act] = nx
+        act = act[~done]
+    return out
+
+
 def form_extent(form: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned bounding boxes of trig-form curves over [lo, hi] (exact).
 
