@@ -1,0 +1,419 @@
+"""The viewer's web application: one page and a small JSON API over one map.
+
+Routes
+------
+``GET /``
+    The page (``static/index.html``); its script and style sheet under
+    ``/static/``, served from the package directory only.
+``GET /api/map``
+    The workspace: GeoJSON, bounds, edge count and end points, name, limits.
+``GET /api/style``
+    The colour scheme shared with the figures (:data:`rangeloc.style.COLORS`).
+``POST /api/locate``
+    ``{"d1", "alpha", "d2"[, "t"][, "alpha2", "d3"]}`` (metres, degrees) or
+    ``{"beams": [{"origin", "angle_deg"}], "readings"}`` -> ``rangeloc-loci/1``.
+``POST /api/simulate``
+    The same rig fields and ``"pose": [x, y, theta_deg]`` -> readings, rays.
+``POST /api/local``
+    ``{"d1", "alpha", "d2"[, "t"], "m2" | "wall_angle_deg"}`` -> both ellipses
+    of the two-wall quartic (``rangeloc-local/1``).
+``POST /api/geojson``
+    Same body as ``/api/locate``; the loci as GeoJSON (only when
+    :mod:`rangeloc.io.export` is installed; the page converts by itself
+    otherwise).
+
+Every error is JSON ``{"error": "..."}`` with a 4xx status (422 for invalid
+input, 413 for a body over the limit, 415 for a body that is not JSON, 503
+when the solver is busy, 504 when a query exceeds the time limit); an
+unexpected failure is a 500 with a generic message and no traceback.  No
+request names a file: the map is fixed when the app is created.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+from urllib.parse import urlsplit
+
+import numpy as np
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.datastructures import Headers
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from ..errors import InputError
+from ..rig import Rig
+from ..solver import beam_rays, locate, simulate
+from ..style import COLORS
+from ..workspace import Workspace
+from . import schemas
+from .twowall import local_json
+
+log = logging.getLogger("rangeloc.viewer")
+
+#: The page's files, shipped inside the package (``package-data``).
+STATIC_DIR = Path(__file__).resolve().parent / "static"
+
+#: Host names that reach a server bound to the loopback interface.
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds on what one request may ask of the server.
+
+    Attributes
+    ----------
+    max_body_bytes : int
+        Largest request body accepted (413 beyond).
+    max_beams : int
+        Most beams in a rig.
+    reading_factor : float
+        Readings and beam offsets may be at most this multiple of the map's
+        size (the diagonal of its bounding box); no ray in the map is longer
+        than one such diagonal, so larger values can only be mistakes.
+    timeout_s : float
+        Wall-clock limit of one solver call (504 beyond).
+    workers : int
+        Solver threads.
+    max_pending : int
+        Solver calls running or queued at once, counting ones that timed out
+        but are still running (a thread cannot be killed); 503 beyond.
+    """
+
+    max_body_bytes: int = 16 * 1024
+    max_beams: int = 16
+    reading_factor: float = 4.0
+    timeout_s: float = 10.0
+    workers: int = 2
+    max_pending: int = 4
+
+    def __post_init__(self) -> None:
+        if self.max_body_bytes < 256 or self.max_beams < 2 or self.workers < 1 or self.max_pending < 1:
+            raise ValueError(f"unusable limits: {self}")
+        if not (self.reading_factor > 0 and self.timeout_s > 0):
+            raise ValueError(f"unusable limits: {self}")
+
+
+def _error(status: int, message: str, **extra) -> JSONResponse:
+    return JSONResponse({"error": message, **extra}, status_code=status, headers={"Cache-Control": "no-store"})
+
+
+class _Runner:
+    """Runs solver calls in worker threads with a time limit and a bound on pending work."""
+
+    def __init__(self, limits: Limits):
+        self.limits = limits
+        self.pool = ThreadPoolExecutor(limits.workers, thread_name_prefix="rangeloc-viewer")
+        self._pending = 0
+        self._lock = threading.Lock()
+
+    def _release(self, _future) -> None:
+        with self._lock:
+            self._pending -= 1
+
+    async def run(self, fn: Callable, *args):
+        with self._lock:
+            if self._pending >= self.limits.max_pending:
+                raise StarletteHTTPException(503, "the solver is busy with earlier queries; try again")
+            self._pending += 1
+        try:
+            future = self.pool.submit(fn, *args)
+        except RuntimeError:  # pool shut down: the server is stopping
+            self._release(None)
+            raise StarletteHTTPException(503, "the server is shutting down") from None
+        future.add_done_callback(self._release)
+        try:
+            return await asyncio.wait_for(asyncio.wrap_future(future), self.limits.timeout_s)
+        except asyncio.TimeoutError:
+            raise StarletteHTTPException(
+                504, f"the query took longer than the {self.limits.timeout_s:g} s limit"
+            ) from None
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class _Guard:
+    """ASGI middleware: host check, body size limit, JSON-only bodies, security headers.
+
+    The body is read here, up to the limit, whatever Content-Length claims
+    (it may be absent with chunked encoding), and replayed to the app.
+    """
+
+    def __init__(self, app, max_body: int, allowed_hosts: Sequence[str] | None):
+        self.app = app
+        self.max_body = max_body
+        self.allowed = None if allowed_hosts is None else {h.lower().strip("[]") for h in allowed_hosts}
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        headers = Headers(scope=scope)
+        if self.allowed is not None:
+            host = (urlsplit("//" + headers.get("host", "")).hostname or "").lower()
+            if host not in self.allowed:
+                # A page on another site that re-points its own name at 127.0.0.1
+                # (DNS rebinding) sends its own name here.
+                return await _error(400, "unexpected Host header")(scope, receive, send)
+        if scope["method"] in ("POST", "PUT", "PATCH"):
+            ctype = headers.get("content-type", "").split(";")[0].strip().lower()
+            if ctype != "application/json":
+                # Also keeps other sites' pages from posting "simple" cross-origin requests.
+                return await _error(415, "request bodies must be JSON (Content-Type: application/json)")(
+                    scope, receive, send
+                )
+            declared = headers.get("content-length")
+            if declared is not None and (not declared.isdigit() or int(declared) > self.max_body):
+                return await _error(413, f"request body over the {self.max_body} byte limit")(scope, receive, send)
+            chunks, size = [], 0
+            while True:
+                message = await receive()
+                if message["type"] == "http.disconnect":
+                    return
+                chunk = message.get("body", b"")
+                size += len(chunk)
+                if size > self.max_body:
+                    return await _error(413, f"request body over the {self.max_body} byte limit")(
+                        scope, receive, send
+                    )
+                chunks.append(chunk)
+                if not message.get("more_body", False):
+                    break
+            body = b"".join(chunks)
+            replayed = False
+
+            async def replay():
+                nonlocal replayed
+                if not replayed:
+                    replayed = True
+                    return {"type": "http.request", "body": body, "more_body": False}
+                return await receive()
+
+            receive_next = replay
+        else:
+            receive_next = receive
+
+        async def send_with_headers(message):
+            if message["type"] == "http.response.start":
+                extra = [
+                    (b"x-content-type-options", b"nosniff"),
+                    (b"referrer-policy", b"no-referrer"),
+                    # Everything the page needs is on this server: the browser itself
+                    # then refuses any other origin (no CDN, no fonts, no beacons).
+                    (
+                        b"content-security-policy",
+                        b"default-src 'self'; img-src 'self' data: blob:; style-src 'self'; "
+                        b"script-src 'self'; connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; "
+                        b"form-action 'none'",
+                    ),
+                ]
+                message = dict(message)
+                message["headers"] = list(message.get("headers", [])) + extra
+            await send(message)
+
+        return await self.app(scope, receive_next, send_with_headers)
+
+
+def _validation_message(exc: RequestValidationError) -> str:
+    parts = []
+    for err in exc.errors()[:4]:
+        loc = [str(x) for x in err.get("loc", ()) if x != "body"]
+        msg = str(err.get("msg", "invalid value"))
+        if err.get("type") == "json_invalid":
+            msg = f"invalid JSON: {err.get('ctx', {}).get('error', msg)}"
+            loc = []
+        elif err.get("type") == "missing" and not loc:
+            msg = "missing JSON request body"
+        msg = msg.removeprefix("Value error, ")
+        parts.append(f"{'.'.join(loc)}: {msg}" if loc else msg)
+    return "; ".join(parts) or "invalid request"
+
+
+def _geojson_exporter():
+    """``rangeloc.io.export.result_to_geojson`` if that module is installed, else None."""
+    try:
+        from ..io.export import result_to_geojson
+    except ImportError:
+        return None
+    return result_to_geojson
+
+
+def _start_pose(workspace: Workspace) -> list[float]:
+    """A pose well inside free space: the pole of inaccessibility of the largest polygon."""
+    from shapely.geometry import MultiPolygon
+    from shapely.ops import polylabel
+
+    geom = workspace.geometry
+    if isinstance(geom, MultiPolygon):
+        geom = max(geom.geoms, key=lambda g: g.area)
+    try:
+        pt = polylabel(geom, tolerance=1e-3 * max(workspace.scale, 1e-9))
+    except Exception:  # polylabel is a convenience; any interior point will do
+        pt = geom.representative_point()
+    if not workspace.contains([pt.x, pt.y]):
+        pt = geom.representative_point()
+    return [float(pt.x), float(pt.y), 30.0]
+
+
+def _local_view(req: schemas.LocalRequest) -> dict:
+    t = (0.0, 0.0) if req.t is None else (float(req.t[0]), float(req.t[1]))
+    return local_json(req.d1, math.radians(req.alpha), req.d2, t, req.wall_angle())
+
+
+def create_app(
+    workspace: Workspace,
+    map_path: str | Path | None = None,
+    limits: Limits = Limits(),
+    allowed_hosts: Sequence[str] | None = None,
+) -> FastAPI:
+    """The viewer's FastAPI application for one workspace.
+
+    Parameters
+    ----------
+    workspace : Workspace
+        The only map the app serves.
+    map_path : path, optional
+        Where it was loaded from; only its file name is shown.
+    limits : Limits
+        Request size, beam count, reading length, time and concurrency bounds.
+    allowed_hosts : sequence of str, optional
+        Host names accepted in the Host header (None accepts any).  ``rangeloc
+        view`` passes the loopback names when it binds to loopback.
+    """
+    runner = _Runner(limits)
+    exporter = _geojson_exporter()
+    name = Path(map_path or workspace.source).name
+
+    @asynccontextmanager
+    async def lifespan(_app):
+        yield
+        runner.close()
+
+    app = FastAPI(title="rangeloc viewer", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
+    app.state.workspace = workspace
+    app.state.limits = limits
+
+    # -- errors: always JSON, never a traceback ---------------------------
+    @app.exception_handler(RequestValidationError)
+    async def _on_validation(_request: Request, exc: RequestValidationError):
+        return _error(422, _validation_message(exc))
+
+    @app.exception_handler(InputError)
+    async def _on_input(_request: Request, exc: InputError):
+        return _error(422, str(exc))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _on_http(_request: Request, exc: StarletteHTTPException):
+        message = exc.detail if isinstance(exc.detail, str) else "request failed"
+        if exc.status_code == 404 and message == "Not Found":
+            message = "not found"
+        return _error(exc.status_code, message)
+
+    @app.exception_handler(Exception)
+    async def _on_crash(request: Request, exc: Exception):
+        log.exception("internal error on %s %s", request.method, request.url.path)
+        return _error(500, "internal server error")
+
+    # -- page ---------------------------------------------------------------
+    @app.get("/", include_in_schema=False)
+    async def index():
+        return FileResponse(STATIC_DIR / "index.html", media_type="text/html", headers={"Cache-Control": "no-cache"})
+
+    app.mount("/static", StaticFiles(directory=STATIC_DIR, follow_symlink=False), name="static")
+
+    # -- API ------------------------------------------------------------------
+    map_info = {
+        "name": name,
+        "geojson": workspace.to_geojson(),
+        "bounds": list(workspace.bounds),
+        "scale": workspace.scale,
+        "edges": workspace.n_edges,
+        # Edge k joins segments[k][:2] to segments[k][2:] (the solver's numbering).
+        "segments": np.hstack([workspace.a, workspace.b]).tolist(),
+        "limits": {
+            "max_beams": limits.max_beams,
+            "max_reading": limits.reading_factor * workspace.scale,
+            "max_body_bytes": limits.max_body_bytes,
+            "timeout_s": limits.timeout_s,
+        },
+        "features": {"geojson_export": exporter is not None},
+        # Where the page puts the true robot first: x, y (m), heading (degrees).
+        "start": _start_pose(workspace),
+    }
+
+    @app.get("/api/map")
+    async def get_map():
+        return map_info
+
+    @app.get("/api/style")
+    async def get_style():
+        return {"colors": dict(COLORS)}
+
+    def _checked(req: schemas.RigIn, readings: list[float] | None) -> Rig:
+        rig = req.rig()
+        schemas.check_sizes(rig, readings, workspace.scale, limits.reading_factor, limits.max_beams)
+        return rig
+
+    async def _locate(req: schemas.LocateRequest):
+        readings = req.values()
+        rig = _checked(req, readings)
+        t0 = time.perf_counter()
+        result = await runner.run(locate, workspace, rig, readings)
+        return result, time.perf_counter() - t0
+
+    @app.post("/api/locate")
+    async def post_locate(req: schemas.LocateRequest):
+        result, elapsed = await _locate(req)
+        out = result.to_json()
+        out["stats"]["server_seconds"] = elapsed
+        return JSONResponse(out, headers={"Cache-Control": "no-store"})
+
+    @app.post("/api/geojson")
+    async def post_geojson(req: schemas.LocateRequest):
+        if exporter is None:
+            raise StarletteHTTPException(404, "GeoJSON export is not installed (rangeloc.io.export)")
+        result, _ = await _locate(req)
+        return JSONResponse(exporter(result), headers={"Cache-Control": "no-store"})
+
+    def _simulate(rig: Rig, pose: tuple[float, float, float]) -> dict:
+        readings = simulate(workspace, rig, pose)
+        origins, dirs = beam_rays(rig, pose)
+        hits = origins + np.asarray(readings)[:, None] * dirs
+        return {
+            "format": "rangeloc-simulate/1",
+            "pose": [pose[0], pose[1], math.degrees(pose[2])],
+            "readings": [float(r) for r in readings],
+            "rays": [{"origin": o.tolist(), "hit": h.tolist()} for o, h in zip(origins, hits)],
+        }
+
+    @app.post("/api/simulate")
+    async def post_simulate(req: schemas.SimulateRequest):
+        rig = _checked(req, None)
+        x, y, th = req.pose
+        return JSONResponse(await runner.run(_simulate, rig, (x, y, math.radians(th))))
+
+    @app.post("/api/local")
+    async def post_local(req: schemas.LocalRequest):
+        if req.t is not None and math.hypot(*req.t) > limits.reading_factor * workspace.scale:
+            raise InputError("the sensor offset t is longer than the map allows")
+        for k, d in (("d1", req.d1), ("d2", req.d2)):
+            if d > limits.reading_factor * workspace.scale:
+                raise InputError(f"reading {k} = {d:.6g} m is longer than the map allows")
+        return await runner.run(_local_view, req)
+
+    app.add_middleware(_Guard, max_body=limits.max_body_bytes, allowed_hosts=allowed_hosts)
+    return app
+
+
+__all__ = ["LOOPBACK_HOSTS", "Limits", "STATIC_DIR", "create_app"]
