@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -276,12 +276,50 @@ def conic_of(center: np.ndarray, basis: np.ndarray) -> np.ndarray:
     return out / s if s != 0 else out
 
 
+class LociList(Sequence):
+    """A read-only sequence of loci, built on first access from arrays.
+
+    Large answers (tens of thousands of loci on big maps) stay as arrays until
+    someone looks at a locus; ``len()`` costs nothing.
+    """
+
+    def __init__(self, blocks: Sequence[tuple[int, "Callable[[int], Locus]"]] = ()):
+        self._blocks = [(int(n), make) for n, make in blocks if n]
+        self._starts = np.cumsum([0] + [n for n, _ in self._blocks])
+        self._cache: dict[int, Locus] = {}
+
+    @classmethod
+    def of(cls, loci: Sequence[Locus]) -> "LociList":
+        items = list(loci)
+        return cls([(len(items), items.__getitem__)])
+
+    def __len__(self) -> int:
+        return int(self._starts[-1])
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        n = len(self)
+        if index < 0:
+            index += n
+        if not 0 <= index < n:
+            raise IndexError("locus index out of range")
+        hit = self._cache.get(index)
+        if hit is None:
+            b = int(np.searchsorted(self._starts, index, side="right")) - 1
+            hit = self._cache[index] = self._blocks[b][1](index - int(self._starts[b]))
+        return hit
+
+    def __repr__(self) -> str:
+        return f"LociList({len(self)} loci)"
+
+
 @dataclass
 class Result:
     """The answer to a query: every locus, the query and timing statistics."""
 
     query: Query
-    loci: list[Locus]
+    loci: Sequence[Locus]
     stats: dict
 
     FORMAT = "rangeloc-loci/1"

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 import shapely
@@ -40,7 +40,7 @@ from .hazmat import trig
 from .hazmat.intervals import IntervalSet, breakpoints, merge_adjacent, midpoints, runs, subtract_union, wrap_circle
 from .hazmat.raycast import first_hits, segments_block
 from .hazmat.segments import segment_distance, segment_max_distance
-from .loci import EllipticArc, IsolatedPose, Locus, Query, Result, Segment
+from .loci import EllipticArc, IsolatedPose, LociList, Locus, Query, Result, Segment
 from .rig import Rig
 from .traits import ArcFamily, SegmentFamily, pair_ellipse, perp
 from .workspace import Workspace
@@ -83,9 +83,10 @@ def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
     K = len(rig)
     base = _base_pair(query, workspace)
     if K == 2:
-        loci = _two_beam_loci(workspace, query, base, stats)
+        blocks = _two_beam_loci(workspace, query, base, stats)
     else:
-        loci = _isolate(workspace, query, base, stats)
+        blocks = _isolate(workspace, query, base, stats)
+    loci = LociList(blocks)
     stats["seconds"] = time.perf_counter() - t0
     stats["edges"] = workspace.n_edges
     stats["loci"] = len(loci)
@@ -154,14 +155,12 @@ def _base_pair(query: Query, ws: Workspace) -> tuple[int, int]:
 def _two_beam_loci(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) -> list[Locus]:
     arcs, segs = _candidates(ws, query, base, stats)
     beams = list(base)
-    loci: list[Locus] = []
+    blocks = []
     if len(arcs):
-        kept = _trim_blocked(ws, arcs, beams, stats, "arc")
-        loci += _arc_loci(arcs, kept, query)
+        blocks.append(_arc_loci(arcs, _trim_blocked(ws, arcs, beams, stats, "arc"), query))
     if len(segs):
-        kept = _trim_blocked(ws, segs, beams, stats, "segment")
-        loci += _segment_loci(segs, kept, query)
-    return loci
+        blocks.append(_segment_loci(segs, _trim_blocked(ws, segs, beams, stats, "segment"), query))
+    return blocks
 
 
 def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict):
@@ -324,78 +323,49 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     """The parts of each piece where no edge blocks any of ``beams``.
 
     Each (sub-)piece's rays sweep a region inside an oriented box aligned with
-    the ray at mid-piece.  An edge that meets the box can only change its
-    blocking status where one of its vertices crosses the ray (the vertex must
-    be in the box) or where the ray's origin or hit point crosses the edge (the
-    edge must meet that end point's path); an edge with neither keeps one
-    status over the piece, decided by one test, and kills the piece when it
-    blocks.  Only the remaining edges go through root isolation.
+    the ray at mid-piece; only edges meeting the box can block.  An edge can
+    change its blocking status only where one of its vertices crosses the ray
+    (the vertex must be in the box) or where the ray's origin or hit point
+    crosses the edge (the edge must meet that end point's path).  So:
+
+    1. every candidate edge is tested once, at mid-piece;
+    2. a piece blocked there by an edge that cannot change status, or by one
+       whose exactly computed blocked interval covers the piece, is dead;
+    3. the other pieces get the exact blocked intervals of all their
+       status-changing edges, and keep what no edge blocks.
     """
     sub, parent = fam.split(MAX_SPAN)
     m = len(sub)
     rows_all = np.arange(m)
     alive = np.ones(m, dtype=bool)
-    margin = 1e-9 * max(ws.scale, 1.0)
+    n_candidates = n_event_rows = 0
     dynamic_rows = []
-    n_candidates = 0
     for k in beams:
-        e = sub.mid_direction(rows_all, k)
-        nrm = perp(e)
-        u0, u1 = sub.projected_extent(rows_all, k, e)
-        v0, v1 = sub.projected_extent(rows_all, k, nrm)
-        u0, u1, v0, v1 = u0 - margin, u1 + margin, v0 - margin, v1 + margin
-        cx = np.stack([u * e[:, 0] + v * nrm[:, 0] for u in (u0, u1) for v in (v0, v1)], axis=1)
-        cy = np.stack([u * e[:, 1] + v * nrm[:, 1] for u in (u0, u1) for v in (v0, v1)], axis=1)
-        boxes = shapely.box(cx.min(1), cy.min(1), cx.max(1), cy.max(1))
-        pc, ed = ws.edge_tree.query(boxes)
-        A, B = ws.a[ed], ws.b[ed]
-        ek, nk = e[pc], nrm[pc]
-        ua, va = np.einsum("ij,ij->i", A, ek), np.einsum("ij,ij->i", A, nk)
-        ub, vb = np.einsum("ij,ij->i", B, ek), np.einsum("ij,ij->i", B, nk)
-        U0, U1, V0, V1 = u0[pc], u1[pc], v0[pc], v1[pc]
-        # Separating axes of a segment and a box: the box axes, then the segment's normal.
-        meets = (np.maximum(ua, ub) >= U0) & (np.minimum(ua, ub) <= U1)
-        meets &= (np.maximum(va, vb) >= V0) & (np.minimum(va, vb) <= V1)
-        ns = perp(B - A)
-        pa, pb = np.einsum("ij,ij->i", ns, ek), np.einsum("ij,ij->i", ns, nk)
-        lo_c = np.minimum(U0 * pa, U1 * pa) + np.minimum(V0 * pb, V1 * pb)
-        hi_c = np.maximum(U0 * pa, U1 * pa) + np.maximum(V0 * pb, V1 * pb)
-        line = np.einsum("ij,ij->i", ns, A)
-        meets &= (line >= lo_c - margin * np.hypot(*ns.T)) & (line <= hi_c + margin * np.hypot(*ns.T))
-        pc, ed, A, B = pc[meets], ed[meets], A[meets], B[meets]
-        ua, va, ub, vb = ua[meets], va[meets], ub[meets], vb[meets]
-        U0, U1, V0, V1 = U0[meets], U1[meets], V0[meets], V1[meets]
+        pc, ed, dynamic = _candidate_blockers(ws, sub, np.flatnonzero(alive), k)
         n_candidates += len(pc)
-        a_in = (ua >= U0) & (ua <= U1) & (va >= V0) & (va <= V1)
-        b_in = (ub >= U0) & (ub <= U1) & (vb >= V0) & (vb <= V1)
-        (o_lo, o_hi), (h_lo, h_hi) = sub.path_boxes(rows_all, k)
-        s_lo, s_hi = np.minimum(A, B) - margin, np.maximum(A, B) + margin
-        touch_o = np.all((s_hi >= o_lo[pc]) & (s_lo <= o_hi[pc]), axis=1)
-        touch_h = np.all((s_hi >= h_lo[pc]) & (s_lo <= h_hi[pc]), axis=1)
-        dynamic = a_in | b_in | touch_o | touch_h
-        st = ~dynamic
-        if st.any():
-            mid = 0.5 * (sub.lo[pc[st]] + sub.hi[pc[st]])
-            O, H = sub.points(pc[st], k, mid[:, None])
-            blocked = segments_block(O[:, 0], H[:, 0], A[st], B[st])
-            alive[pc[st][blocked]] = False
-        dynamic_rows.append((pc[dynamic], ed[dynamic], k))
+        mid = 0.5 * (sub.lo[pc] + sub.hi[pc])
+        O, H = sub.points(pc, k, mid[:, None])
+        blocked_mid = segments_block(O[:, 0], H[:, 0], ws.a[ed], ws.b[ed])
+        alive[pc[blocked_mid & ~dynamic]] = False
+        # One blocker per piece that blocks at mid-piece: does it block the whole piece?
+        cand = np.flatnonzero(blocked_mid & dynamic & alive[pc])
+        if len(cand):
+            _, first = np.unique(pc[cand], return_index=True)
+            cand = cand[first]
+            runs_ = _blocked_runs(ws, sub, k, pc[cand], ed[cand])
+            n_event_rows += len(cand)
+            span = sub.hi[runs_.group] - sub.lo[runs_.group]
+            covers = (runs_.lo <= sub.lo[runs_.group] + 1e-12 * span) & (runs_.hi >= sub.hi[runs_.group] - 1e-12 * span)
+            alive[runs_.group[covers]] = False
+        keep = dynamic & alive[pc]
+        dynamic_rows.append((pc[keep], ed[keep], k))
     blocked_parts = [IntervalSet(rows_all[~alive], sub.lo[~alive], sub.hi[~alive])]
-    n_event_rows = 0
     for pc_all, ed_all, k in dynamic_rows:
         keep = alive[pc_all]
         pc_all, ed_all = pc_all[keep], ed_all[keep]
         n_event_rows += len(pc_all)
         for lo in range(0, len(pc_all), CHUNK):
-            pc, ed = pc_all[lo : lo + CHUNK], ed_all[lo : lo + CHUNK]
-            ev = sub.events(pc, k, ws.a[ed], ws.b[ed], ws.normals[ed], ws.offsets[ed])
-            bp = breakpoints(sub.lo[pc], sub.hi[pc], ev)
-            mid = midpoints(bp)
-            O, H = sub.points(pc, k, mid)
-            q1 = np.broadcast_to(ws.a[ed][:, None, :], O.shape)
-            q2 = np.broadcast_to(ws.b[ed][:, None, :], O.shape)
-            blocked = segments_block(O.reshape(-1, 2), H.reshape(-1, 2), q1.reshape(-1, 2), q2.reshape(-1, 2))
-            blocked_parts.append(runs(bp, blocked.reshape(mid.shape), rows=pc))
+            blocked_parts.append(_blocked_runs(ws, sub, k, pc_all[lo : lo + CHUNK], ed_all[lo : lo + CHUNK]))
     stats[f"{label}_subpieces"] = stats.get(f"{label}_subpieces", 0) + m
     stats[f"{label}_candidate_rows"] = stats.get(f"{label}_candidate_rows", 0) + n_candidates
     stats[f"{label}_event_rows"] = stats.get(f"{label}_event_rows", 0) + n_event_rows
@@ -408,26 +378,86 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     return merge_adjacent(IntervalSet(parent[kept.group], kept.lo, kept.hi))
 
 
-def _arc_loci(fam: ArcFamily, kept: IntervalSet, query: Query) -> list[Locus]:
-    out = []
-    for g, lo, hi in zip(kept.group.tolist(), kept.lo.tolist(), kept.hi.tolist()):
-        shift = math.floor(lo / TWO_PI) * TWO_PI
-        lo, hi = lo - shift, hi - shift
-        if lo >= TWO_PI:
-            lo, hi = lo - TWO_PI, hi - TWO_PI
-        edges = tuple(int(e) for e in fam.edges[g])
-        out.append(EllipticArc(edges, lo, hi, fam.center[g].copy(), np.stack([fam.u[g], fam.v[g]]), query))
-    return out
+def _candidate_blockers(ws: Workspace, sub, rows: np.ndarray, k: int):
+    """Edges that may block beam k on pieces ``rows``: (piece, edge, may_change_status)."""
+    margin = 1e-9 * max(ws.scale, 1.0)
+    e = sub.mid_direction(rows, k)
+    nrm = perp(e)
+    u0, u1 = sub.projected_extent(rows, k, e)
+    v0, v1 = sub.projected_extent(rows, k, nrm)
+    u0, u1, v0, v1 = u0 - margin, u1 + margin, v0 - margin, v1 + margin
+    cx = np.stack([u * e[:, 0] + v * nrm[:, 0] for u in (u0, u1) for v in (v0, v1)], axis=1)
+    cy = np.stack([u * e[:, 1] + v * nrm[:, 1] for u in (u0, u1) for v in (v0, v1)], axis=1)
+    boxes = shapely.box(cx.min(1), cy.min(1), cx.max(1), cy.max(1))
+    local, ed = ws.edge_tree.query(boxes)
+    A, B = ws.a[ed], ws.b[ed]
+    ek, nk = e[local], nrm[local]
+    ua, va = np.einsum("ij,ij->i", A, ek), np.einsum("ij,ij->i", A, nk)
+    ub, vb = np.einsum("ij,ij->i", B, ek), np.einsum("ij,ij->i", B, nk)
+    U0, U1, V0, V1 = u0[local], u1[local], v0[local], v1[local]
+    # Separating axes of a segment and a box: the box axes, then the segment's normal.
+    meets = (np.maximum(ua, ub) >= U0) & (np.minimum(ua, ub) <= U1)
+    meets &= (np.maximum(va, vb) >= V0) & (np.minimum(va, vb) <= V1)
+    ns = perp(B - A)
+    pa, pb = np.einsum("ij,ij->i", ns, ek), np.einsum("ij,ij->i", ns, nk)
+    lo_c = np.minimum(U0 * pa, U1 * pa) + np.minimum(V0 * pb, V1 * pb)
+    hi_c = np.maximum(U0 * pa, U1 * pa) + np.maximum(V0 * pb, V1 * pb)
+    line = np.einsum("ij,ij->i", ns, A)
+    slack = margin * np.hypot(ns[:, 0], ns[:, 1])
+    meets &= (line >= lo_c - slack) & (line <= hi_c + slack)
+    local, ed, A, B = local[meets], ed[meets], A[meets], B[meets]
+    ua, va, ub, vb = ua[meets], va[meets], ub[meets], vb[meets]
+    U0, U1, V0, V1 = U0[meets], U1[meets], V0[meets], V1[meets]
+    a_in = (ua >= U0) & (ua <= U1) & (va >= V0) & (va <= V1)
+    b_in = (ub >= U0) & (ub <= U1) & (vb >= V0) & (vb <= V1)
+    (o_lo, o_hi), (h_lo, h_hi) = sub.path_boxes(rows, k)
+    s_lo, s_hi = np.minimum(A, B) - margin, np.maximum(A, B) + margin
+    touch_o = np.all((s_hi >= o_lo[local]) & (s_lo <= o_hi[local]), axis=1)
+    touch_h = np.all((s_hi >= h_lo[local]) & (s_lo <= h_hi[local]), axis=1)
+    return rows[local], ed, a_in | b_in | touch_o | touch_h
 
 
-def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query) -> list[Locus]:
-    out = []
-    for g, lo, hi in zip(kept.group.tolist(), kept.lo.tolist(), kept.hi.tolist()):
-        start = fam.p0[g] + lo * fam.tau[g]
-        end = fam.p0[g] + hi * fam.tau[g]
-        edges = tuple(int(e) for e in fam.edges[g])
-        out.append(Segment(edges, float(fam.theta[g]), start, end, query))
-    return out
+def _blocked_runs(ws: Workspace, sub, k: int, pc: np.ndarray, ed: np.ndarray) -> IntervalSet:
+    """Exact intervals of pieces ``pc`` where edge ``ed`` blocks beam k (grouped by piece)."""
+    ev = sub.events(pc, k, ws.a[ed], ws.b[ed], ws.normals[ed], ws.offsets[ed])
+    bp = breakpoints(sub.lo[pc], sub.hi[pc], ev)
+    # Test only the pieces of positive length (most break points are padding).
+    real = (bp[:, 1:] - bp[:, :-1]) > tol.MIN_PIECE
+    r_idx, c_idx = np.nonzero(real)
+    mid = 0.5 * (bp[r_idx, c_idx] + bp[r_idx, c_idx + 1])
+    O, H = sub.points(pc[r_idx], k, mid[:, None])
+    blocked = np.zeros(real.shape, dtype=bool)
+    blocked[r_idx, c_idx] = segments_block(O[:, 0], H[:, 0], ws.a[ed[r_idx]], ws.b[ed[r_idx]])
+    return runs(bp, blocked, rows=pc)
+
+
+def _arc_loci(fam: ArcFamily, kept: IntervalSet, query: Query) -> tuple[int, Callable[[int], Locus]]:
+    """A lazy block of arcs: (count, factory)."""
+    g = kept.group
+    lo = np.mod(kept.lo, TWO_PI)
+    # Rounding can put lo a hair below 2 pi; the convention is 0 <= lo < 2 pi.
+    lo = np.where(lo >= TWO_PI, lo - TWO_PI, lo)
+    hi = lo + (kept.hi - kept.lo)
+    edges, center, u, v = fam.edges[g], fam.center[g], fam.u[g], fam.v[g]
+
+    def make(n: int) -> Locus:
+        return EllipticArc(
+            tuple(int(e) for e in edges[n]), float(lo[n]), float(hi[n]), center[n].copy(), np.stack([u[n], v[n]]), query
+        )
+
+    return len(g), make
+
+
+def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query) -> tuple[int, Callable[[int], Locus]]:
+    g = kept.group
+    start = fam.p0[g] + kept.lo[:, None] * fam.tau[g]
+    end = fam.p0[g] + kept.hi[:, None] * fam.tau[g]
+    edges, theta = fam.edges[g], fam.theta[g]
+
+    def make(n: int) -> Locus:
+        return Segment(tuple(int(e) for e in edges[n]), float(theta[n]), start[n].copy(), end[n].copy(), query)
+
+    return len(g), make
 
 
 # ----------------------------------------------------------------------
@@ -448,7 +478,7 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
     rest = [k for k in range(len(query.rig)) if k not in base]
     poses: list[np.ndarray] = []
     pose_edges: list[np.ndarray] = []
-    loci: list[Locus] = []
+    blocks = []
     for fam, label in ((arcs, "arc"), (segs, "segment")):
         cont = fam
         for step, k in enumerate(rest):
@@ -481,7 +511,7 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
         if len(cont):
             beams = list(base) + rest
             kept = _trim_blocked(ws, cont, beams, stats, f"continuum_{label}")
-            loci += _arc_loci(cont, kept, query) if label == "arc" else _segment_loci(cont, kept, query)
+            blocks.append(_arc_loci(cont, kept, query) if label == "arc" else _segment_loci(cont, kept, query))
     stats["candidate_poses"] = int(sum(len(p) for p in poses))
     if poses:
         P = np.concatenate(poses)
@@ -489,9 +519,12 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
         ok, hit_edges = _verify_poses(ws, query, P)
         P, E, hit_edges = P[ok], E[ok], hit_edges[ok]
         E = np.where(E >= 0, E, hit_edges)
-        for p, ed in _dedupe_poses(P, E, ws.scale):
-            loci.append(IsolatedPose(tuple(int(v) for v in ed), float(p[2]), p[:2].copy(), query))
-    return loci
+        points = [
+            IsolatedPose(tuple(int(v) for v in ed), float(p[2]), p[:2].copy(), query)
+            for p, ed in _dedupe_poses(P, E, ws.scale)
+        ]
+        blocks.append((len(points), points.__getitem__))
+    return blocks
 
 
 def _hit_path_box(fam, k: int) -> tuple[np.ndarray, np.ndarray]:
