@@ -634,7 +634,8 @@
     $('robot-pose').textContent = `(${fmt(r.x)}, ${fmt(r.y)}) at ${fmt(wrapDeg(deg(r.th)), 1)}°`;
     const rd = $('robot-readings');
     if (S.sim) {
-      rd.textContent = S.sim.readings.map((v, k) => `d${k + 1} ${fmt(v, 4)}`).join(' · ');
+      rd.textContent = S.sim.readings.map((v) => fmt(v, 4)).join(' · ') + ' m';
+      rd.title = S.sim.readings.map((v, k) => `d${k + 1} = ${v}`).join('\n');
       rd.dataset.values = JSON.stringify(S.sim.readings);
     } else {
       rd.textContent = S.robotError || '–';
