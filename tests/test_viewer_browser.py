@@ -317,7 +317,7 @@ def test_slider_moves_the_loci(page, server):
     assert [l["d"] for l in after] != [l["d"] for l in before]
     result = assert_matches_api(page, server)
     assert result["body"]["d1"] == d1_after
-    assert "readings differ" in page.find_element("id", "robot-check").text
+    assert page.find_element("id", "robot-check").text == "no: readings changed"
     # Typing a number works too.
     num = page.find_element("id", "d2-num")
     s0 = seq(page)
@@ -496,10 +496,23 @@ def test_local_two_wall_view(page, server):
     assert page.execute_script("return window.rangeloc.state.local") == api(server, "/api/local", body2).json()
     d_after = page.execute_script("return document.querySelector('#local-layer path.ellipse').getAttribute('d')")
     assert d_after != d_before
-    # Back to the map: loci again.
+    # The readings drive the local view too.
+    s0 = seq(page)
+    num = page.find_element("id", "d1-num")
+    num.clear()
+    num.send_keys("0.9")
+    wait_idle(page, after_seq=s0)
+    wait_idle(page)
+    body3 = page.execute_script("return window.rangeloc.localBody()")
+    assert body3["d1"] == 0.9
+    assert page.execute_script("return window.rangeloc.state.local") == api(server, "/api/local", body3).json()
+    # Back to the map: the loci for the new reading.
+    s0 = seq(page)
     page.find_element("id", "tab-map").click()
+    wait_idle(page, after_seq=s0)
     assert page.execute_script("return document.body.dataset.view") == "map"
     assert page.find_element("id", "robot-box").is_displayed()
+    assert assert_matches_api(page, server)["body"]["d1"] == 0.9
     assert console_problems(page) == []
     assert_only_local_requests(page, server)
 

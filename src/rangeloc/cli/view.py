@@ -50,7 +50,10 @@ def run(args: argparse.Namespace) -> int:
             f"--host {args.host} is reachable from other machines; add --allow-remote to serve there anyway"
         )
     workspace = Workspace.load(args.map)
-    app = create_app(workspace, map_path=args.map, allowed_hosts=LOOPBACK_HOSTS if loopback else None)
+    # On loopback, only requests naming a loopback host are served (DNS rebinding); the
+    # bound name itself is added so that e.g. --host 127.0.0.2 still works.
+    allowed = (*LOOPBACK_HOSTS, args.host.strip("[]")) if loopback else None
+    app = create_app(workspace, map_path=args.map, allowed_hosts=allowed)
     try:
         server = ViewerServer(app, args.host, args.port)
     except OSError as exc:

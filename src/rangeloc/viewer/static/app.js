@@ -326,13 +326,15 @@
       // The user now sets the readings: the robot keeps its pose but stops driving them.
       $('follow').checked = false;
     }
+    // The map's queries wait while the local view is shown (setMode refreshes them).
+    if (S.mode === 'local') { localRun(); return; }
     if (/^d\d$/.test(name)) { queryRun(); updateRobotCheck(); return; }
     onRigChange();
   }
 
-  function onRigChange() {
-    if (S.mode === 'local') localRun();
-    if ($('follow').checked) simRun(); else { queryRun(); simRun(); }
+  function onRigChange(now) {
+    if (S.mode === 'local') { localRun(now); return; }
+    if ($('follow').checked) simRun(now); else { queryRun(now); simRun(now); }
   }
 
   function rigFields() {
@@ -500,12 +502,18 @@
 
   const ptText = (p) => `(${fmt(p[0])}, ${fmt(p[1])})`;
 
+  /** "lo° → hi° (+span°)" with both ends in [0°, 360°): the solver's hi may pass 2π. */
+  function thetaRange([lo, hi], digits) {
+    const a = deg(lo), b = deg(hi);
+    return `${fmt(a, digits)}° → ${fmt(b % 360, digits)}° (+${fmt(b - a, digits)}°)`;
+  }
+
   function locusInfo(L, index, param) {
     const pose = locusPose(L, param);
     const beams = S.result.query.beams;
     const w = witnessAt(beams, pose[0], pose[1], pose[2]);
     const rows = [['locus', `#${index} · ${L.kind}`, 'kind'], ['edges', L.edges.join(', ')]];
-    if (L.kind === 'arc') rows.push(['θ range', `${fmt(deg(L.theta[0]), 2)}° … ${fmt(deg(L.theta[1]), 2)}°`]);
+    if (L.kind === 'arc') rows.push(['θ range', thetaRange(L.theta, 2)]);
     else rows.push(['θ', `${fmt(deg(L.theta), 2)}°`]);
     if (L.kind === 'segment') rows.push(['from', ptText(L.start)], ['to', ptText(L.end)]);
     rows.push(['pose', `${ptText(pose)} at ${fmt(deg(pose[2]), 2)}°`]);
@@ -562,7 +570,7 @@
     }
     showLocus(index, param, false);
     const pose = locusPose(L, param);
-    const range = L.kind === 'arc' ? `θ ∈ [${fmt(deg(L.theta[0]), 1)}°, ${fmt(deg(L.theta[1]), 1)}°]` : `θ = ${fmt(deg(L.theta), 1)}°`;
+    const range = L.kind === 'arc' ? `θ ${thetaRange(L.theta, 1)}` : `θ = ${fmt(deg(L.theta), 1)}°`;
     showTip(ev.clientX, ev.clientY, [`${L.kind} #${index} · edges ${L.edges.join(', ')}`, range,
       `pose ${ptText(pose)}, ${fmt(deg(pose[2]), 1)}°`]);
   }
@@ -649,7 +657,7 @@
     const r = S.robot, tolP = 1e-6 * S.map.scale + 1e-9, th = wrap2pi(r.th);
     const same = S.sim.readings.length === S.result.query.beams.length &&
       S.sim.readings.every((v, k) => Math.abs(v - S.result.query.beams[k].reading) <= 1e-9 * S.map.scale);
-    if (!same) return { match: false, why: 'readings differ from the robot’s' };
+    if (!same) return { match: false, why: 'readings changed' };
     for (let i = 0; i < S.result.loci.length; i++) {
       const L = S.result.loci[i];
       let pose = null;
@@ -679,7 +687,7 @@
       out.className = 'ok';
       out.dataset.index = res.index;
     } else {
-      out.textContent = res.why;
+      out.textContent = `no: ${res.why}`;
       out.className = 'bad';
       delete out.dataset.index;
     }
@@ -806,10 +814,10 @@
     hideTip();
     if (S.selected && S.selected.source === 'local') S.selected = null;
     clearWitness(); showInfo(null);
+    S.error = null;
     if (mode === 'local') { S.localFitted = false; localRun(true); } else {
       fit();
-      if (S.selected) showLocus(S.selected.index, S.selected.param, true);
-      showTiming();
+      onRigChange(true); // readings or the rig may have changed in the local view
     }
   }
 
