@@ -173,7 +173,7 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
     i, j = _candidate_pairs(ws, D)
     stats["pairs"] = int(len(i))
     cross = trig.cross2(ws.normals[i], ws.normals[j])
-    par = np.abs(cross) < tol.PARALLEL_SIN
+    par = np.abs(cross) < tol.PARALLEL_SIN + ws.direction_error[i] + ws.direction_error[j]
     arc_parts, seg_parts = [], []
     for lo in range(0, len(i), CHUNK):
         sl = slice(lo, lo + CHUNK)
@@ -242,10 +242,10 @@ def _arc_stage1(ws, i, j, g, phi, k1, k2):
 
 def _segment_stage1(ws, i, j, g, phi, k1, k2):
     ni, nj = ws.normals[i], ws.normals[j]
-    sigma = np.sign(np.einsum("ij,ij->i", ni, nj))
     g1, g2 = g[k1], g[k2]
     w = g2 - g1
-    coef = np.column_stack([ni @ w, ni @ perp(w), ws.offsets[i] - sigma * ws.offsets[j]])
+    # Line j measured with edge i's normal (they agree within rounding): n_i . x = n_i . m_j.
+    coef = np.column_stack([ni @ w, ni @ perp(w), ws.offsets[i] - np.einsum("ij,ij->i", ni, ws.midpoints[j])])
     roots = trig.linear_roots(coef)
     # A tangent root comes back twice: keep one copy.
     dup = np.abs(np.angle(np.exp(1j * (roots[:, 0] - roots[:, 1])))) < 1e-12
@@ -260,8 +260,10 @@ def _segment_stage1(ws, i, j, g, phi, k1, k2):
 
     Rg1, Rg2 = rot(g1), rot(g2)
     rho = ws.offsets[i] - np.einsum("ij,ij->i", ni, Rg1)
-    p0 = rho[:, None] * ni
     tau = ws.directions[i]
+    # Origin of the slide parameter next to edge i (not at the foot of the world origin, which
+    # for a map far from (0, 0) would make s large and its rounding coarse).
+    p0 = rho[:, None] * ni + np.einsum("ij,ij->i", tau, ws.a[i])[:, None] * tau
     q1 = np.einsum("ij,ij->i", tau, p0 + Rg1 - ws.a[i])
     lo1, hi1 = -q1, ws.lengths[i] - q1
     kappa = np.einsum("ij,ij->i", ws.directions[j], tau)
@@ -490,7 +492,9 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
             margin = 1e-9 * max(ws.scale, 1.0)
             boxes = shapely.box(mn[:, 0] - margin, mn[:, 1] - margin, mx[:, 0] + margin, mx[:, 1] + margin)
             pc, e = ws.edge_tree.query(boxes)
-            roots, ident = cont.line_crossings(pc, k, ws.normals[e], ws.offsets[e])
+            # Walls known only to their rounding: beam k's wall against the base walls' directions.
+            slack = ws.direction_error[e] + ws.direction_error[cont.edges[pc, base[0]]] + ws.direction_error[cont.edges[pc, base[1]]]
+            roots, ident = cont.line_crossings(pc, k, ws.normals[e], ws.offsets[e], slack)
             r_rows, r_col = np.nonzero(np.isfinite(roots) & ~ident[:, None])
             if len(r_rows):
                 prow = pc[r_rows]
@@ -517,8 +521,9 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
         P = np.concatenate(poses)
         E = np.concatenate(pose_edges)
         ok, hit_edges = _verify_poses(ws, query, P)
-        P, E, hit_edges = P[ok], E[ok], hit_edges[ok]
-        E = np.where(E >= 0, E, hit_edges)
+        # A candidate comes from the *line* of an edge; the wall actually hit (by ray casting)
+        # may be a collinear neighbour, which is the one to report.
+        P, E = P[ok], hit_edges[ok]
         points = [
             IsolatedPose(tuple(int(v) for v in ed), float(p[2]), p[:2].copy(), query)
             for p, ed in _dedupe_poses(P, E, ws.scale)
@@ -563,7 +568,11 @@ def _verify_poses(ws: Workspace, query: Query, poses: np.ndarray) -> tuple[np.nd
             head = np.concatenate([[True], pi_s[1:] != pi_s[:-1]])
             dist[pi_s[head]] = t_s[head]
             first[pi_s[head]] = e_s[head]
-        ok &= np.abs(dist - d[k]) <= tol.READING_REL * d[k]
+        # Rounding of far-away coordinates moves the hit by ulps / sin(incidence) along the ray.
+        safe = np.maximum(first, 0)
+        sin_inc = np.abs(trig.cross2(dirs, ws.directions[safe]))
+        floor = tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o).max(axis=1) / np.maximum(sin_inc, 1e-6)
+        ok &= np.abs(dist - d[k]) <= tol.READING_REL * d[k] + floor
         edges[:, k] = first
     return ok, edges
 

@@ -22,9 +22,13 @@ Principles
 from __future__ import annotations
 
 #: Two edge normals whose cross product (sine of the angle between the
-#: supporting lines) is below this are treated as parallel: the locus is then a
-#: set of straight segments instead of an ellipse.
+#: supporting lines) is below this, plus both edges' direction uncertainty
+#: (``DIRECTION_ULPS`` ulps of their coordinates over their length: a 0.3 m
+#: edge at 1e4 m from the origin has a direction known only to ~1e-11), are
+#: treated as parallel: the locus is then a set of straight segments instead
+#: of an ellipse (whose centre would sit absurdly far away).
 PARALLEL_SIN = 1e-12
+DIRECTION_ULPS = 64
 
 #: A complex root z of the half-angle polynomial is accepted as a real angle
 #: when | |z| - 1 | is below this; it is then polished on the real form.
@@ -46,7 +50,9 @@ MIN_PIECE = 1e-13
 RAY_PARAM = 1e-10
 
 #: A reading is reproduced by a pose when the ray-cast distance equals it
-#: within this relative tolerance (used when *verifying* isolated poses).
+#: within this relative tolerance, plus ``DIRECTION_ULPS`` ulps of the
+#: coordinates divided by the sine of the ray's incidence on its wall (used
+#: when *verifying* isolated poses).
 READING_REL = 1e-7
 
 #: A trigonometric equation whose coefficients are all below this (relative

@@ -154,15 +154,24 @@ class ArcFamily:
         val = trig.eval_linear(coef.reshape(-1, 3), np.repeat(mid, 3, axis=0)).reshape(len(e), 3, -1)
         return runs(bp, np.all(val >= 0, axis=1))
 
-    def line_crossings(self, rows, k: int, n: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def line_crossings(
+        self, rows, k: int, n: np.ndarray, c: np.ndarray, slack: np.ndarray | float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Parameters in the piece where H_k lies on the line n.x = c; and rows where that holds throughout.
 
-        Returns (roots (rows, 2) NaN-padded, identically (rows,) bool).
+        ``slack`` (radians) is the uncertainty of the walls' directions (see
+        ``Workspace.direction_error``): within it, a condition counts as
+        holding identically.  Returns (roots (rows, 2) NaN-padded, identically (rows,) bool).
         """
         H = self.hit_form(rows, k)
         coef = _line_value(H, n, c)
-        scale = np.abs(c) + np.abs(H).reshape(len(rows), -1).max(axis=1) + 1.0
-        ident = trig.is_identically_zero(coef, scale)
+        # Identically zero: the varying part vanishes relative to the ellipse's size, the constant
+        # part relative to that plus the rounding of the coordinates it was computed from.
+        size = np.abs(H[:, 1:]).reshape(len(rows), -1).max(axis=1)
+        ulps = tol.DIRECTION_ULPS * np.finfo(float).eps * (np.abs(H[:, 0]).max(axis=1) + np.abs(c))
+        ident = (np.abs(coef[:, :2]).max(axis=1) <= (tol.IDENTICALLY_ZERO + slack) * size) & (
+            np.abs(coef[:, 2]) <= (tol.IDENTICALLY_ZERO + slack) * size + ulps
+        )
         r = trig.linear_roots(coef)
         lo = self.lo[rows][:, None]
         r = lo + np.mod(r - lo, TWO_PI)
@@ -271,13 +280,20 @@ class SegmentFamily:
         idx = np.flatnonzero(ok)
         return IntervalSet(idx, lo[ok], hi[ok])
 
-    def line_crossings(self, rows, k: int, n: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def line_crossings(
+        self, rows, k: int, n: np.ndarray, c: np.ndarray, slack: np.ndarray | float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         H0 = self.hit0(rows, k)
         tau = self.tau[rows]
         nt = trig.dot2(n, tau)
         val = trig.dot2(n, H0) - c
-        scale = np.abs(c) + np.abs(H0).max(axis=1) + 1.0
-        ident = (np.abs(nt) <= 1e-10) & (np.abs(val) <= 1e-10 * scale)
+        # Identically zero: the hit slides along the line itself (relative to the piece's size,
+        # plus the rounding of the coordinates the value was computed from).
+        size = np.abs(self.g_body[k]).max() + (self.hi[rows] - self.lo[rows])
+        ulps = tol.DIRECTION_ULPS * np.finfo(float).eps * (np.abs(H0).max(axis=1) + np.abs(c))
+        ident = (np.abs(nt) <= tol.IDENTICALLY_ZERO + slack) & (
+            np.abs(val) <= (tol.IDENTICALLY_ZERO + slack) * size + ulps
+        )
         with np.errstate(divide="ignore", invalid="ignore"):
             r = -val / nt
         inside = np.isfinite(r) & (r >= self.lo[rows]) & (r <= self.hi[rows])

@@ -24,6 +24,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LinearRing, MultiPolygon, Polygon
 
+from . import tolerance as tol
 from .errors import MapError
 
 
@@ -147,6 +148,11 @@ class Workspace:
         self.directions: np.ndarray = (self.b - self.a) / self.lengths[:, None]
         #: Line offset: a point x is on edge k's line when normals[k] . x == offsets[k].
         self.offsets: np.ndarray = np.einsum("ij,ij->i", self.normals, self.a)
+        #: Midpoint of each edge.
+        self.midpoints: np.ndarray = 0.5 * (self.a + self.b)
+        #: Uncertainty (radians) of each edge's direction from rounding of its coordinates.
+        mag = np.maximum(np.abs(self.a).max(axis=1), np.abs(self.b).max(axis=1))
+        self.direction_error: np.ndarray = tol.DIRECTION_ULPS * np.finfo(float).eps * mag / self.lengths
 
     def _validate(self) -> None:
         polys = []
