@@ -296,7 +296,11 @@ def test_geojson_endpoint_or_client_side(client, square1):
         assert_json_error(r, 404)
         return
     assert r.status_code == 200
-    assert r.json()["type"] == "FeatureCollection"
+    from rangeloc.io.export import result_to_geojson
+
+    expected = result_to_geojson(locate(square1, Rig.rotating(math.pi / 2), [1.0, SQRT2]))
+    assert r.json() == json.loads(json.dumps(expected))
+    assert_json_error(post(client, "/api/geojson", {"d1": -1, "alpha": 90, "d2": 1}), 422)
 
 
 def test_page_and_static_files(client):

@@ -274,6 +274,20 @@ def robot_pose(driver) -> tuple[float, float, float]:
     )
 
 
+def check_geojson(gj: dict, result: dict) -> None:
+    """One feature per locus, arcs as LineStrings whose vertices lie on the locus's ellipse."""
+    assert gj["type"] == "FeatureCollection"
+    assert len(gj["features"]) == len(result["loci"])
+    for f, l in zip(gj["features"], result["loci"]):
+        assert f["geometry"]["type"] == ("Point" if l["kind"] == "point" else "LineString")
+        if l["kind"] == "arc":
+            coords = np.array(f["geometry"]["coordinates"])
+            assert len(coords) >= 2
+            A, B, C, D, E, F = l["conic"]
+            x, y = coords[:, 0], coords[:, 1]
+            assert np.max(np.abs(A * x * x + B * x * y + C * y * y + D * x + E * y + F)) < 1e-6
+
+
 # ---------------------------------------------------------------------- tests
 def test_page_loads_cleanly_and_draws_the_api_answer(page, server, ws):
     require_browser()
@@ -555,18 +569,12 @@ def test_exports(page, server):
     data = json.loads(export("json"))
     assert data["format"] == "rangeloc-loci/1" and data["loci"] == result["loci"]
 
-    gj = json.loads(export("geojson"))
-    assert gj["type"] == "FeatureCollection"
-    assert len(gj["features"]) == len(result["loci"])
-    for f, l in zip(gj["features"], result["loci"]):
-        assert f["geometry"]["type"] == ("Point" if l["kind"] == "point" else "LineString")
-        if l["kind"] == "arc":
-            coords = np.array(f["geometry"]["coordinates"])
-            assert len(coords) >= 2
-            # Every vertex lies on the locus's ellipse.
-            A, B, C, D, E, F = l["conic"]
-            x, y = coords[:, 0], coords[:, 1]
-            assert np.max(np.abs(A * x * x + B * x * y + C * y * y + D * x + E * y + F)) < 1e-6
+    # Through the server's exporter when it has one, and the page's own converter.
+    served = json.loads(export("geojson"))
+    own = page.execute_script("return window.rangeloc.exports.lociToGeoJSON(window.rangeloc.state.result)")
+    for gj in (served, own):
+        check_geojson(gj, result)
+    assert served["rangeloc"]["query"] == own["rangeloc"]["query"] == result["query"]
 
     svg_text = export("svg")
     root = ET.fromstring(svg_text.split("?>", 1)[1])
