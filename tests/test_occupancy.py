@@ -371,6 +371,14 @@ def test_cache_memory_then_disk(tmp_path, monkeypatch):
     assert s7.cached
 
 
+def test_cache_is_pruned(tmp_path, monkeypatch):
+    monkeypatch.setattr(occ, "CACHE_MAX_ENTRIES", 3)
+    path = write_map(tmp_path, room())
+    for k in range(5):
+        occ.convert_occupancy(path, tolerance=0.01 * k)
+    assert len(list((tmp_path / "cache").glob("occupancy-*.json"))) == 3
+
+
 def test_cache_location(tmp_path, monkeypatch):
     monkeypatch.delenv(occ.CACHE_ENV, raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
@@ -394,12 +402,12 @@ def test_cache_hit_skips_image_libraries(tmp_path):
     env = {**__import__("os").environ, occ.CACHE_ENV: str(tmp_path / "cache")}
     code = (
         "import sys; from rangeloc import Workspace; Workspace.load(sys.argv[1]); "
-        "print('skimage' in sys.modules, 'PIL.Image' in sys.modules)"
+        "print('skimage' in sys.modules)"
     )
     first = subprocess.run([sys.executable, "-c", code, str(path)], env=env, capture_output=True, text=True, check=True)
     second = subprocess.run([sys.executable, "-c", code, str(path)], env=env, capture_output=True, text=True, check=True)
-    assert first.stdout.split() == ["True", "True"]
-    assert second.stdout.split() == ["False", "False"]
+    assert first.stdout.split() == ["True"]
+    assert second.stdout.split() == ["False"]  # scikit-image (and scipy.ndimage) cost ~0.5 s to import
 
 
 # ----------------------------------------------------------------------

@@ -111,6 +111,8 @@ DEFAULT_MIN_AREA_CELLS = 4.0
 CACHE_FORMAT = 1
 #: Environment variable naming the on-disk cache directory (empty: no on-disk cache).
 CACHE_ENV = "RANGELOC_CACHE_DIR"
+#: Entries kept on disk; the least recently written beyond this are removed.
+CACHE_MAX_ENTRIES = 64
 
 Keep = Union[str, tuple[float, float]]
 
@@ -367,7 +369,7 @@ def classify(colour: np.ndarray, alpha: np.ndarray | None, meta: MapMetadata) ->
         v = 255.0 - v
     data = np.empty(v.shape, np.int8)
     if meta.mode == "raw":
-        value = np.rint(v)
+        value = np.floor(v)  # ROS 1 truncates the channel mean into the int8 cell
         known = value <= 100
         p = value / 100.0
         free = known & (p < free_t)
@@ -985,6 +987,9 @@ def _disk_put(key: str, geom, stats: ConversionStats) -> None:
         tmp = d / f".occupancy-{key}.{os.getpid()}.{threading.get_ident()}.tmp"
         tmp.write_text(json.dumps(entry), encoding="utf-8")
         os.replace(tmp, d / f"occupancy-{key}.json")  # atomic: concurrent readers see old or new
+        entries = sorted(d.glob("occupancy-*.json"), key=lambda f: f.stat().st_mtime)
+        for old in entries[: max(0, len(entries) - CACHE_MAX_ENTRIES)]:
+            old.unlink(missing_ok=True)
     except OSError:
         pass  # a read-only or full cache directory only costs the next call a conversion
 
