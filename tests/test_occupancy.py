@@ -196,6 +196,18 @@ def test_rotated_origin_corner_pixel(tmp_path):
     assert geom.area == pytest.approx(0.25 * (6 * 8 - 4 * 0.125))
 
 
+def test_metadata_of_a_shared_map():
+    meta = occ.read_map_yaml(ROS / "stata_basement.yaml")
+    assert meta.origin == (25.9, 48.5, 3.14) and meta.resolution == 0.0504
+    assert meta.image == ROS / "stata_basement.png" and meta.image.exists()
+    assert meta.mode == "trinary" and meta.negate is False
+    assert (meta.occupied_thresh, meta.free_thresh) == (0.65, 0.196)
+    T = meta.transform
+    np.testing.assert_allclose(T @ [0, 0, 1], [25.9, 48.5, 1])
+    with pytest.raises(MapError, match="free_thresh"):
+        occ.MapMetadata(image=Path("x.pgm"), resolution=0.1, origin=(0, 0, 0), free_thresh=0.9, source="m.yaml")
+
+
 def test_workspace_load_dispatches_yaml():
     ws = Workspace.load(ROS / "turtlebot3_world.yaml")
     assert ws.n_edges > 50 and ws.source.endswith("turtlebot3_world.yaml")
@@ -437,11 +449,13 @@ def test_cli_convert_formats(tmp_path, capsys):
     other = tmp_path / "scene.out"
     assert main(["convert", str(src), "-o", str(other), "--format", "fdml"]) == 0
     assert "scene_boundary" in json.loads(other.read_text())
-    # Any map format in: GeoJSON to the paper's text format.
+    # Any map format in: GeoJSON to the paper's text format (no grid, so no fidelity figures).
+    capsys.readouterr()
     back = tmp_path / "again.txt"
     assert main(["convert", str(out), "-o", str(back)]) == 0
     assert Workspace.load(back).n_edges == ws.n_edges
-    assert "IoU" not in capsys.readouterr().out.split("again.txt")[0].split("tb3.geojson\n")[-1]
+    printed = capsys.readouterr().out
+    assert "edges" in printed and "IoU" not in printed
 
 
 def test_cli_convert_keep_and_multipolygon(tmp_path, capsys):
@@ -523,6 +537,7 @@ MALFORMED = [
     ("truncated image", "TRUNCATED", "corrupt image"),
     ("no free cell", "BLACK", "no free cell"),
     ("image is a directory", "DIR", "is a directory"),
+    ("binary yaml", "BINARY", "not UTF-8"),
 ]
 
 
@@ -546,7 +561,10 @@ def test_malformed_maps_fail_cleanly(tmp_path, capsys, what, text, needle):
         (tmp_path / "d").mkdir()
         text = _yaml(image="d")
     path = tmp_path / "map.yaml"
-    path.write_text(text)
+    if text == "BINARY":
+        path.write_bytes(b"image: m.png\n\xff\xfe\x00garbage")
+    else:
+        path.write_text(text)
     assert main(["convert", str(path), "-o", str(tmp_path / "out.geojson")]) == 2
     captured = capsys.readouterr()
     err = captured.err.strip()

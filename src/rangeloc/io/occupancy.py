@@ -250,7 +250,7 @@ def parse_map_yaml(text: str, path: str | Path) -> MapMetadata:
         negate=data["negate"],
         occupied_thresh=data["occupied_thresh"],
         free_thresh=data["free_thresh"],
-        mode=data.get("mode", "trinary") if data.get("mode") is not None else "trinary",
+        mode="trinary" if data.get("mode") is None else data["mode"],
         source=src,
     )
 
@@ -258,7 +258,14 @@ def parse_map_yaml(text: str, path: str | Path) -> MapMetadata:
 def read_map_yaml(path: str | Path) -> MapMetadata:
     """Read and validate a map_server YAML file (see :func:`parse_map_yaml`)."""
     path = Path(path)
-    return parse_map_yaml(_read_bytes(path, str(path)).decode("utf-8", errors="replace"), path)
+    return parse_map_yaml(_yaml_text(_read_bytes(path, str(path)), str(path)), path)
+
+
+def _yaml_text(data: bytes, src: str) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise MapError(f"{src}: not a text YAML file (not UTF-8)") from None
 
 
 def _read_bytes(path: Path, src: str, what: str = "") -> bytes:
@@ -402,11 +409,7 @@ def read_occupancy(path: str | Path) -> OccupancyGrid:
 def _read_files(path: Path) -> tuple[MapMetadata, bytes, bytes]:
     src = str(path)
     yaml_bytes = _read_bytes(path, src)
-    try:
-        text = yaml_bytes.decode("utf-8")
-    except UnicodeDecodeError:
-        raise MapError(f"{src}: not a text YAML file (not UTF-8)") from None
-    meta = parse_map_yaml(text, path)
+    meta = parse_map_yaml(_yaml_text(yaml_bytes, src), path)
     image_bytes = _read_bytes(meta.image, src, "image: ")
     return meta, yaml_bytes, image_bytes
 
