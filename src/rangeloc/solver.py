@@ -28,7 +28,10 @@ more beams: see :func:`locate` and ``_isolate``.
 from __future__ import annotations
 
 import math
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Sequence
 
 import numpy as np
@@ -36,10 +39,9 @@ import shapely
 
 from . import tolerance as tol
 from .errors import InputError
-from .hazmat import trig
-from .hazmat.intervals import IntervalSet, breakpoints, merge_adjacent, midpoints, runs, subtract_union, wrap_circle
-from .hazmat.raycast import first_hits, segments_block
-from .hazmat.segments import segment_distance, segment_max_distance
+from .hazmat import kernels, trig
+from .hazmat.intervals import IntervalSet, merge_adjacent
+from .hazmat.raycast import first_hits
 from .loci import EllipticArc, IsolatedPose, LociList, Locus, Query, Result, Segment
 from .rig import Rig
 from .traits import ArcFamily, SegmentFamily, pair_ellipse, perp
@@ -47,8 +49,30 @@ from .workspace import Workspace
 
 TWO_PI = 2.0 * math.pi
 
-#: Rows processed at once in the vectorised stages (bounds peak memory).
-CHUNK = 65536
+#: Threads that run the compiled kernels on chunks of rows (the kernels release the GIL).
+THREADS = max(1, min(2, os.cpu_count() or 1))
+
+#: Rows per kernel chunk, at least; work is split into several chunks per
+#: thread so that uneven rows still balance.
+MIN_CHUNK = 1024
+CHUNKS_PER_THREAD = 4
+
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def _in_chunks(n: int, fn: Callable[[int, int], object]) -> list[tuple[int, object]]:
+    """``fn(lo, hi)`` over consecutive chunks of range(n), on the kernel threads: [(lo, result), ...] in order."""
+    global _pool
+    k = max(1, min(THREADS * CHUNKS_PER_THREAD, n // MIN_CHUNK))
+    if THREADS == 1 or k == 1:
+        return [(0, fn(0, n))]
+    bounds = np.linspace(0, n, k + 1).astype(np.int64)
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(THREADS, thread_name_prefix="rangeloc-kernel")
+    futures = [(int(lo), _pool.submit(fn, int(lo), int(hi))) for lo, hi in zip(bounds[:-1], bounds[1:])]
+    return [(lo, f.result()) for lo, f in futures]
 
 
 def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
@@ -175,13 +199,10 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
     cross = trig.cross2(ws.normals[i], ws.normals[j])
     par = np.abs(cross) < tol.PARALLEL_SIN + ws.direction_error[i] + ws.direction_error[j]
     arc_parts, seg_parts = [], []
-    for lo in range(0, len(i), CHUNK):
-        sl = slice(lo, lo + CHUNK)
-        ii, jj, pp = i[sl], j[sl], par[sl]
-        if (~pp).any():
-            arc_parts.append(_arc_stage1(ws, ii[~pp], jj[~pp], g, phi, k1, k2))
-        if pp.any():
-            seg_parts.append(_segment_stage1(ws, ii[pp], jj[pp], g, phi, k1, k2))
+    if (~par).any():
+        arc_parts.append(_arc_stage1(ws, i[~par], j[~par], g, phi, k1, k2))
+    if par.any():
+        seg_parts.append(_segment_stage1(ws, i[par], j[par], g, phi, k1, k2))
     arcs = _concat_arcs(arc_parts, s, g, phi, base)
     segs = _concat_segments(seg_parts, s, g, phi, base)
     stats["arc_pieces"] = len(arcs)
@@ -190,54 +211,29 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
 
 
 def _candidate_pairs(ws: Workspace, D: float) -> tuple[np.ndarray, np.ndarray]:
-    """Ordered edge pairs (i, j) with min distance <= D <= max distance."""
-    a, b = ws.a, ws.b
-    lo = np.minimum(a, b) - D
-    hi = np.maximum(a, b) + D
-    boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
-    i, j = ws.edge_tree.query(boxes)
+    """Ordered edge pairs (i, j) with min distance <= D <= max distance, sorted by (i, j)."""
+    grid = kernels.edge_grid(ws)
     slack = 1e-9 * max(D, 1.0)
-    ok = segment_max_distance(a[i], b[i], a[j], b[j]) >= D - slack
-    i, j = i[ok], j[ok]
-    ok = segment_distance(a[i], b[i], a[j], b[j]) <= D + slack
-    return i[ok].astype(np.int64), j[ok].astype(np.int64)
+    parts = _in_chunks(len(ws.a), lambda lo, hi: kernels.candidate_pairs(ws.a, ws.b, float(D), slack, *grid.args, lo, hi))
+    return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])
 
 
 def _arc_stage1(ws, i, j, g, phi, k1, k2):
-    g1, g2 = g[k1], g[k2]
-    center, u, v = pair_ellipse(ws.normals[i], ws.offsets[i], ws.normals[j], ws.offsets[j], g1, g2)
-    P = np.stack([center, u, v], axis=1)
-    conds = []
-    for edge, gk, phik in ((i, g1, phi[k1]), (j, g2, phi[k2])):
-        H = P.copy()
-        H[:, 1] += gk
-        H[:, 2] += perp(gk)
-        t = trig.dot_form(H, ws.directions[edge])
-        t[:, 2] -= np.einsum("ij,ij->i", ws.directions[edge], ws.a[edge])
-        conds.append(t)  # position along the edge >= 0
-        upper = -t
-        upper[:, 2] += ws.lengths[edge]
-        conds.append(upper)  # ... <= length
-        n = ws.normals[edge]
-        e = np.array([math.cos(phik), math.sin(phik)])
-        # The ray must travel against the free-side normal: -n . e(theta + phi) > 0.
-        conds.append(np.column_stack([-(n @ e), -(n @ perp(e)), np.zeros(len(edge))]))
-    coef = np.stack(conds, axis=1)  # (n, 6, 3)
-    n_rows = len(i)
-    roots = trig.linear_roots(coef.reshape(-1, 3)).reshape(n_rows, -1)
-    lo = np.zeros(n_rows)
-    hi = np.full(n_rows, TWO_PI)
-    bp = breakpoints(lo, hi, roots)
-    mid = midpoints(bp)
-    val = (
-        coef[:, None, :, 0] * np.cos(mid)[:, :, None]
-        + coef[:, None, :, 1] * np.sin(mid)[:, :, None]
-        + coef[:, None, :, 2]
-    )
-    keep = np.all(val >= 0, axis=2)
-    sets = wrap_circle(runs(bp, keep))
-    r = sets.group
-    return dict(i=i[r], j=j[r], center=center[r], u=u[r], v=v[r], lo=sets.lo, hi=sets.hi)
+    """Ellipses of non-parallel pairs, trimmed by the six on-edge and facing conditions."""
+    g1 = np.ascontiguousarray(g[k1], dtype=float)
+    g2 = np.ascontiguousarray(g[k2], dtype=float)
+
+    def run(lo, hi):
+        return kernels.arc_stage1(
+            i[lo:hi], j[lo:hi], ws.normals, ws.offsets, ws.directions, ws.a, ws.lengths, g1, g2, float(phi[k1]), float(phi[k2]), kernels.TOL
+        )
+
+    parts = _in_chunks(len(i), run)
+    r = np.concatenate([p[0] + start for start, p in parts])
+    lo = np.concatenate([p[1] for _, p in parts])
+    hi = np.concatenate([p[2] for _, p in parts])
+    geo = np.concatenate([p[3] for _, p in parts])
+    return dict(i=i[r], j=j[r], center=geo[:, 0:2], u=geo[:, 2:4], v=geo[:, 4:6], lo=lo, hi=hi)
 
 
 def _segment_stage1(ws, i, j, g, phi, k1, k2):
@@ -335,102 +331,39 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
        whose exactly computed blocked interval covers the piece, is dead;
     3. the other pieces get the exact blocked intervals of all their
        status-changing edges, and keep what no edge blocks.
+
+    One piece at a time, start to finish, in :func:`rangeloc.hazmat.kernels.trim_blocked`.
     """
     sub, parent = fam.split(MAX_SPAN)
     m = len(sub)
-    rows_all = np.arange(m)
-    alive = np.ones(m, dtype=bool)
-    n_candidates = n_event_rows = 0
-    dynamic_rows = []
-    for k in beams:
-        pc, ed, dynamic = _candidate_blockers(ws, sub, np.flatnonzero(alive), k)
-        n_candidates += len(pc)
-        mid = 0.5 * (sub.lo[pc] + sub.hi[pc])
-        O, H = sub.points(pc, k, mid[:, None])
-        blocked_mid = segments_block(O[:, 0], H[:, 0], ws.a[ed], ws.b[ed])
-        alive[pc[blocked_mid & ~dynamic]] = False
-        # One blocker per piece that blocks at mid-piece: does it block the whole piece?
-        cand = np.flatnonzero(blocked_mid & dynamic & alive[pc])
-        if len(cand):
-            _, first = np.unique(pc[cand], return_index=True)
-            cand = cand[first]
-            runs_ = _blocked_runs(ws, sub, k, pc[cand], ed[cand])
-            n_event_rows += len(cand)
-            span = sub.hi[runs_.group] - sub.lo[runs_.group]
-            covers = (runs_.lo <= sub.lo[runs_.group] + 1e-12 * span) & (runs_.hi >= sub.hi[runs_.group] - 1e-12 * span)
-            alive[runs_.group[covers]] = False
-        keep = dynamic & alive[pc]
-        dynamic_rows.append((pc[keep], ed[keep], k))
-    blocked_parts = [IntervalSet(rows_all[~alive], sub.lo[~alive], sub.hi[~alive])]
-    for pc_all, ed_all, k in dynamic_rows:
-        keep = alive[pc_all]
-        pc_all, ed_all = pc_all[keep], ed_all[keep]
-        n_event_rows += len(pc_all)
-        for lo in range(0, len(pc_all), CHUNK):
-            blocked_parts.append(_blocked_runs(ws, sub, k, pc_all[lo : lo + CHUNK], ed_all[lo : lo + CHUNK]))
+    if fam.periodic:
+        geo = np.column_stack([sub.center, sub.u, sub.v]) if m else np.zeros((0, 6))
+    else:
+        geo = np.column_stack([sub.p0, sub.tau, sub.theta, np.zeros(m)]) if m else np.zeros((0, 6))
+    geo = np.ascontiguousarray(geo, dtype=float)
+    lo_all = np.ascontiguousarray(sub.lo, dtype=float)
+    hi_all = np.ascontiguousarray(sub.hi, dtype=float)
+    s_body = np.ascontiguousarray(sub.s_body, dtype=float)
+    g_body = np.ascontiguousarray(sub.g_body, dtype=float)
+    angles = np.ascontiguousarray(sub.angles, dtype=float)
+    beam_arr = np.asarray(beams, dtype=np.int64)
+    grid = kernels.edge_grid(ws)
+    margin = tol.BOX_MARGIN * max(ws.scale, 1.0)
+
+    def run(lo, hi):
+        return kernels.trim_blocked(
+            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], s_body, g_body, angles, beam_arr,
+            ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL,
+        )
+
+    parts = _in_chunks(m, run)
+    row = np.concatenate([p[0] + start for start, p in parts])
+    lo = np.concatenate([p[1] for _, p in parts])
+    hi = np.concatenate([p[2] for _, p in parts])
     stats[f"{label}_subpieces"] = stats.get(f"{label}_subpieces", 0) + m
-    stats[f"{label}_candidate_rows"] = stats.get(f"{label}_candidate_rows", 0) + n_candidates
-    stats[f"{label}_event_rows"] = stats.get(f"{label}_event_rows", 0) + n_event_rows
-    blocked = IntervalSet(
-        np.concatenate([b.group for b in blocked_parts]),
-        np.concatenate([b.lo for b in blocked_parts]),
-        np.concatenate([b.hi for b in blocked_parts]),
-    )
-    kept = subtract_union(rows_all, sub.lo, sub.hi, blocked)
-    return merge_adjacent(IntervalSet(parent[kept.group], kept.lo, kept.hi))
-
-
-def _candidate_blockers(ws: Workspace, sub, rows: np.ndarray, k: int):
-    """Edges that may block beam k on pieces ``rows``: (piece, edge, may_change_status)."""
-    margin = 1e-9 * max(ws.scale, 1.0)
-    e = sub.mid_direction(rows, k)
-    nrm = perp(e)
-    u0, u1 = sub.projected_extent(rows, k, e)
-    v0, v1 = sub.projected_extent(rows, k, nrm)
-    u0, u1, v0, v1 = u0 - margin, u1 + margin, v0 - margin, v1 + margin
-    cx = np.stack([u * e[:, 0] + v * nrm[:, 0] for u in (u0, u1) for v in (v0, v1)], axis=1)
-    cy = np.stack([u * e[:, 1] + v * nrm[:, 1] for u in (u0, u1) for v in (v0, v1)], axis=1)
-    boxes = shapely.box(cx.min(1), cy.min(1), cx.max(1), cy.max(1))
-    local, ed = ws.edge_tree.query(boxes)
-    A, B = ws.a[ed], ws.b[ed]
-    ek, nk = e[local], nrm[local]
-    ua, va = np.einsum("ij,ij->i", A, ek), np.einsum("ij,ij->i", A, nk)
-    ub, vb = np.einsum("ij,ij->i", B, ek), np.einsum("ij,ij->i", B, nk)
-    U0, U1, V0, V1 = u0[local], u1[local], v0[local], v1[local]
-    # Separating axes of a segment and a box: the box axes, then the segment's normal.
-    meets = (np.maximum(ua, ub) >= U0) & (np.minimum(ua, ub) <= U1)
-    meets &= (np.maximum(va, vb) >= V0) & (np.minimum(va, vb) <= V1)
-    ns = perp(B - A)
-    pa, pb = np.einsum("ij,ij->i", ns, ek), np.einsum("ij,ij->i", ns, nk)
-    lo_c = np.minimum(U0 * pa, U1 * pa) + np.minimum(V0 * pb, V1 * pb)
-    hi_c = np.maximum(U0 * pa, U1 * pa) + np.maximum(V0 * pb, V1 * pb)
-    line = np.einsum("ij,ij->i", ns, A)
-    slack = margin * np.hypot(ns[:, 0], ns[:, 1])
-    meets &= (line >= lo_c - slack) & (line <= hi_c + slack)
-    local, ed, A, B = local[meets], ed[meets], A[meets], B[meets]
-    ua, va, ub, vb = ua[meets], va[meets], ub[meets], vb[meets]
-    U0, U1, V0, V1 = U0[meets], U1[meets], V0[meets], V1[meets]
-    a_in = (ua >= U0) & (ua <= U1) & (va >= V0) & (va <= V1)
-    b_in = (ub >= U0) & (ub <= U1) & (vb >= V0) & (vb <= V1)
-    (o_lo, o_hi), (h_lo, h_hi) = sub.path_boxes(rows, k)
-    s_lo, s_hi = np.minimum(A, B) - margin, np.maximum(A, B) + margin
-    touch_o = np.all((s_hi >= o_lo[local]) & (s_lo <= o_hi[local]), axis=1)
-    touch_h = np.all((s_hi >= h_lo[local]) & (s_lo <= h_hi[local]), axis=1)
-    return rows[local], ed, a_in | b_in | touch_o | touch_h
-
-
-def _blocked_runs(ws: Workspace, sub, k: int, pc: np.ndarray, ed: np.ndarray) -> IntervalSet:
-    """Exact intervals of pieces ``pc`` where edge ``ed`` blocks beam k (grouped by piece)."""
-    ev = sub.events(pc, k, ws.a[ed], ws.b[ed], ws.normals[ed], ws.offsets[ed])
-    bp = breakpoints(sub.lo[pc], sub.hi[pc], ev)
-    # Test only the pieces of positive length (most break points are padding).
-    real = (bp[:, 1:] - bp[:, :-1]) > tol.MIN_PIECE
-    r_idx, c_idx = np.nonzero(real)
-    mid = 0.5 * (bp[r_idx, c_idx] + bp[r_idx, c_idx + 1])
-    O, H = sub.points(pc[r_idx], k, mid[:, None])
-    blocked = np.zeros(real.shape, dtype=bool)
-    blocked[r_idx, c_idx] = segments_block(O[:, 0], H[:, 0], ws.a[ed[r_idx]], ws.b[ed[r_idx]])
-    return runs(bp, blocked, rows=pc)
+    stats[f"{label}_candidate_rows"] = stats.get(f"{label}_candidate_rows", 0) + sum(int(p[3]) for _, p in parts)
+    stats[f"{label}_event_rows"] = stats.get(f"{label}_event_rows", 0) + sum(int(p[4]) for _, p in parts)
+    return merge_adjacent(IntervalSet(parent[row], lo, hi))
 
 
 def _arc_loci(fam: ArcFamily, kept: IntervalSet, query: Query) -> tuple[int, Callable[[int], Locus]]:

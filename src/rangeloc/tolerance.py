@@ -49,6 +49,30 @@ MIN_PIECE = 1e-13
 #: ray touching a vertex stops there).
 RAY_PARAM = 1e-10
 
+#: A degree-1 equation ``a cos + b sin + c = 0`` with |c| / hypot(a, b) up to
+#: 1 + TANGENT_RATIO is a rounding-level tangency: it gets a double root.
+TANGENT_RATIO = 1e-12
+
+#: A blocker is collinear with a ray (and blocks it when it overlaps the ray's
+#: interior) when both the sine of their angle and the blocker's distance from
+#: the ray's line are below this, relative to the lengths involved.
+COLLINEAR = 1e-12
+
+#: Relative size of double-precision rounding noise.  A trigonometric
+#: polynomial whose value is within 2 * ROUNDING * (sum of |coefficients|) of
+#: zero is at a root (nothing more to gain); Newton iteration stops at steps
+#: below ROUNDING * (1 + |theta|).
+ROUNDING = 4e-16
+
+#: A piece is dead when a single blocker's exactly computed blocked run covers
+#: it up to this fraction of its length at either end.
+COVER_REL = 1e-12
+
+#: Candidate boxes (the region a piece's rays sweep, the paths of their end
+#: points) are grown by this, relative to the workspace scale, so that
+#: rounding never drops a candidate edge.
+BOX_MARGIN = 1e-9
+
 #: A reading is reproduced by a pose when the ray-cast distance equals it
 #: within this relative tolerance, plus ``DIRECTION_ULPS`` ulps of the
 #: coordinates divided by the sine of the ray's incidence on its wall (used

@@ -1,0 +1,1111 @@
+"""Compiled kernels (numba) for the solver's row-by-row stages.
+
+The solver's hot stages work on many small independent rows (an edge pair, a
+candidate piece and a possible blocker): a handful of roots, at most a dozen
+break points, one predicate per piece.  Vectorised numpy pays a full pass over
+all rows for every one of those little steps; the kernels below do each row
+start to finish in compiled code instead:
+
+* :func:`build_grid` / the grid queries -- a uniform grid over the edges'
+  bounding boxes, replacing STR-tree queries (candidate sets are the same:
+  every edge whose bounding box meets a query box, or every edge that passes
+  the exact oriented-box test).
+* :func:`candidate_pairs` -- ordered edge pairs whose distance range contains
+  D (step 1 of the algorithm in :mod:`rangeloc.solver`).
+* :func:`arc_stage1` -- the six degree-1 on-edge and facing conditions of
+  every non-parallel pair, their roots, midpoint decisions, runs and the
+  circle wrap (step 3).
+* :func:`trim_blocked` -- the blocking stage (step 4) for one candidate piece
+  at a time: oriented-box candidates, the mid-piece test, the constant-status
+  and covering shortcuts, the exact blocked intervals of every
+  status-changing edge and their union subtracted from the piece.
+
+Numerical contract (the same as the numpy code these kernels replaced, which
+lives on in ``tests/kernel_reference.py`` as an independent cross-check):
+interval end points are roots -- degree-1 roots in closed form, degree-2
+roots by the proven isolation of :func:`isolate_quadratic` (Lipschitz
+exclusion, monotonicity, safeguarded Newton) -- and the status of every piece
+between consecutive break points is decided by the exact predicate at its
+midpoint.  All tolerances come from :mod:`rangeloc.tolerance`; they reach the
+kernels as an argument (:data:`TOL`), because numba freezes module globals
+into its on-disk cache.
+
+Kernels release the GIL (``nogil``), so the solver runs chunks of rows on
+several threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .. import tolerance as tol
+
+TWO_PI = 2.0 * math.pi
+PI = math.pi
+
+_JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+# Positions in the tolerance vector.
+_MIN_PIECE, _RAY_PARAM, _TANGENT, _COLLINEAR, _ROUNDING, _COVER = 0, 1, 2, 3, 4, 5
+
+#: The tolerances the kernels use, in the order of the ``_*`` positions above.
+TOL = np.array(
+    [tol.MIN_PIECE, tol.RAY_PARAM, tol.TANGENT_RATIO, tol.COLLINEAR, tol.ROUNDING, tol.COVER_REL], dtype=np.float64
+)
+
+#: Depth limit of the root isolation's interval halving.
+MAX_DEPTH = 60
+#: Roots and candidates returned per degree-2 polynomial, at most (a degree-2
+#: trigonometric polynomial has at most four roots).
+QUAD_WIDTH = 4
+#: Capacity of the per-row event buffer (degree-2 roots: at most 4 sign
+#: changes each, plus candidates near tangencies; degree-1: 2 each).
+EVENT_CAP = 64
+
+
+# ----------------------------------------------------------------------
+# scalar helpers
+@njit(**_JIT)
+def _pmod(x, p):
+    """numpy's ``np.mod`` for floats (result in [0, p) for p > 0, may round to p)."""
+    m = np.fmod(x, p)
+    if m != 0.0:
+        if (m < 0.0) != (p < 0.0):
+            m += p
+    else:
+        m = 0.0
+    return m
+
+
+@njit(**_JIT)
+def linear_roots(a, b, c, tangent):
+    """Roots of ``a cos t + b sin t + c = 0`` in [0, 2 pi] (NaN where absent).
+
+    A ratio |c| / hypot(a, b) up to ``1 + tangent`` is a rounding-level
+    tangency: a double root.
+    """
+    r = math.hypot(a, b)
+    if not (r > 0.0):
+        return np.nan, np.nan
+    ratio = -c / r
+    if not (abs(ratio) <= 1.0 + tangent):
+        return np.nan, np.nan
+    phi = math.atan2(b, a)
+    delta = math.acos(min(max(ratio, -1.0), 1.0))
+    return _pmod(phi + delta, TWO_PI), _pmod(phi - delta, TWO_PI)
+
+
+@njit(**_JIT)
+def _q(k0, k1, k2, k3, k4, t):
+    return k0 + k1 * math.cos(t) + k2 * math.sin(t) + k3 * math.cos(2 * t) + k4 * math.sin(2 * t)
+
+
+@njit(**_JIT)
+def _dq(k0, k1, k2, k3, k4, t):
+    return -k1 * math.sin(t) + k2 * math.cos(t) - 2 * k3 * math.sin(2 * t) + 2 * k4 * math.cos(2 * t)
+
+
+@njit(**_JIT)
+def _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding):
+    """The root of monotone f in [a, b], f(a) and f(b) of opposite signs.
+
+    Newton steps, replaced by bisection whenever a step leaves the bracket.
+    """
+    x = 0.5 * (a + b)
+    out = x
+    for _ in range(60):
+        fx = _q(k0, k1, k2, k3, k4, x)
+        if (fx <= 0) == (fa <= 0):  # the root lies right of x
+            a = x
+            fa = fx
+        else:
+            b = x
+        dfx = _dq(k0, k1, k2, k3, k4, x)
+        nx = x - fx / dfx
+        if not math.isfinite(nx) or nx < a or nx > b:
+            nx = 0.5 * (a + b)
+        eps = rounding * (1.0 + abs(x))
+        at_root = abs(fx) <= noise
+        done = (abs(nx - x) <= eps) or at_root or (b - a <= eps)
+        if at_root:
+            nx = x
+        x = nx
+        out = nx
+        if done:
+            break
+    return out
+
+
+@njit(**_JIT)
+def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
+    """Sign-changing roots of ``k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t`` in [lo, hi].
+
+    Appends them to ``out`` from position ``n`` (up to its capacity) and
+    returns the new count.  Root isolation with proofs instead of samples: an
+    interval [m - h, m + h] is root-free when |f(m)| > L1 h (L1 bounds |f'|),
+    and f is monotone on it when |f'(m)| > L2 h (L2 bounds |f''|); a monotone
+    interval holds one root exactly when f changes sign across it, which
+    safeguarded Newton steps then find to rounding accuracy.  Undecided
+    intervals are halved.  Roots of even multiplicity (tangencies) change no
+    sign; they are returned only when an interval stays undecided down to
+    ``min_piece``, as a candidate break point (harmless, see
+    :mod:`rangeloc.tolerance`).  A root within rounding of an end point of a
+    monotone interval is that end point.  An identically zero (or non-finite)
+    polynomial has no sign change and returns nothing.
+
+    Every sign-changing root is returned; candidates (which cluster around a
+    tangency) fill the remaining places up to ``QUAD_WIDTH`` in all, smallest
+    first.  ``cand`` is scratch space for them.
+    """
+    cap = len(out)
+    n_cand = 0
+    n_first = n
+    if not (math.isfinite(k0) and math.isfinite(k1) and math.isfinite(k2) and math.isfinite(k3) and math.isfinite(k4)):
+        return n
+    if k0 == 0.0 and k1 == 0.0 and k2 == 0.0 and k3 == 0.0 and k4 == 0.0:
+        return n
+    a1 = abs(k1) + abs(k2)
+    a2 = abs(k3) + abs(k4)
+    L1 = a1 + 2 * a2
+    L2 = a1 + 4 * a2
+    noise = 2.0 * rounding * (abs(k0) + abs(k1) + abs(k2) + abs(k3) + abs(k4))
+    top = 0
+    stack_a[0] = lo
+    stack_b[0] = hi
+    stack_d[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        a = stack_a[top]
+        b = stack_b[top]
+        d = stack_d[top]
+        m = 0.5 * (a + b)
+        if d >= MAX_DEPTH:  # depth exhausted: the midpoint is a candidate
+            if n_cand < len(cand):
+                cand[n_cand] = m
+                n_cand += 1
+            continue
+        h = 0.5 * (b - a)
+        fm = _q(k0, k1, k2, k3, k4, m)
+        if abs(fm) > L1 * h:
+            continue
+        dfm = _dq(k0, k1, k2, k3, k4, m)
+        if abs(dfm) > L2 * h:
+            fa = _q(k0, k1, k2, k3, k4, a)
+            fb = _q(k0, k1, k2, k3, k4, b)
+            if abs(fa) <= noise or abs(fb) <= noise:
+                # A root within rounding of an end point is that end point: a candidate.
+                if n_cand < len(cand):
+                    cand[n_cand] = a if abs(fa) <= noise else b
+                    n_cand += 1
+            elif (fa < 0) != (fb < 0):
+                if n < cap:
+                    out[n] = _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding)
+                    n += 1
+            continue
+        if h < min_piece:
+            if n_cand < len(cand):
+                cand[n_cand] = m
+                n_cand += 1
+            continue
+        stack_a[top] = a
+        stack_b[top] = m
+        stack_d[top] = d + 1
+        stack_a[top + 1] = m
+        stack_b[top + 1] = b
+        stack_d[top + 1] = d + 1
+        top += 2
+    if n_cand:
+        _sort_small(cand, n_cand)
+        for s in range(n_cand):
+            if n - n_first >= QUAD_WIDTH or n >= cap:
+                break
+            out[n] = cand[s]
+            n += 1
+    return n
+
+
+@njit(**_JIT)
+def isolate_quadratic_rows(coef, lo, hi, tl):
+    """:func:`isolate_quadratic` over rows of coefficients (n, 5): roots (n, EVENT_CAP) NaN-padded, sorted."""
+    n_rows = len(coef)
+    out = np.full((n_rows, EVENT_CAP), np.nan)
+    buf = np.empty(EVENT_CAP)
+    cb = np.empty(EVENT_CAP)
+    sa = np.empty(2 * MAX_DEPTH + 4 + EVENT_CAP)  # tail: candidate scratch
+    sb = np.empty(2 * MAX_DEPTH + 4)
+    sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
+    for r in range(n_rows):
+        k = coef[r]
+        cnt = isolate_quadratic(k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], tl[_MIN_PIECE], tl[_ROUNDING], buf, 0, cb, sa, sb, sd)
+        _sort_small(buf, cnt)
+        for s in range(cnt):
+            out[r, s] = buf[s]
+    return out
+
+
+@njit(**_JIT)
+def _sort_small(x, n):
+    """Insertion sort of x[:n] in place (rows hold a dozen values)."""
+    for s in range(1, n):
+        v = x[s]
+        t = s - 1
+        while t >= 0 and x[t] > v:
+            x[t + 1] = x[t]
+            t -= 1
+        x[t + 1] = v
+
+
+@njit(**_JIT)
+def segment_blocks(ox, oy, hx, hy, q1x, q1y, q2x, q2y, ray_param, collinear):
+    """Whether the open segment (o, h) meets the closed segment [q1, q2].
+
+    The open ends absorb rounding: an intersection within ``ray_param``
+    (relative) of o or h does not count, so a ray's own wall, and walls meeting
+    it at the hit point, never block it.  A blocker collinear with the ray
+    (within ``collinear``, relative) blocks when it overlaps the ray's interior.
+    """
+    dx = hx - ox
+    dy = hy - oy
+    ex = q2x - q1x
+    ey = q2y - q1y
+    denom = dx * ey - dy * ex
+    wx = q1x - ox
+    wy = q1y - oy
+    if denom != 0:
+        u = (wx * ey - wy * ex) / denom  # along (o, h)
+        s = (wx * dy - wy * dx) / denom  # along [q1, q2]
+        if u > ray_param and u < 1 - ray_param and s >= -ray_param and s <= 1 + ray_param:
+            return True
+    dd = max(dx * dx + dy * dy, 1e-300)
+    sd = math.sqrt(dd)
+    if abs(wx * dy - wy * dx) <= collinear * sd * (math.hypot(wx, wy) + sd) and abs(denom) <= collinear * sd * math.hypot(ex, ey):
+        t1 = (wx * dx + wy * dy) / dd
+        t2 = ((q2x - ox) * dx + (q2y - oy) * dy) / dd
+        if max(t1, t2) > ray_param and min(t1, t2) < 1 - ray_param:
+            return True
+    return False
+
+
+@njit(**_JIT)
+def segments_block_rows(o, h, q1, q2, tl):
+    """:func:`segment_blocks` row by row over (n, 2) arrays."""
+    n = len(o)
+    out = np.zeros(n, dtype=np.bool_)
+    for r in range(n):
+        out[r] = segment_blocks(o[r, 0], o[r, 1], h[r, 0], h[r, 1], q1[r, 0], q1[r, 1], q2[r, 0], q2[r, 1], tl[_RAY_PARAM], tl[_COLLINEAR])
+    return out
+
+
+@njit(**_JIT)
+def _grow(x, n):
+    y = np.empty(max(2 * len(x), n + 16), dtype=x.dtype)
+    y[: len(x)] = x
+    return y
+
+
+@njit(**_JIT)
+def _grow2(x, n):
+    y = np.empty((max(2 * len(x), n + 16), x.shape[1]), dtype=x.dtype)
+    y[: len(x)] = x
+    return y
+
+
+# ----------------------------------------------------------------------
+# uniform grid over the edges
+@njit(**_JIT)
+def _cell(x, x0, inv, n):
+    f = (x - x0) * inv
+    if not (f > 0.0):  # also NaN
+        return 0
+    if f >= n:
+        return n - 1
+    return int(f)
+
+
+@njit(**_JIT)
+def build_grid(a, b, x0, y0, inv, nx, ny):
+    """Cells of a uniform grid listing every edge whose bounding box meets them.
+
+    Returns (start (nx * ny + 1,), items): cell c = iy * nx + ix holds
+    ``items[start[c]:start[c + 1]]``.
+    """
+    m = len(a)
+    count = np.zeros(nx * ny + 1, dtype=np.int64)
+    for e in range(m):
+        ix0 = _cell(min(a[e, 0], b[e, 0]), x0, inv, nx)
+        ix1 = _cell(max(a[e, 0], b[e, 0]), x0, inv, nx)
+        iy0 = _cell(min(a[e, 1], b[e, 1]), y0, inv, ny)
+        iy1 = _cell(max(a[e, 1], b[e, 1]), y0, inv, ny)
+        for iy in range(iy0, iy1 + 1):
+            for ix in range(ix0, ix1 + 1):
+                count[iy * nx + ix + 1] += 1
+    start = np.cumsum(count)
+    fill = start[:-1].copy()
+    items = np.empty(start[-1], dtype=np.int64)
+    for e in range(m):
+        ix0 = _cell(min(a[e, 0], b[e, 0]), x0, inv, nx)
+        ix1 = _cell(max(a[e, 0], b[e, 0]), x0, inv, nx)
+        iy0 = _cell(min(a[e, 1], b[e, 1]), y0, inv, ny)
+        iy1 = _cell(max(a[e, 1], b[e, 1]), y0, inv, ny)
+        for iy in range(iy0, iy1 + 1):
+            for ix in range(ix0, ix1 + 1):
+                c = iy * nx + ix
+                items[fill[c]] = e
+                fill[c] += 1
+    return start, items
+
+
+@njit(**_JIT)
+def _band_x_range(px, py, yb0, yb1):
+    """x extent of the convex polygon (px, py) inside the band yb0 <= y <= yb1 (inf, -inf if none)."""
+    xmin = np.inf
+    xmax = -np.inf
+    k = len(px)
+    for s in range(k):
+        x1, y1 = px[s], py[s]
+        x2, y2 = px[(s + 1) % k], py[(s + 1) % k]
+        if max(y1, y2) < yb0 or min(y1, y2) > yb1:
+            continue
+        if y1 == y2:
+            xmin = min(xmin, x1, x2)
+            xmax = max(xmax, x1, x2)
+            continue
+        t0 = (yb0 - y1) / (y2 - y1)
+        t1 = (yb1 - y1) / (y2 - y1)
+        if t0 > t1:
+            t0, t1 = t1, t0
+        t0 = max(t0, 0.0)
+        t1 = min(t1, 1.0)
+        if t0 > t1:
+            continue
+        xa = x1 + t0 * (x2 - x1)
+        xb = x1 + t1 * (x2 - x1)
+        xmin = min(xmin, xa, xb)
+        xmax = max(xmax, xa, xb)
+    return xmin, xmax
+
+
+@njit(**_JIT)
+def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out):
+    """Edges listed in the grid cells that the convex polygon (px, py) meets (each once).
+
+    ``seen`` (one slot per edge) and ``stamp`` (unique per query) deduplicate.
+    Returns (out, count) -- ``out`` may be reallocated.
+    """
+    cell = 1.0 / inv
+    ymin = py.min()
+    ymax = py.max()
+    iy0 = _cell(ymin, gy0, inv, ny)
+    iy1 = _cell(ymax, gy0, inv, ny)
+    cnt = 0
+    for iy in range(iy0, iy1 + 1):
+        yb0 = -np.inf if iy == 0 else gy0 + iy * cell
+        yb1 = np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell
+        # Cell rows overlap a little so that rounding of the band limits loses nothing.
+        xmin, xmax = _band_x_range(px, py, yb0 - 1e-9 * cell, yb1 + 1e-9 * cell)
+        if xmin > xmax:
+            continue
+        ix0 = _cell(xmin, gx0, inv, nx)
+        ix1 = _cell(xmax, gx0, inv, nx)
+        for ix in range(ix0, ix1 + 1):
+            c = iy * nx + ix
+            for s in range(start[c], start[c + 1]):
+                e = items[s]
+                if seen[e] != stamp:
+                    seen[e] = stamp
+                    if cnt >= len(out):
+                        out = _grow(out, cnt)
+                    out[cnt] = e
+                    cnt += 1
+    return out, cnt
+
+
+# ----------------------------------------------------------------------
+# step 1: candidate pairs
+@njit(**_JIT)
+def _point_segment_distance(px, py, ax, ay, bx, by):
+    ex = bx - ax
+    ey = by - ay
+    ee = max(ex * ex + ey * ey, 1e-300)
+    t = min(max(((px - ax) * ex + (py - ay) * ey) / ee, 0.0), 1.0)
+    return math.hypot(px - (ax + t * ex), py - (ay + t * ey))
+
+
+@njit(**_JIT)
+def _cross(px, py, qx, qy):
+    return px * qy - py * qx
+
+
+@njit(**_JIT)
+def segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y):
+    """Smallest distance between segments [a1, b1] and [a2, b2] (0 when they meet)."""
+    d1 = _cross(b2x - a2x, b2y - a2y, a1x - a2x, a1y - a2y)
+    d2 = _cross(b2x - a2x, b2y - a2y, b1x - a2x, b1y - a2y)
+    d3 = _cross(b1x - a1x, b1y - a1y, a2x - a1x, a2y - a1y)
+    d4 = _cross(b1x - a1x, b1y - a1y, b2x - a1x, b2y - a1y)
+    if d1 * d2 <= 0 and d3 * d4 <= 0 and not (d1 == 0 and d2 == 0):
+        return 0.0
+    return min(
+        _point_segment_distance(a1x, a1y, a2x, a2y, b2x, b2y),
+        _point_segment_distance(b1x, b1y, a2x, a2y, b2x, b2y),
+        _point_segment_distance(a2x, a2y, a1x, a1y, b1x, b1y),
+        _point_segment_distance(b2x, b2y, a1x, a1y, b1x, b1y),
+    )
+
+
+@njit(**_JIT)
+def segment_max_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y):
+    """Largest distance between points of two segments (attained at end points)."""
+    return max(
+        math.hypot(a1x - a2x, a1y - a2y),
+        math.hypot(a1x - b2x, a1y - b2y),
+        math.hypot(b1x - a2x, b1y - a2y),
+        math.hypot(b1x - b2x, b1y - b2y),
+    )
+
+
+@njit(**_JIT)
+def candidate_pairs(a, b, D, slack, gx0, gy0, inv, nx, ny, start, items, lo_row, hi_row):
+    """Ordered edge pairs (i, j), i in [lo_row, hi_row), with min distance <= D <= max distance.
+
+    j runs over the edges whose bounding box meets edge i's box grown by D
+    (inclusive), then the exact distance tests decide (within ``slack``).
+    Pairs come sorted by (i, j).
+    """
+    m = len(a)
+    seen = np.full(m, -1, dtype=np.int64)
+    oi = np.empty(16 * (hi_row - lo_row) + 16, dtype=np.int64)
+    oj = np.empty(16 * (hi_row - lo_row) + 16, dtype=np.int64)
+    cnt = 0
+    for i in range(lo_row, hi_row):
+        a1x, a1y, b1x, b1y = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
+        xlo = min(a1x, b1x) - D
+        xhi = max(a1x, b1x) + D
+        ylo = min(a1y, b1y) - D
+        yhi = max(a1y, b1y) + D
+        first = cnt
+        for iy in range(_cell(ylo, gy0, inv, ny), _cell(yhi, gy0, inv, ny) + 1):
+            for ix in range(_cell(xlo, gx0, inv, nx), _cell(xhi, gx0, inv, nx) + 1):
+                c = iy * nx + ix
+                for s in range(start[c], start[c + 1]):
+                    j = items[s]
+                    if seen[j] == i:
+                        continue
+                    seen[j] = i
+                    a2x, a2y, b2x, b2y = a[j, 0], a[j, 1], b[j, 0], b[j, 1]
+                    if max(a2x, b2x) < xlo or min(a2x, b2x) > xhi or max(a2y, b2y) < ylo or min(a2y, b2y) > yhi:
+                        continue
+                    if segment_max_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) < D - slack:
+                        continue
+                    if segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) > D + slack:
+                        continue
+                    if cnt >= len(oi):
+                        oi = _grow(oi, cnt)
+                        oj = _grow(oj, cnt)
+                    oi[cnt] = i
+                    oj[cnt] = j
+                    cnt += 1
+        _sort_small_int(oj, first, cnt)
+    return oi[:cnt], oj[:cnt]
+
+
+@njit(**_JIT)
+def _sort_small_int(x, lo, hi):
+    for s in range(lo + 1, hi):
+        v = x[s]
+        t = s - 1
+        while t >= lo and x[t] > v:
+            x[t + 1] = x[t]
+            t -= 1
+        x[t + 1] = v
+
+
+# ----------------------------------------------------------------------
+# step 3: on-edge and facing conditions of arc pairs
+@njit(**_JIT)
+def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi2, tl):
+    """Ellipse of every non-parallel pair and the runs where all six conditions hold.
+
+    Conditions (degree 1 in theta), for beam 1 on edge i and beam 2 on edge j:
+    hit position along the edge >= 0 and <= its length, and the ray travelling
+    against the edge's free-side normal.  Their roots split the circle, the
+    midpoint of each piece decides it, and a run ending at 2 pi is joined to
+    one starting at 0 (``hi`` then exceeds 2 pi).
+
+    Returns (row, lo, hi, center, u, v): one entry per run, ``row`` indexing
+    the input pairs.
+    """
+    n = len(i)
+    min_piece = tl[_MIN_PIECE]
+    tangent = tl[_TANGENT]
+    cap = n // 2 + 16
+    o_row = np.empty(cap, dtype=np.int64)
+    o_lo = np.empty(cap)
+    o_hi = np.empty(cap)
+    o_geo = np.empty((cap, 6))
+    coef = np.empty((6, 3))
+    bp = np.empty(14)
+    r_lo = np.empty(8)
+    r_hi = np.empty(8)
+    cnt = 0
+    e1x, e1y = math.cos(phi1), math.sin(phi1)
+    e2x, e2y = math.cos(phi2), math.sin(phi2)
+    g1x, g1y, g2x, g2y = g1[0], g1[1], g2[0], g2[1]
+    for r in range(n):
+        ei, ej = i[r], j[r]
+        n1x, n1y, n2x, n2y = normals[ei, 0], normals[ei, 1], normals[ej, 0], normals[ej, 1]
+        det = n1x * n2y - n1y * n2x
+        # M^-1 [r1, r2] with M = [n1; n2], as in traits.pair_ellipse.
+        c1, c2 = offsets[ei], offsets[ej]
+        cx, cy = (n2y * c1 - n1y * c2) / det, (-n2x * c1 + n1x * c2) / det
+        r1, r2 = -(n1x * g1x + n1y * g1y), -(n2x * g2x + n2y * g2y)
+        ux, uy = (n2y * r1 - n1y * r2) / det, (-n2x * r1 + n1x * r2) / det
+        r1, r2 = -(n1x * -g1y + n1y * g1x), -(n2x * -g2y + n2y * g2x)
+        vx, vy = (n2y * r1 - n1y * r2) / det, (-n2x * r1 + n1x * r2) / det
+        ok = True
+        for side in range(2):
+            if side == 0:
+                edge, gx, gy, ex, ey = ei, g1x, g1y, e1x, e1y
+            else:
+                edge, gx, gy, ex, ey = ej, g2x, g2y, e2x, e2y
+            # Hit point form: center + cos (u + g) + sin (v + perp g).
+            h1x, h1y = ux + gx, uy + gy
+            h2x, h2y = vx - gy, vy + gx
+            dx, dy = directions[edge, 0], directions[edge, 1]
+            ta = h1x * dx + h1y * dy
+            tb = h2x * dx + h2y * dy
+            tc = (cx * dx + cy * dy) - (dx * a[edge, 0] + dy * a[edge, 1])
+            q = 3 * side
+            coef[q, 0], coef[q, 1], coef[q, 2] = ta, tb, tc
+            coef[q + 1, 0], coef[q + 1, 1], coef[q + 1, 2] = -ta, -tb, -tc + lengths[edge]
+            nx_, ny_ = normals[edge, 0], normals[edge, 1]
+            coef[q + 2, 0] = -(nx_ * ex + ny_ * ey)
+            coef[q + 2, 1] = -(nx_ * -ey + ny_ * ex)
+            coef[q + 2, 2] = 0.0
+        nb = 1
+        bp[0] = 0.0
+        for s in range(6):
+            ca, cb, cc = coef[s, 0], coef[s, 1], coef[s, 2]
+            x1, x2 = linear_roots(ca, cb, cc, tangent)
+            if math.isnan(x1):
+                # No root: the sign is that of c everywhere; a negative one rules the pair out.
+                if cc < 0 and (abs(cc) > math.hypot(ca, cb)):
+                    ok = False
+                    break
+                continue
+            if x1 > 0.0 and x1 < TWO_PI:
+                bp[nb] = x1
+                nb += 1
+            if x2 > 0.0 and x2 < TWO_PI:
+                bp[nb] = x2
+                nb += 1
+        if not ok:
+            continue
+        bp[nb] = TWO_PI
+        nb += 1
+        _sort_small(bp, nb)
+        nrun = 0
+        in_run = False
+        for s in range(nb - 1):
+            l, h = bp[s], bp[s + 1]
+            if not (h - l > min_piece):
+                continue
+            mid = 0.5 * (l + h)
+            cm, sm = math.cos(mid), math.sin(mid)
+            keep = True
+            for c_ in range(6):
+                if not (coef[c_, 0] * cm + coef[c_, 1] * sm + coef[c_, 2] >= 0):
+                    keep = False
+                    break
+            if keep:
+                if not in_run:
+                    r_lo[nrun] = l
+                    in_run = True
+                r_hi[nrun] = h
+            elif in_run:
+                in_run = False
+                nrun += 1
+        if in_run:
+            nrun += 1
+        if nrun == 0:
+            continue
+        first = 0
+        eps = 10 * min_piece
+        if nrun >= 2 and r_lo[0] <= eps and r_hi[nrun - 1] >= TWO_PI - eps:
+            r_hi[nrun - 1] = TWO_PI + r_hi[0]
+            first = 1
+        for s in range(first, nrun):
+            if cnt >= len(o_row):
+                o_row = _grow(o_row, cnt)
+                o_lo = _grow(o_lo, cnt)
+                o_hi = _grow(o_hi, cnt)
+                o_geo = _grow2(o_geo, cnt)
+            o_row[cnt] = r
+            o_lo[cnt] = r_lo[s]
+            o_hi[cnt] = r_hi[s]
+            o_geo[cnt, 0], o_geo[cnt, 1], o_geo[cnt, 2] = cx, cy, ux
+            o_geo[cnt, 3], o_geo[cnt, 4], o_geo[cnt, 5] = uy, vx, vy
+            cnt += 1
+    return o_row[:cnt], o_lo[:cnt], o_hi[:cnt], o_geo[:cnt]
+
+
+# ----------------------------------------------------------------------
+# step 4: blocking
+#
+# A piece's beam is described by two "forms", origin O and hit H, each a
+# 6-tuple (F0x, F0y, F1x, F1y, F2x, F2y): for arcs F(t) = F0 + cos t F1 +
+# sin t F2 (t the heading); for segments F(s) = F0 + s F1 (F2 unused).
+@njit(**_JIT)
+def _beam_forms(periodic, geo, p, sx, sy, gx, gy):
+    if periodic:
+        cx, cy, ux, uy, vx, vy = geo[p, 0], geo[p, 1], geo[p, 2], geo[p, 3], geo[p, 4], geo[p, 5]
+        # R(theta) w = cos w + sin perp(w): w and perp(w) join the basis.
+        O = (cx, cy, ux + sx, uy + sy, vx - sy, vy + sx)
+        H = (cx, cy, ux + gx, uy + gy, vx - gy, vy + gx)
+    else:
+        p0x, p0y, tx, ty, th = geo[p, 0], geo[p, 1], geo[p, 2], geo[p, 3], geo[p, 4]
+        c, s = math.cos(th), math.sin(th)
+        O = (p0x + (c * sx - s * sy), p0y + (s * sx + c * sy), tx, ty, 0.0, 0.0)
+        H = (p0x + (c * gx - s * gy), p0y + (s * gx + c * gy), tx, ty, 0.0, 0.0)
+    return O, H
+
+
+@njit(**_JIT)
+def _at(periodic, F, t, ct, st):
+    """Point of form F at parameter t (ct, st: cos t, sin t for arcs)."""
+    if periodic:
+        return F[0] + ct * F[2] + st * F[4], F[1] + ct * F[3] + st * F[5]
+    return F[0] + F[2] * t, F[1] + F[3] * t
+
+
+@njit(**_JIT)
+def _linear_extent(a, b, c, lo, hi, clo, slo, chi, shi):
+    """Exact (min, max) of ``a cos + b sin + c`` over [lo, hi] (hi - lo < pi / 2).
+
+    Extremes are at the ends or where the derivative vanishes; that happens
+    inside only if the derivative changes sign between the ends.
+    """
+    vlo = a * clo + b * slo + c
+    vhi = a * chi + b * shi + c
+    mn = min(vlo, vhi)
+    mx = max(vlo, vhi)
+    dlo = -a * slo + b * clo
+    dhi = -a * shi + b * chi
+    if (dlo > 0) != (dhi > 0) or dlo == 0 or dhi == 0 or not (hi - lo < 0.5 * PI):
+        phi = math.atan2(b, a)
+        for shift in (0.0, PI):
+            t = lo + _pmod(phi + shift - lo, TWO_PI)
+            if t <= hi:
+                v = a * math.cos(t) + b * math.sin(t) + c
+                mn = min(mn, v)
+                mx = max(mx, v)
+    return mn, mx
+
+
+@njit(**_JIT)
+def _dot_extent(periodic, F, wx, wy, lo, hi, clo, slo, chi, shi):
+    """(min, max) over the piece of w . F."""
+    if periodic:
+        return _linear_extent(
+            F[2] * wx + F[3] * wy, F[4] * wx + F[5] * wy, F[0] * wx + F[1] * wy, lo, hi, clo, slo, chi, shi
+        )
+    va = (F[0] + F[2] * lo) * wx + (F[1] + F[3] * lo) * wy
+    vb = (F[0] + F[2] * hi) * wx + (F[1] + F[3] * hi) * wy
+    return min(va, vb), max(va, vb)
+
+
+@njit(**_JIT)
+def _blocked_runs(periodic, O, H, lo, hi, ax, ay, bx, by, enx, eny, ec, tl, bp, sa, sb, sd, out_lo, out_hi, n_out):
+    """Exact intervals of [lo, hi] where the segment (O, H) is blocked by edge [a, b] (line n.x = c).
+
+    The blocking status can change only at the four orientation events: a or
+    b on the beam's line (degree 2 in theta for arcs), O or H on the edge's
+    line (degree 1); linear in s for segments.  The events split the piece,
+    the exact test at each piece's midpoint decides, and blocked pieces merge
+    into runs (pieces shorter than ``MIN_PIECE`` carry no status and never
+    split a run).  Appends the runs to (out_lo, out_hi) from n_out; returns
+    (out_lo, out_hi, n_out).
+    """
+    min_piece = tl[_MIN_PIECE]
+    cap = len(bp) - 1
+    nb = 1
+    bp[0] = lo
+    if periodic:
+        # O and H on the edge's line: n . F(theta) - c, degree 1.
+        for F in (O, H):
+            x1, x2 = linear_roots(F[2] * enx + F[3] * eny, F[4] * enx + F[5] * eny, (F[0] * enx + F[1] * eny) - ec, tl[_TANGENT])
+            for x in (x1, x2):
+                x = lo + _pmod(x - lo, TWO_PI)
+                if x > lo and x < hi and nb < cap:
+                    bp[nb] = x
+                    nb += 1
+        # a or b on the beam's line: cross(H - O, q - O), degree 2.
+        r1x, r1y = H[2] - O[2], H[3] - O[3]
+        r2x, r2y = H[4] - O[4], H[5] - O[5]
+        for qx, qy in ((ax, ay), (bx, by)):
+            c2x, c2y = qx - O[0], qy - O[1]
+            u2x, u2y = -O[2], -O[3]
+            v2x, v2y = -O[4], -O[5]
+            uu = _cross(r1x, r1y, u2x, u2y)
+            vv = _cross(r2x, r2y, v2x, v2y)
+            k0 = 0.5 * (uu + vv)
+            kc1 = _cross(r1x, r1y, c2x, c2y)
+            ks1 = _cross(r2x, r2y, c2x, c2y)
+            kc2 = 0.5 * (uu - vv)
+            ks2 = 0.5 * (_cross(r1x, r1y, v2x, v2y) + _cross(r2x, r2y, u2x, u2y))
+            n0 = nb
+            nb = isolate_quadratic(k0, kc1, ks1, kc2, ks2, lo, hi, min_piece, tl[_ROUNDING], bp, nb, sa[2 * MAX_DEPTH + 4 :], sa, sb, sd)
+            # Keep only roots strictly inside (lo, hi), like every other event.
+            w = n0
+            for s in range(n0, min(nb, cap)):
+                if bp[s] > lo and bp[s] < hi:
+                    bp[w] = bp[s]
+                    w += 1
+            nb = w
+    else:
+        o0x, o0y, h0x, h0y, tx, ty = O[0], O[1], H[0], H[1], O[2], O[3]
+        rx, ry = h0x - o0x, h0y - o0y
+        den = _cross(rx, ry, tx, ty)
+        nt = enx * tx + eny * ty
+        ev = (
+            _cross(rx, ry, ax - o0x, ay - o0y) / den,
+            _cross(rx, ry, bx - o0x, by - o0y) / den,
+            (ec - (enx * o0x + eny * o0y)) / nt,
+            (ec - (enx * h0x + eny * h0y)) / nt,
+        )
+        for x in ev:
+            if math.isfinite(x) and x > lo and x < hi and nb < cap:
+                bp[nb] = x
+                nb += 1
+    bp[nb] = hi
+    nb += 1
+    _sort_small(bp, nb)
+    in_run = False
+    run_lo = run_hi = 0.0
+    for s in range(nb - 1):
+        l, h = bp[s], bp[s + 1]
+        if not (h - l > min_piece):
+            continue
+        mid = 0.5 * (l + h)
+        cm = sm = 0.0
+        if periodic:
+            cm, sm = math.cos(mid), math.sin(mid)
+        ox, oy = _at(periodic, O, mid, cm, sm)
+        hx, hy = _at(periodic, H, mid, cm, sm)
+        if segment_blocks(ox, oy, hx, hy, ax, ay, bx, by, tl[_RAY_PARAM], tl[_COLLINEAR]):
+            if not in_run:
+                run_lo = l
+                in_run = True
+            run_hi = h
+        elif in_run:
+            in_run = False
+            if n_out >= len(out_lo):
+                out_lo = _grow(out_lo, n_out)
+                out_hi = _grow(out_hi, n_out)
+            out_lo[n_out] = run_lo
+            out_hi[n_out] = run_hi
+            n_out += 1
+    if in_run:
+        if n_out >= len(out_lo):
+            out_lo = _grow(out_lo, n_out)
+            out_hi = _grow(out_hi, n_out)
+        out_lo[n_out] = run_lo
+        out_hi[n_out] = run_hi
+        n_out += 1
+    return out_lo, out_hi, n_out
+
+
+@njit(**_JIT)
+def blocked_runs_rows(periodic, geo, lo, hi, sk, gk, ea, eb, en, ec, tl):
+    """:func:`_blocked_runs` for rows (piece p, edge e) given as per-row arrays.
+
+    ``geo``/``lo``/``hi`` hold one piece per row; ``sk``/``gk`` are beam k's
+    body-frame origin and hit point.  Returns (row, lo, hi) of the runs.
+    """
+    n = len(lo)
+    bp = np.empty(EVENT_CAP + 2)
+    sa = np.empty(2 * MAX_DEPTH + 4 + EVENT_CAP)  # tail: candidate scratch
+    sb = np.empty(2 * MAX_DEPTH + 4)
+    sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
+    o_lo = np.empty(n + 16)
+    o_hi = np.empty(n + 16)
+    o_row = np.empty(n + 16, dtype=np.int64)
+    cnt = 0
+    for r in range(n):
+        O, H = _beam_forms(periodic, geo, r, sk[0], sk[1], gk[0], gk[1])
+        before = cnt
+        o_lo, o_hi, cnt = _blocked_runs(
+            periodic, O, H, lo[r], hi[r], ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, sa, sb, sd, o_lo, o_hi, cnt
+        )
+        if cnt > len(o_row):
+            o_row = _grow(o_row, cnt)
+        for s in range(before, cnt):
+            o_row[s] = r
+    return o_row[:cnt], o_lo[:cnt], o_hi[:cnt]
+
+
+@njit(**_JIT)
+def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl):
+    """The parts of each piece where no edge blocks any of ``beams``.
+
+    Per piece and beam: the rays sweep a region inside an oriented box aligned
+    with the ray at mid-piece (exact extents of the swept origin and hit
+    paths, grown by ``margin``); only edges meeting the box (exact separating
+    axis test) can block.  An edge can change its blocking status only where
+    one of its vertices crosses the ray (the vertex must be in the box) or
+    where the ray's origin or hit point crosses the edge (the edge must meet
+    that end point's path box).  So:
+
+    1. every candidate edge is tested once, at mid-piece;
+    2. a piece blocked there by an edge that cannot change status, or by the
+       first status-changing edge that blocks there if its exactly computed
+       blocked intervals cover the piece (within ``COVER_REL`` of its span),
+       is dead;
+    3. the other pieces get the exact blocked intervals of all their
+       status-changing edges, and keep what no edge blocks (parts longer
+       than ``MIN_PIECE``).
+
+    Returns (row, lo, hi) of the kept intervals, sorted by row then lo, and
+    (candidate rows, event rows) counts.
+    """
+    m = len(lo)
+    n_edges = len(ea)
+    min_piece = tl[_MIN_PIECE]
+    seen = np.full(n_edges, -1, dtype=np.int64)
+    stamp = 0
+    cand = np.empty(256, dtype=np.int64)
+    dyn_b = np.empty(64, dtype=np.int64)
+    dyn_e = np.empty(64, dtype=np.int64)
+    forms = np.empty((len(beams), 12))
+    bl_lo = np.empty(64)
+    bl_hi = np.empty(64)
+    cv_lo = np.empty(16)
+    cv_hi = np.empty(16)
+    bp = np.empty(EVENT_CAP + 2)
+    sa = np.empty(2 * MAX_DEPTH + 4 + EVENT_CAP)  # tail: candidate scratch
+    sb = np.empty(2 * MAX_DEPTH + 4)
+    sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
+    px = np.empty(4)
+    py = np.empty(4)
+    o_row = np.empty(m + 16, dtype=np.int64)
+    o_lo = np.empty(m + 16)
+    o_hi = np.empty(m + 16)
+    n_out = 0
+    n_cand = 0
+    n_event = 0
+    for p in range(m):
+        plo, phi_ = lo[p], hi[p]
+        mid = 0.5 * (plo + phi_)
+        clo = slo = chi = shi = cm = sm = 0.0
+        if periodic:
+            clo, slo = math.cos(plo), math.sin(plo)
+            chi, shi = math.cos(phi_), math.sin(phi_)
+            cm, sm = math.cos(mid), math.sin(mid)
+            heading = mid
+        else:
+            heading = geo[p, 4]
+        alive = True
+        n_dyn = 0
+        for bi in range(len(beams)):
+            k = beams[bi]
+            O, H = _beam_forms(periodic, geo, p, s_body[k, 0], s_body[k, 1], g_body[k, 0], g_body[k, 1])
+            for s in range(6):
+                forms[bi, s] = O[s]
+                forms[bi, 6 + s] = H[s]
+            t = heading + angles[k]
+            ex, ey = math.cos(t), math.sin(t)
+            nx_, ny_ = -ey, ex
+            a0, a1 = _dot_extent(periodic, O, ex, ey, plo, phi_, clo, slo, chi, shi)
+            b0, b1 = _dot_extent(periodic, H, ex, ey, plo, phi_, clo, slo, chi, shi)
+            U0, U1 = min(a0, b0) - margin, max(a1, b1) + margin
+            a0, a1 = _dot_extent(periodic, O, nx_, ny_, plo, phi_, clo, slo, chi, shi)
+            b0, b1 = _dot_extent(periodic, H, nx_, ny_, plo, phi_, clo, slo, chi, shi)
+            V0, V1 = min(a0, b0) - margin, max(a1, b1) + margin
+            # Axis-aligned boxes of the origin and hit paths.
+            ox0, ox1 = _dot_extent(periodic, O, 1.0, 0.0, plo, phi_, clo, slo, chi, shi)
+            oy0, oy1 = _dot_extent(periodic, O, 0.0, 1.0, plo, phi_, clo, slo, chi, shi)
+            hx0, hx1 = _dot_extent(periodic, H, 1.0, 0.0, plo, phi_, clo, slo, chi, shi)
+            hy0, hy1 = _dot_extent(periodic, H, 0.0, 1.0, plo, phi_, clo, slo, chi, shi)
+            omx, omy = _at(periodic, O, mid, cm, sm)
+            hmx, hmy = _at(periodic, H, mid, cm, sm)
+            # The box (grown once more, for the grid look-up only), corners in order.
+            pad = margin
+            for c_, (uu, vv) in enumerate(((U0 - pad, V0 - pad), (U1 + pad, V0 - pad), (U1 + pad, V1 + pad), (U0 - pad, V1 + pad))):
+                px[c_] = uu * ex + vv * nx_
+                py[c_] = uu * ey + vv * ny_
+            stamp += 1
+            cand, nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
+            first_cover = -1
+            for ci in range(nc):
+                e = cand[ci]
+                Ax, Ay, Bx, By = ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1]
+                ua = Ax * ex + Ay * ey
+                va = Ax * nx_ + Ay * ny_
+                ub = Bx * ex + By * ey
+                vb = Bx * nx_ + By * ny_
+                # Separating axes of a segment and a box: the box axes, then the segment's normal.
+                if not (max(ua, ub) >= U0 and min(ua, ub) <= U1 and max(va, vb) >= V0 and min(va, vb) <= V1):
+                    continue
+                nsx, nsy = -(By - Ay), Bx - Ax
+                pa = nsx * ex + nsy * ey
+                pb = nsx * nx_ + nsy * ny_
+                lo_c = min(U0 * pa, U1 * pa) + min(V0 * pb, V1 * pb)
+                hi_c = max(U0 * pa, U1 * pa) + max(V0 * pb, V1 * pb)
+                line = nsx * Ax + nsy * Ay
+                slack = margin * math.hypot(nsx, nsy)
+                if not (line >= lo_c - slack and line <= hi_c + slack):
+                    continue
+                n_cand += 1
+                a_in = ua >= U0 and ua <= U1 and va >= V0 and va <= V1
+                b_in = ub >= U0 and ub <= U1 and vb >= V0 and vb <= V1
+                sx0, sx1 = min(Ax, Bx) - margin, max(Ax, Bx) + margin
+                sy0, sy1 = min(Ay, By) - margin, max(Ay, By) + margin
+                touch_o = sx1 >= ox0 and sx0 <= ox1 and sy1 >= oy0 and sy0 <= oy1
+                touch_h = sx1 >= hx0 and sx0 <= hx1 and sy1 >= hy0 and sy0 <= hy1
+                dynamic = a_in or b_in or touch_o or touch_h
+                blocked = segment_blocks(omx, omy, hmx, hmy, Ax, Ay, Bx, By, tl[_RAY_PARAM], tl[_COLLINEAR])
+                if blocked and not dynamic:
+                    alive = False
+                    break
+                if dynamic:
+                    if blocked and first_cover < 0:
+                        first_cover = e
+                    if n_dyn >= len(dyn_b):
+                        dyn_b = _grow(dyn_b, n_dyn)
+                        dyn_e = _grow(dyn_e, n_dyn)
+                    dyn_b[n_dyn] = bi
+                    dyn_e[n_dyn] = e
+                    n_dyn += 1
+            if not alive:
+                break
+            if first_cover >= 0:
+                # Does the one blocker at mid-piece block the whole piece?
+                e = first_cover
+                n_event += 1
+                cv_lo, cv_hi, nr = _blocked_runs(
+                    periodic, O, H, plo, phi_, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, cv_lo, cv_hi, 0
+                )
+                span = phi_ - plo
+                for s in range(nr):
+                    if cv_lo[s] <= plo + tl[_COVER] * span and cv_hi[s] >= phi_ - tl[_COVER] * span:
+                        alive = False
+                if not alive:
+                    break
+        if not alive:
+            continue
+        # Exact blocked intervals of every status-changing edge.
+        n_bl = 0
+        for d in range(n_dyn):
+            bi = dyn_b[d]
+            e = dyn_e[d]
+            O = (forms[bi, 0], forms[bi, 1], forms[bi, 2], forms[bi, 3], forms[bi, 4], forms[bi, 5])
+            H = (forms[bi, 6], forms[bi, 7], forms[bi, 8], forms[bi, 9], forms[bi, 10], forms[bi, 11])
+            n_event += 1
+            bl_lo, bl_hi, n_bl = _blocked_runs(
+                periodic, O, H, plo, phi_, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, bl_lo, bl_hi, n_bl
+            )
+        # The piece minus the union of the blocked intervals.
+        w = 0
+        for s in range(n_bl):
+            l, h = max(bl_lo[s], plo), min(bl_hi[s], phi_)
+            if h > l:
+                bl_lo[w] = l
+                bl_hi[w] = h
+                w += 1
+        n_bl = w
+        _sort_pairs(bl_lo, bl_hi, n_bl)
+        cur = plo
+        s = 0
+        while True:
+            if s < n_bl:
+                end = bl_lo[s]
+            else:
+                end = phi_
+            if end - cur > min_piece:
+                if n_out >= len(o_row):
+                    o_row = _grow(o_row, n_out)
+                    o_lo = _grow(o_lo, n_out)
+                    o_hi = _grow(o_hi, n_out)
+                o_row[n_out] = p
+                o_lo[n_out] = cur
+                o_hi[n_out] = end
+                n_out += 1
+            if s >= n_bl:
+                break
+            # One union run: intervals whose lo does not exceed the running max of hi.
+            run_hi = bl_hi[s]
+            s += 1
+            while s < n_bl and not (bl_lo[s] > run_hi):
+                run_hi = max(run_hi, bl_hi[s])
+                s += 1
+            cur = max(run_hi, end)
+    return o_row[:n_out], o_lo[:n_out], o_hi[:n_out], n_cand, n_event
+
+
+@njit(**_JIT)
+def _sort_pairs(lo, hi, n):
+    """Sort (lo, hi) pairs by lo in place (insertion sort; rows hold few intervals)."""
+    if n > 48:
+        order = np.argsort(lo[:n])
+        l2 = lo[:n][order]
+        h2 = hi[:n][order]
+        lo[:n] = l2
+        hi[:n] = h2
+        return
+    for s in range(1, n):
+        v = lo[s]
+        vh = hi[s]
+        t = s - 1
+        while t >= 0 and lo[t] > v:
+            lo[t + 1] = lo[t]
+            hi[t + 1] = hi[t]
+            t -= 1
+        lo[t + 1] = v
+        hi[t + 1] = vh
+
+
+# ----------------------------------------------------------------------
+# Python side
+class EdgeGrid:
+    """A uniform grid over a workspace's edges (see :func:`build_grid`).
+
+    ``args`` is the tuple (x0, y0, inv_cell, nx, ny, start, items) that the
+    kernels take.
+    """
+
+    #: Cells per edge, about: the grid has ``CELLS_PER_EDGE * n_edges`` cells.
+    CELLS_PER_EDGE = 1.0
+
+    def __init__(self, a: np.ndarray, b: np.ndarray):
+        lo = np.minimum(a, b).min(axis=0)
+        hi = np.maximum(a, b).max(axis=0)
+        w, h = max(float(hi[0] - lo[0]), 1e-12), max(float(hi[1] - lo[1]), 1e-12)
+        cell = math.sqrt(w * h / max(1.0, self.CELLS_PER_EDGE * len(a)))
+        cell = max(cell, 1e-9 * max(w, h))
+        nx = max(1, min(4096, int(math.ceil(w / cell))))
+        ny = max(1, min(4096, int(math.ceil(h / cell))))
+        cell = max(w / nx, h / ny)
+        inv = 1.0 / cell
+        start, items = build_grid(a, b, float(lo[0]), float(lo[1]), inv, nx, ny)
+        self.args = (float(lo[0]), float(lo[1]), inv, nx, ny, start, items)
+
+
+_GRIDS: "weakref.WeakKeyDictionary" = None  # type: ignore[assignment]
+
+
+def edge_grid(ws) -> EdgeGrid:
+    """The workspace's edge grid, built on first use and kept as long as the workspace."""
+    global _GRIDS
+    import weakref
+
+    if _GRIDS is None:
+        _GRIDS = weakref.WeakKeyDictionary()
+    grid = _GRIDS.get(ws)
+    if grid is None:
+        grid = EdgeGrid(ws.a, ws.b)
+        _GRIDS[ws] = grid
+    return grid
