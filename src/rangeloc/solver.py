@@ -193,8 +193,7 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
     g = query.hits_body
     s = query.rig.origins
     phi = query.rig.angles
-    D = float(np.hypot(*(g[k2] - g[k1])))
-    i, j = _candidate_pairs(ws, D)
+    i, j = _candidate_pairs(ws, g, phi, k1, k2)
     stats["pairs"] = int(len(i))
     cross = trig.cross2(ws.normals[i], ws.normals[j])
     par = np.abs(cross) < tol.PARALLEL_SIN + ws.direction_error[i] + ws.direction_error[j]
@@ -210,11 +209,33 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
     return arcs, segs
 
 
-def _candidate_pairs(ws: Workspace, D: float) -> tuple[np.ndarray, np.ndarray]:
-    """Ordered edge pairs (i, j) with min distance <= D <= max distance, sorted by (i, j)."""
+def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ordered edge pairs (i, j) that can carry a locus, sorted by (i, j).
+
+    Hit k1 on edge i and hit k2 on edge j are ``D = |g_k2 - g_k1|`` apart
+    (min distance <= D <= max distance), and each ray must reach its wall
+    against the free-side normal: -n . R(theta) e_k >= 0.  With
+    d = H_k2 - H_k1 = R(theta) w that is d . R(omega - phi_k) (-n) >= 0
+    (omega: the direction of w), a condition on the pair alone.
+    """
+    w = g[k2] - g[k1]
+    D = float(np.hypot(*w))
+    omega = math.atan2(w[1], w[0])
+
+    def turned(angle):
+        c, s = math.cos(angle), math.sin(angle)
+        n = -ws.normals
+        return np.ascontiguousarray(np.column_stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1]]))
+
+    m1, m2 = turned(omega - phi[k1]), turned(omega - phi[k2])
     grid = kernels.edge_grid(ws)
     slack = 1e-9 * max(D, 1.0)
-    parts = _in_chunks(len(ws.a), lambda lo, hi: kernels.candidate_pairs(ws.a, ws.b, float(D), slack, *grid.args, lo, hi))
+    face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
+
+    def run(lo, hi):
+        return kernels.candidate_pairs(ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, lo, hi)
+
+    parts = _in_chunks(len(ws.a), run)
     return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])
 
 

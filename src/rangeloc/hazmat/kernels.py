@@ -99,13 +99,15 @@ def linear_roots(a, b, c, tangent):
 
 
 @njit(**_JIT)
-def _q(k0, k1, k2, k3, k4, t):
-    return k0 + k1 * math.cos(t) + k2 * math.sin(t) + k3 * math.cos(2 * t) + k4 * math.sin(2 * t)
+def _q(k0, k1, k2, k3, k4, c, s):
+    """Degree-2 polynomial at the angle whose cosine and sine are c and s."""
+    return k0 + k1 * c + k2 * s + k3 * (c * c - s * s) + k4 * (2.0 * s * c)
 
 
 @njit(**_JIT)
-def _dq(k0, k1, k2, k3, k4, t):
-    return -k1 * math.sin(t) + k2 * math.cos(t) - 2 * k3 * math.sin(2 * t) + 2 * k4 * math.cos(2 * t)
+def _dq(k0, k1, k2, k3, k4, c, s):
+    """Its derivative there."""
+    return -k1 * s + k2 * c - 2 * k3 * (2.0 * s * c) + 2 * k4 * (c * c - s * s)
 
 
 @njit(**_JIT)
@@ -117,13 +119,14 @@ def _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding):
     x = 0.5 * (a + b)
     out = x
     for _ in range(60):
-        fx = _q(k0, k1, k2, k3, k4, x)
+        cx, sx = math.cos(x), math.sin(x)
+        fx = _q(k0, k1, k2, k3, k4, cx, sx)
         if (fx <= 0) == (fa <= 0):  # the root lies right of x
             a = x
             fa = fx
         else:
             b = x
-        dfx = _dq(k0, k1, k2, k3, k4, x)
+        dfx = _dq(k0, k1, k2, k3, k4, cx, sx)
         nx = x - fx / dfx
         if not math.isfinite(nx) or nx < a or nx > b:
             nx = 0.5 * (a + b)
@@ -140,10 +143,11 @@ def _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding):
 
 
 @njit(**_JIT)
-def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
+def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
     """Sign-changing roots of ``k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t`` in [lo, hi].
 
-    Appends them to ``out`` from position ``n`` (up to its capacity) and
+    ``trig_lo``, ``trig_hi``, ``trig_mid``: (cos, sin) of lo, hi and their
+    midpoint ``0.5 * (lo + hi)``.  Appends them to ``out`` from position ``n`` (up to its capacity) and
     returns the new count.  Root isolation with proofs instead of samples: an
     interval [m - h, m + h] is root-free when |f(m)| > L1 h (L1 bounds |f'|),
     and f is monotone on it when |f'(m)| > L2 h (L2 bounds |f''|); a monotone
@@ -189,13 +193,21 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, min_piece, rounding, out, n, c
                 n_cand += 1
             continue
         h = 0.5 * (b - a)
-        fm = _q(k0, k1, k2, k3, k4, m)
+        if d == 0:  # the whole range: cosines and sines are known
+            cm, sm = trig_mid
+        else:
+            cm, sm = math.cos(m), math.sin(m)
+        fm = _q(k0, k1, k2, k3, k4, cm, sm)
         if abs(fm) > L1 * h:
             continue
-        dfm = _dq(k0, k1, k2, k3, k4, m)
+        dfm = _dq(k0, k1, k2, k3, k4, cm, sm)
         if abs(dfm) > L2 * h:
-            fa = _q(k0, k1, k2, k3, k4, a)
-            fb = _q(k0, k1, k2, k3, k4, b)
+            if d == 0:
+                fa = _q(k0, k1, k2, k3, k4, trig_lo[0], trig_lo[1])
+                fb = _q(k0, k1, k2, k3, k4, trig_hi[0], trig_hi[1])
+            else:
+                fa = _q(k0, k1, k2, k3, k4, math.cos(a), math.sin(a))
+                fb = _q(k0, k1, k2, k3, k4, math.cos(b), math.sin(b))
             if abs(fa) <= noise or abs(fb) <= noise:
                 # A root within rounding of an end point is that end point: a candidate.
                 if n_cand < len(cand):
@@ -240,7 +252,11 @@ def isolate_quadratic_rows(coef, lo, hi, tl):
     sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
     for r in range(n_rows):
         k = coef[r]
-        cnt = isolate_quadratic(k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], tl[_MIN_PIECE], tl[_ROUNDING], buf, 0, cb, sa, sb, sd)
+        m = 0.5 * (lo[r] + hi[r])
+        cnt = isolate_quadratic(
+            k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], (math.cos(lo[r]), math.sin(lo[r])), (math.cos(hi[r]), math.sin(hi[r])),
+            (math.cos(m), math.sin(m)), tl[_MIN_PIECE], tl[_ROUNDING], buf, 0, cb, sa, sb, sd,
+        )
         _sort_small(buf, cnt)
         for s in range(cnt):
             out[r, s] = buf[s]
@@ -346,71 +362,75 @@ def build_grid(a, b, x0, y0, inv, nx, ny):
     start = np.cumsum(count)
     fill = start[:-1].copy()
     items = np.empty(start[-1], dtype=np.int64)
+    # Per cell, the bounding box of all its edges (they may reach out of the cell).
+    cbox = np.empty((nx * ny, 4))
+    cbox[:, 0] = np.inf
+    cbox[:, 1] = -np.inf
+    cbox[:, 2] = np.inf
+    cbox[:, 3] = -np.inf
     for e in range(m):
-        ix0 = _cell(min(a[e, 0], b[e, 0]), x0, inv, nx)
-        ix1 = _cell(max(a[e, 0], b[e, 0]), x0, inv, nx)
-        iy0 = _cell(min(a[e, 1], b[e, 1]), y0, inv, ny)
-        iy1 = _cell(max(a[e, 1], b[e, 1]), y0, inv, ny)
+        ex0, ex1 = min(a[e, 0], b[e, 0]), max(a[e, 0], b[e, 0])
+        ey0, ey1 = min(a[e, 1], b[e, 1]), max(a[e, 1], b[e, 1])
+        ix0 = _cell(ex0, x0, inv, nx)
+        ix1 = _cell(ex1, x0, inv, nx)
+        iy0 = _cell(ey0, y0, inv, ny)
+        iy1 = _cell(ey1, y0, inv, ny)
         for iy in range(iy0, iy1 + 1):
             for ix in range(ix0, ix1 + 1):
                 c = iy * nx + ix
                 items[fill[c]] = e
                 fill[c] += 1
-    return start, items
+                cbox[c, 0] = min(cbox[c, 0], ex0)
+                cbox[c, 1] = max(cbox[c, 1], ex1)
+                cbox[c, 2] = min(cbox[c, 2], ey0)
+                cbox[c, 3] = max(cbox[c, 3], ey1)
+    return start, items, cbox
 
 
 @njit(**_JIT)
-def _band_x_range(px, py, yb0, yb1):
-    """x extent of the convex polygon (px, py) inside the band yb0 <= y <= yb1 (inf, -inf if none)."""
-    xmin = np.inf
-    xmax = -np.inf
-    k = len(px)
-    for s in range(k):
-        x1, y1 = px[s], py[s]
-        x2, y2 = px[(s + 1) % k], py[(s + 1) % k]
-        if max(y1, y2) < yb0 or min(y1, y2) > yb1:
-            continue
-        if y1 == y2:
-            xmin = min(xmin, x1, x2)
-            xmax = max(xmax, x1, x2)
-            continue
-        t0 = (yb0 - y1) / (y2 - y1)
-        t1 = (yb1 - y1) / (y2 - y1)
-        if t0 > t1:
-            t0, t1 = t1, t0
-        t0 = max(t0, 0.0)
-        t1 = min(t1, 1.0)
-        if t0 > t1:
-            continue
-        xa = x1 + t0 * (x2 - x1)
-        xb = x1 + t1 * (x2 - x1)
-        xmin = min(xmin, xa, xb)
-        xmax = max(xmax, xa, xb)
-    return xmin, xmax
+def _side(x1, y1, x2, y2):
+    """A polygon side for band clipping: (y min, y max, x1, y1, x2, dx/dy)."""
+    return min(y1, y2), max(y1, y2), x1, y1, x2, (x2 - x1) / (y2 - y1) if y2 != y1 else 0.0
 
 
 @njit(**_JIT)
 def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out):
-    """Edges listed in the grid cells that the convex polygon (px, py) meets (each once).
+    """Edges listed in the grid cells that the convex quadrilateral (px, py) meets (each once).
 
-    ``seen`` (one slot per edge) and ``stamp`` (unique per query) deduplicate.
-    Returns (out, count) -- ``out`` may be reallocated.
+    Row by row of cells, the quadrilateral's x extent within the row's band
+    (the bands overlap a little, so that rounding loses nothing) gives the
+    cells to visit.  ``seen`` (one slot per edge) and ``stamp`` (unique per
+    query) deduplicate.  Returns (out, count) -- ``out`` may be reallocated.
     """
     cell = 1.0 / inv
-    ymin = py.min()
-    ymax = py.max()
+    ymin = min(py[0], py[1], py[2], py[3])
+    ymax = max(py[0], py[1], py[2], py[3])
     iy0 = _cell(ymin, gy0, inv, ny)
     iy1 = _cell(ymax, gy0, inv, ny)
+    sides = (_side(px[0], py[0], px[1], py[1]), _side(px[1], py[1], px[2], py[2]),
+             _side(px[2], py[2], px[3], py[3]), _side(px[3], py[3], px[0], py[0]))
+    tiny = 1e-9 * cell
     cnt = 0
     for iy in range(iy0, iy1 + 1):
-        yb0 = -np.inf if iy == 0 else gy0 + iy * cell
-        yb1 = np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell
-        # Cell rows overlap a little so that rounding of the band limits loses nothing.
-        xmin, xmax = _band_x_range(px, py, yb0 - 1e-9 * cell, yb1 + 1e-9 * cell)
+        yb0 = -np.inf if iy == 0 else gy0 + iy * cell - tiny
+        yb1 = np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell + tiny
+        xmin = np.inf
+        xmax = -np.inf
+        for sd in sides:
+            ylo, yhi, x1, y1, x2, slope = sd
+            if yhi < yb0 or ylo > yb1:
+                continue
+            if ylo == yhi:
+                xa, xb = x1, x2
+            else:
+                xa = x1 + (max(ylo, yb0) - y1) * slope
+                xb = x1 + (min(yhi, yb1) - y1) * slope
+            xmin = min(xmin, xa, xb)
+            xmax = max(xmax, xa, xb)
         if xmin > xmax:
             continue
-        ix0 = _cell(xmin, gx0, inv, nx)
-        ix1 = _cell(xmax, gx0, inv, nx)
+        ix0 = _cell(xmin - tiny, gx0, inv, nx)
+        ix1 = _cell(xmax + tiny, gx0, inv, nx)
         for ix in range(ix0, ix1 + 1):
             c = iy * nx + ix
             for s in range(start[c], start[c + 1]):
@@ -458,39 +478,59 @@ def segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y):
 
 
 @njit(**_JIT)
-def segment_max_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y):
-    """Largest distance between points of two segments (attained at end points)."""
-    return max(
-        math.hypot(a1x - a2x, a1y - a2y),
-        math.hypot(a1x - b2x, a1y - b2y),
-        math.hypot(b1x - a2x, b1y - a2y),
-        math.hypot(b1x - b2x, b1y - b2y),
-    )
+def _box_max_dot(x0, x1, y0, y1, mx, my):
+    """Largest value of (x, y) . (mx, my) over a box."""
+    return max(x0 * mx, x1 * mx) + max(y0 * my, y1 * my)
 
 
 @njit(**_JIT)
-def candidate_pairs(a, b, D, slack, gx0, gy0, inv, nx, ny, start, items, lo_row, hi_row):
-    """Ordered edge pairs (i, j), i in [lo_row, hi_row), with min distance <= D <= max distance.
+def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, start, items, cbox, lo_row, hi_row):
+    """Ordered edge pairs (i, j), i in [lo_row, hi_row), that can carry a locus.
+
+    Hit 1 is a point p of edge i, hit 2 a point q of edge j, with |q - p| = D
+    (min distance <= D <= max distance, within ``slack``) and both rays
+    reaching their walls from the free side.  With d = q - p = R(theta) w the
+    facing conditions read d . m1[i] >= 0 and d . m2[j] >= 0 (m1, m2: the
+    free-side normals turned into the frame of w, see the solver), so a pair
+    needs max over p, q of (q - p) . m1[i] >= 0, and the same with m2[j]
+    (within ``face_slack``).
 
     j runs over the edges whose bounding box meets edge i's box grown by D
-    (inclusive), then the exact distance tests decide (within ``slack``).
-    Pairs come sorted by (i, j).
+    (inclusive); grid cells whose edges all fail the distance or the first
+    facing condition are skipped whole.  Pairs come sorted by (i, j).
     """
     m = len(a)
     seen = np.full(m, -1, dtype=np.int64)
-    oi = np.empty(16 * (hi_row - lo_row) + 16, dtype=np.int64)
-    oj = np.empty(16 * (hi_row - lo_row) + 16, dtype=np.int64)
+    oi = np.empty(8 * (hi_row - lo_row) + 16, dtype=np.int64)
+    oj = np.empty(8 * (hi_row - lo_row) + 16, dtype=np.int64)
     cnt = 0
+    thr = D - slack
+    thr2 = thr * thr if thr > 0 else -1.0
     for i in range(lo_row, hi_row):
         a1x, a1y, b1x, b1y = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
         xlo = min(a1x, b1x) - D
         xhi = max(a1x, b1x) + D
         ylo = min(a1y, b1y) - D
         yhi = max(a1y, b1y) + D
+        f1x, f1y = m1[i, 0], m1[i, 1]
+        pmin1 = min(a1x * f1x + a1y * f1y, b1x * f1x + b1y * f1y) - face_slack
         first = cnt
         for iy in range(_cell(ylo, gy0, inv, ny), _cell(yhi, gy0, inv, ny) + 1):
             for ix in range(_cell(xlo, gx0, inv, nx), _cell(xhi, gx0, inv, nx) + 1):
                 c = iy * nx + ix
+                if start[c] == start[c + 1]:
+                    continue
+                cx0, cx1, cy0, cy1 = cbox[c, 0], cbox[c, 1], cbox[c, 2], cbox[c, 3]
+                # Every edge of the cell on the wrong side for beam 1, or too close to edge i?
+                if _box_max_dot(cx0, cx1, cy0, cy1, f1x, f1y) < pmin1:
+                    continue
+                if thr2 > 0:
+                    far = 0.0
+                    for qx in (cx0, cx1):
+                        for qy in (cy0, cy1):
+                            far = max(far, (qx - a1x) ** 2 + (qy - a1y) ** 2, (qx - b1x) ** 2 + (qy - b1y) ** 2)
+                    if far < thr2:
+                        continue
                 for s in range(start[c], start[c + 1]):
                     j = items[s]
                     if seen[j] == i:
@@ -499,8 +539,22 @@ def candidate_pairs(a, b, D, slack, gx0, gy0, inv, nx, ny, start, items, lo_row,
                     a2x, a2y, b2x, b2y = a[j, 0], a[j, 1], b[j, 0], b[j, 1]
                     if max(a2x, b2x) < xlo or min(a2x, b2x) > xhi or max(a2y, b2y) < ylo or min(a2y, b2y) > yhi:
                         continue
-                    if segment_max_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) < D - slack:
+                    # Facing, beam 1 then beam 2.
+                    if max(a2x * f1x + a2y * f1y, b2x * f1x + b2y * f1y) < pmin1:
                         continue
+                    f2x, f2y = m2[j, 0], m2[j, 1]
+                    if max(a2x * f2x + a2y * f2y, b2x * f2x + b2y * f2y) - min(a1x * f2x + a1y * f2y, b1x * f2x + b1y * f2y) < -face_slack:
+                        continue
+                    # Distance range (squares: the slack dwarfs their rounding).
+                    if thr2 > 0:
+                        far = max(
+                            (a1x - a2x) ** 2 + (a1y - a2y) ** 2,
+                            (a1x - b2x) ** 2 + (a1y - b2y) ** 2,
+                            (b1x - a2x) ** 2 + (b1y - a2y) ** 2,
+                            (b1x - b2x) ** 2 + (b1y - b2y) ** 2,
+                        )
+                        if far < thr2:
+                            continue
                     if segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) > D + slack:
                         continue
                     if cnt >= len(oi):
@@ -719,7 +773,7 @@ def _dot_extent(periodic, F, wx, wy, lo, hi, clo, slo, chi, shi):
 
 
 @njit(**_JIT)
-def _blocked_runs(periodic, O, H, lo, hi, ax, ay, bx, by, enx, eny, ec, tl, bp, sa, sb, sd, out_lo, out_hi, n_out):
+def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, bp, sa, sb, sd, out_lo, out_hi, n_out):
     """Exact intervals of [lo, hi] where the segment (O, H) is blocked by edge [a, b] (line n.x = c).
 
     The blocking status can change only at the four orientation events: a or
@@ -727,8 +781,9 @@ def _blocked_runs(periodic, O, H, lo, hi, ax, ay, bx, by, enx, eny, ec, tl, bp, 
     line (degree 1); linear in s for segments.  The events split the piece,
     the exact test at each piece's midpoint decides, and blocked pieces merge
     into runs (pieces shorter than ``MIN_PIECE`` carry no status and never
-    split a run).  Appends the runs to (out_lo, out_hi) from n_out; returns
-    (out_lo, out_hi, n_out).
+    split a run).  ``trig_*``: (cos, sin) of lo, hi and their midpoint (arcs).
+    Appends the runs to (out_lo, out_hi) from n_out; returns (out_lo, out_hi,
+    n_out).
     """
     min_piece = tl[_MIN_PIECE]
     cap = len(bp) - 1
@@ -736,8 +791,13 @@ def _blocked_runs(periodic, O, H, lo, hi, ax, ay, bx, by, enx, eny, ec, tl, bp, 
     bp[0] = lo
     if periodic:
         # O and H on the edge's line: n . F(theta) - c, degree 1.
+        h_span = 0.5 * (hi - lo)
         for F in (O, H):
-            x1, x2 = linear_roots(F[2] * enx + F[3] * eny, F[4] * enx + F[5] * eny, (F[0] * enx + F[1] * eny) - ec, tl[_TANGENT])
+            la, lb, lc = F[2] * enx + F[3] * eny, F[4] * enx + F[5] * eny, (F[0] * enx + F[1] * eny) - ec
+            # Proven exclusion first: |f(mid)| > (|a| + |b|) h leaves no root in [lo, hi].
+            if abs(la * trig_mid[0] + lb * trig_mid[1] + lc) > (abs(la) + abs(lb)) * h_span:
+                continue
+            x1, x2 = linear_roots(la, lb, lc, tl[_TANGENT])
             for x in (x1, x2):
                 x = lo + _pmod(x - lo, TWO_PI)
                 if x > lo and x < hi and nb < cap:
@@ -758,7 +818,9 @@ def _blocked_runs(periodic, O, H, lo, hi, ax, ay, bx, by, enx, eny, ec, tl, bp, 
             kc2 = 0.5 * (uu - vv)
             ks2 = 0.5 * (_cross(r1x, r1y, v2x, v2y) + _cross(r2x, r2y, u2x, u2y))
             n0 = nb
-            nb = isolate_quadratic(k0, kc1, ks1, kc2, ks2, lo, hi, min_piece, tl[_ROUNDING], bp, nb, sa[2 * MAX_DEPTH + 4 :], sa, sb, sd)
+            nb = isolate_quadratic(
+                k0, kc1, ks1, kc2, ks2, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, tl[_ROUNDING], bp, nb, sa[2 * MAX_DEPTH + 4 :], sa, sb, sd
+            )
             # Keep only roots strictly inside (lo, hi), like every other event.
             w = n0
             for s in range(n0, min(nb, cap)):
@@ -793,7 +855,10 @@ def _blocked_runs(periodic, O, H, lo, hi, ax, ay, bx, by, enx, eny, ec, tl, bp, 
         mid = 0.5 * (l + h)
         cm = sm = 0.0
         if periodic:
-            cm, sm = math.cos(mid), math.sin(mid)
+            if l == lo and h == hi:
+                cm, sm = trig_mid
+            else:
+                cm, sm = math.cos(mid), math.sin(mid)
         ox, oy = _at(periodic, O, mid, cm, sm)
         hx, hy = _at(periodic, H, mid, cm, sm)
         if segment_blocks(ox, oy, hx, hy, ax, ay, bx, by, tl[_RAY_PARAM], tl[_COLLINEAR]):
@@ -838,14 +903,56 @@ def blocked_runs_rows(periodic, geo, lo, hi, sk, gk, ea, eb, en, ec, tl):
     for r in range(n):
         O, H = _beam_forms(periodic, geo, r, sk[0], sk[1], gk[0], gk[1])
         before = cnt
+        m = 0.5 * (lo[r] + hi[r])
+        tlo = (math.cos(lo[r]), math.sin(lo[r])) if periodic else (0.0, 0.0)
+        thi = (math.cos(hi[r]), math.sin(hi[r])) if periodic else (0.0, 0.0)
+        tmid = (math.cos(m), math.sin(m)) if periodic else (0.0, 0.0)
         o_lo, o_hi, cnt = _blocked_runs(
-            periodic, O, H, lo[r], hi[r], ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, sa, sb, sd, o_lo, o_hi, cnt
+            periodic, O, H, lo[r], hi[r], tlo, thi, tmid, ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, sa, sb, sd, o_lo, o_hi, cnt
         )
         if cnt > len(o_row):
             o_row = _grow(o_row, cnt)
         for s in range(before, cnt):
             o_row[s] = r
     return o_row[:cnt], o_lo[:cnt], o_hi[:cnt]
+
+
+@njit(**_JIT)
+def _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin):
+    """Edge [A, B] against a piece's oriented box: 0 misses it, 1 meets it but
+    cannot change its blocking status, 2 may change status.
+
+    Separating axes of a segment and a box: the box axes, then the segment's
+    normal (within the margin).  The status can change only if a vertex is in
+    the box or the edge (grown by the margin) meets the origin's or the hit
+    point's path box.
+    """
+    ua = Ax * ex + Ay * ey
+    va = Ax * nx_ + Ay * ny_
+    ub = Bx * ex + By * ey
+    vb = Bx * nx_ + By * ny_
+    if not (max(ua, ub) >= U0 and min(ua, ub) <= U1 and max(va, vb) >= V0 and min(va, vb) <= V1):
+        return 0
+    nsx, nsy = -(By - Ay), Bx - Ax
+    pa = nsx * ex + nsy * ey
+    pb = nsx * nx_ + nsy * ny_
+    lo_c = min(U0 * pa, U1 * pa) + min(V0 * pb, V1 * pb)
+    hi_c = max(U0 * pa, U1 * pa) + max(V0 * pb, V1 * pb)
+    line = nsx * Ax + nsy * Ay
+    slack = margin * math.hypot(nsx, nsy)
+    if not (line >= lo_c - slack and line <= hi_c + slack):
+        return 0
+    if ua >= U0 and ua <= U1 and va >= V0 and va <= V1:
+        return 2
+    if ub >= U0 and ub <= U1 and vb >= V0 and vb <= V1:
+        return 2
+    sx0, sx1 = min(Ax, Bx) - margin, max(Ax, Bx) + margin
+    sy0, sy1 = min(Ay, By) - margin, max(Ay, By) + margin
+    if sx1 >= ox0 and sx0 <= ox1 and sy1 >= oy0 and sy0 <= oy1:
+        return 2
+    if sx1 >= hx0 and sx0 <= hx1 and sy1 >= hy0 and sy0 <= hy1:
+        return 2
+    return 1
 
 
 @njit(**_JIT)
@@ -881,6 +988,7 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
     dyn_b = np.empty(64, dtype=np.int64)
     dyn_e = np.empty(64, dtype=np.int64)
     forms = np.empty((len(beams), 12))
+    bgeo = np.empty((len(beams), 14))
     bl_lo = np.empty(64)
     bl_hi = np.empty(64)
     cv_lo = np.empty(16)
@@ -910,6 +1018,8 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             heading = geo[p, 4]
         alive = True
         n_dyn = 0
+        # Phase A, per beam: the edges blocking the ray at mid-piece lie along
+        # that ray, so a look-up of the cells along it finds them all.
         for bi in range(len(beams)):
             k = beams[bi]
             O, H = _beam_forms(periodic, geo, p, s_body[k, 0], s_body[k, 1], g_body[k, 0], g_body[k, 1])
@@ -930,56 +1040,39 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             oy0, oy1 = _dot_extent(periodic, O, 0.0, 1.0, plo, phi_, clo, slo, chi, shi)
             hx0, hx1 = _dot_extent(periodic, H, 1.0, 0.0, plo, phi_, clo, slo, chi, shi)
             hy0, hy1 = _dot_extent(periodic, H, 0.0, 1.0, plo, phi_, clo, slo, chi, shi)
+            bg = bgeo[bi]
+            bg[0], bg[1], bg[2], bg[3], bg[4], bg[5] = ex, ey, U0, U1, V0, V1
+            bg[6], bg[7], bg[8], bg[9] = ox0, ox1, oy0, oy1
+            bg[10], bg[11], bg[12], bg[13] = hx0, hx1, hy0, hy1
             omx, omy = _at(periodic, O, mid, cm, sm)
             hmx, hmy = _at(periodic, H, mid, cm, sm)
-            # The box (grown once more, for the grid look-up only), corners in order.
-            pad = margin
-            for c_, (uu, vv) in enumerate(((U0 - pad, V0 - pad), (U1 + pad, V0 - pad), (U1 + pad, V1 + pad), (U0 - pad, V1 + pad))):
-                px[c_] = uu * ex + vv * nx_
-                py[c_] = uu * ey + vv * ny_
+            # A thin box around the ray at mid-piece (grown by the margin), for the grid look-up.
+            dx, dy = hmx - omx, hmy - omy
+            dl = math.hypot(dx, dy)
+            if dl > 0:
+                dx, dy = dx / dl * margin, dy / dl * margin
+            else:
+                dx, dy = margin, 0.0
+            px[0], py[0] = omx - dx + dy, omy - dy - dx
+            px[1], py[1] = hmx + dx + dy, hmy + dy - dx
+            px[2], py[2] = hmx + dx - dy, hmy + dy + dx
+            px[3], py[3] = omx - dx - dy, omy - dy + dx
             stamp += 1
             cand, nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
             first_cover = -1
             for ci in range(nc):
                 e = cand[ci]
                 Ax, Ay, Bx, By = ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1]
-                ua = Ax * ex + Ay * ey
-                va = Ax * nx_ + Ay * ny_
-                ub = Bx * ex + By * ey
-                vb = Bx * nx_ + By * ny_
-                # Separating axes of a segment and a box: the box axes, then the segment's normal.
-                if not (max(ua, ub) >= U0 and min(ua, ub) <= U1 and max(va, vb) >= V0 and min(va, vb) <= V1):
+                if not segment_blocks(omx, omy, hmx, hmy, Ax, Ay, Bx, By, tl[_RAY_PARAM], tl[_COLLINEAR]):
                     continue
-                nsx, nsy = -(By - Ay), Bx - Ax
-                pa = nsx * ex + nsy * ey
-                pb = nsx * nx_ + nsy * ny_
-                lo_c = min(U0 * pa, U1 * pa) + min(V0 * pb, V1 * pb)
-                hi_c = max(U0 * pa, U1 * pa) + max(V0 * pb, V1 * pb)
-                line = nsx * Ax + nsy * Ay
-                slack = margin * math.hypot(nsx, nsy)
-                if not (line >= lo_c - slack and line <= hi_c + slack):
+                state = _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin)
+                if state == 0:
                     continue
-                n_cand += 1
-                a_in = ua >= U0 and ua <= U1 and va >= V0 and va <= V1
-                b_in = ub >= U0 and ub <= U1 and vb >= V0 and vb <= V1
-                sx0, sx1 = min(Ax, Bx) - margin, max(Ax, Bx) + margin
-                sy0, sy1 = min(Ay, By) - margin, max(Ay, By) + margin
-                touch_o = sx1 >= ox0 and sx0 <= ox1 and sy1 >= oy0 and sy0 <= oy1
-                touch_h = sx1 >= hx0 and sx0 <= hx1 and sy1 >= hy0 and sy0 <= hy1
-                dynamic = a_in or b_in or touch_o or touch_h
-                blocked = segment_blocks(omx, omy, hmx, hmy, Ax, Ay, Bx, By, tl[_RAY_PARAM], tl[_COLLINEAR])
-                if blocked and not dynamic:
+                if state == 1:  # blocks at mid-piece and cannot change status: dead
                     alive = False
                     break
-                if dynamic:
-                    if blocked and first_cover < 0:
-                        first_cover = e
-                    if n_dyn >= len(dyn_b):
-                        dyn_b = _grow(dyn_b, n_dyn)
-                        dyn_e = _grow(dyn_e, n_dyn)
-                    dyn_b[n_dyn] = bi
-                    dyn_e[n_dyn] = e
-                    n_dyn += 1
+                if first_cover < 0:
+                    first_cover = e
             if not alive:
                 break
             if first_cover >= 0:
@@ -987,7 +1080,7 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
                 e = first_cover
                 n_event += 1
                 cv_lo, cv_hi, nr = _blocked_runs(
-                    periodic, O, H, plo, phi_, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, cv_lo, cv_hi, 0
+                    periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, cv_lo, cv_hi, 0
                 )
                 span = phi_ - plo
                 for s in range(nr):
@@ -997,6 +1090,34 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
                     break
         if not alive:
             continue
+        # Phase B, per beam: every status-changing edge meeting the oriented box.
+        for bi in range(len(beams)):
+            bg = bgeo[bi]
+            ex, ey, U0, U1, V0, V1 = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5]
+            ox0, ox1, oy0, oy1 = bg[6], bg[7], bg[8], bg[9]
+            hx0, hx1, hy0, hy1 = bg[10], bg[11], bg[12], bg[13]
+            nx_, ny_ = -ey, ex
+            # The box (grown once more, for the grid look-up only), corners in order.
+            pad = margin
+            px[0], py[0] = (U0 - pad) * ex + (V0 - pad) * nx_, (U0 - pad) * ey + (V0 - pad) * ny_
+            px[1], py[1] = (U1 + pad) * ex + (V0 - pad) * nx_, (U1 + pad) * ey + (V0 - pad) * ny_
+            px[2], py[2] = (U1 + pad) * ex + (V1 + pad) * nx_, (U1 + pad) * ey + (V1 + pad) * ny_
+            px[3], py[3] = (U0 - pad) * ex + (V1 + pad) * nx_, (U0 - pad) * ey + (V1 + pad) * ny_
+            stamp += 1
+            cand, nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
+            for ci in range(nc):
+                e = cand[ci]
+                state = _classify(ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin)
+                if state == 0:
+                    continue
+                n_cand += 1
+                if state == 2:
+                    if n_dyn >= len(dyn_b):
+                        dyn_b = _grow(dyn_b, n_dyn)
+                        dyn_e = _grow(dyn_e, n_dyn)
+                    dyn_b[n_dyn] = bi
+                    dyn_e[n_dyn] = e
+                    n_dyn += 1
         # Exact blocked intervals of every status-changing edge.
         n_bl = 0
         for d in range(n_dyn):
@@ -1006,7 +1127,7 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             H = (forms[bi, 6], forms[bi, 7], forms[bi, 8], forms[bi, 9], forms[bi, 10], forms[bi, 11])
             n_event += 1
             bl_lo, bl_hi, n_bl = _blocked_runs(
-                periodic, O, H, plo, phi_, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, bl_lo, bl_hi, n_bl
+                periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, bl_lo, bl_hi, n_bl
             )
         # The piece minus the union of the blocked intervals.
         w = 0
@@ -1090,8 +1211,10 @@ class EdgeGrid:
         ny = max(1, min(4096, int(math.ceil(h / cell))))
         cell = max(w / nx, h / ny)
         inv = 1.0 / cell
-        start, items = build_grid(a, b, float(lo[0]), float(lo[1]), inv, nx, ny)
+        start, items, cbox = build_grid(a, b, float(lo[0]), float(lo[1]), inv, nx, ny)
         self.args = (float(lo[0]), float(lo[1]), inv, nx, ny, start, items)
+        #: Per cell, the bounding box of its edges, (nx * ny, 4): x min, x max, y min, y max.
+        self.cell_boxes = cbox
 
 
 _GRIDS: "weakref.WeakKeyDictionary" = None  # type: ignore[assignment]
