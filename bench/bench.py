@@ -37,13 +37,38 @@ from rangeloc import Beam, Rig, Workspace, locate, simulate  # noqa: E402
 def office_map(target_edges: int, seed: int = 0) -> Workspace:
     """An office-like floor: outer walls with notches, pillars and furniture blocks.
 
-    Size grows with the edge count so that the density of walls stays that of
-    a real office (a few metres between obstacles).
+    The floor area grows with the edge count (1.2 m^2 per edge, so that the
+    density of walls stays that of a real office: an obstacle every ~3 m).
+    Obstacles sit on a jittered grid, made finer until the layout holds at
+    least ``target_edges`` edges; then randomly chosen obstacles are left out
+    so that the map has ``target_edges`` edges (within one obstacle's).
     """
+    # Obstacles average about 7 edges (pillars 6-16, desks 4, L blocks 6);
+    # a fifth of the grid cells stay empty (obstacles too close or too large).
+    n_obstacles = max(2, int(target_edges / 7.0 / 0.8))
+    for _ in range(8):
+        outer, holes = _office_layout(target_edges, n_obstacles, seed)
+        total = len(outer.exterior.coords) - 1 + sum(len(h.exterior.coords) - 1 for h in holes)
+        if total >= target_edges:
+            break
+        n_obstacles = int(math.ceil(n_obstacles * target_edges / total * 1.02)) + 1
+    rng = np.random.default_rng(seed + 1)
+    keep = np.ones(len(holes), dtype=bool)
+    for k in rng.permutation(len(holes)):
+        if total <= target_edges:
+            break
+        n = len(holes[k].exterior.coords) - 1
+        if total - n >= target_edges - 16:
+            keep[k] = False
+            total -= n
+    geom = Polygon(outer.exterior.coords, [h.exterior.coords for h, ok in zip(holes, keep) if ok])
+    return Workspace.from_shapely(geom, source=f"office-{target_edges}")
+
+
+def _office_layout(target_edges: int, n_obstacles: int, seed: int):
+    """Outer wall and obstacles (one per cell of a jittered grid of ``n_obstacles`` cells)."""
     rng = np.random.default_rng(seed)
-    # About 10 edges per obstacle on average; an obstacle per ~12 m^2.
-    n_obstacles = max(2, target_edges // 10)
-    area = 12.0 * n_obstacles
+    area = 1.2 * max(target_edges, 20)
     W = math.sqrt(area * 1.6)
     H = area / W
     # Outer wall with rectangular notches (4 extra edges each).
@@ -69,16 +94,15 @@ def office_map(target_edges: int, seed: int = 0) -> Workspace:
                 (x0 + dx * b, y0 + dy * b),
             ]
     outer = Polygon(pts)
+    inner = outer.buffer(-0.3)
     holes = []
     cell = math.sqrt(W * H / n_obstacles)
-    nx_c, ny_c = int(W // cell), int(H // cell)
-    edges = len(pts)
+    nx_c, ny_c = max(1, int(round(W / cell))), max(1, int(round(H / cell)))
+    cw, ch = W / nx_c, H / ny_c
     for gx in range(nx_c):
         for gy in range(ny_c):
-            if edges >= target_edges:
-                break
-            cx = (gx + 0.5) * cell + rng.uniform(-0.15, 0.15) * cell
-            cy = (gy + 0.5) * cell + rng.uniform(-0.15, 0.15) * cell
+            cx = (gx + 0.5) * cw + rng.uniform(-0.15, 0.15) * cw
+            cy = (gy + 0.5) * ch + rng.uniform(-0.15, 0.15) * ch
             kind = rng.random()
             if kind < 0.35:  # round-ish pillar
                 k = int(rng.integers(6, 17))
@@ -102,14 +126,12 @@ def office_map(target_edges: int, seed: int = 0) -> Workspace:
                     ]
                 )
                 poly = shapely.affinity.rotate(poly, float(rng.integers(0, 4)) * 90.0)
-            if not outer.buffer(-0.3).contains(poly):
+            if not inner.contains(poly):
                 continue
-            if any(poly.distance(h_) < 0.2 for h_ in holes[-(nx_c + 2):]):
+            if any(poly.distance(h_) < 0.2 for h_ in holes[-(ny_c + 2):]):
                 continue
             holes.append(poly)
-            edges += len(poly.exterior.coords) - 1
-    geom = Polygon(outer.exterior.coords, [h.exterior.coords for h in holes])
-    return Workspace.from_shapely(geom, source=f"office-{target_edges}")
+    return outer, holes
 
 
 def random_free_pose(ws: Workspace, rng) -> tuple[float, float, float]:
