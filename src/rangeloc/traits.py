@@ -73,38 +73,6 @@ class ArcFamily:
         b0, b1 = trig.form_extent(self.hit_form(rows, k), lo, hi)
         return np.minimum(a0, b0), np.maximum(a1, b1)
 
-    def events(self, rows, k: int, a: np.ndarray, b: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Parameters where the blocking status of segment [a, b] (line n.x = c) may change.
-
-        The four orientation tests of segment (O_k, H_k) against [a, b]: a or b on
-        the beam's line (degree 2), O_k or H_k on the line of [a, b] (degree 1).
-        Roots are mapped into [lo, lo + 2 pi).
-        """
-        O = self.origin_form(rows, k)
-        H = self.hit_form(rows, k)
-        ray = H - O  # constant part cancels: R(theta) (g_k - s_k)
-        lo, hi = self.lo[rows], self.hi[rows]
-        lin = np.concatenate([trig.linear_roots(_line_value(O, n, c)), trig.linear_roots(_line_value(H, n, c))], axis=1)
-        lin = lo[:, None] + np.mod(lin - lo[:, None], TWO_PI)
-        roots = [
-            trig.isolate_quadratic_roots(trig.cross_forms(ray, _point_minus(a, O)), lo, hi),
-            trig.isolate_quadratic_roots(trig.cross_forms(ray, _point_minus(b, O)), lo, hi),
-            lin,
-        ]
-        return np.concatenate(roots, axis=1)
-
-    def mid_direction(self, rows, k: int) -> np.ndarray:
-        """Unit direction of beam k at the middle of each piece, (rows, 2)."""
-        t = 0.5 * (self.lo[rows] + self.hi[rows]) + self.angles[k]
-        return np.column_stack([np.cos(t), np.sin(t)])
-
-    def projected_extent(self, rows, k: int, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(min, max) over each piece of w . O_k and w . H_k together (w: (rows, 2))."""
-        lo, hi = self.lo[rows], self.hi[rows]
-        a0, a1 = trig.linear_extent(trig.dot_form(self.origin_form(rows, k), w), lo, hi)
-        b0, b1 = trig.linear_extent(trig.dot_form(self.hit_form(rows, k), w), lo, hi)
-        return np.minimum(a0, b0), np.maximum(a1, b1)
-
     def path_boxes(self, rows, k: int):
         """Axis-aligned boxes of the origin path and of the hit path: ((min, max), (min, max))."""
         lo, hi = self.lo[rows], self.hi[rows]
@@ -167,7 +135,7 @@ class ArcFamily:
         coef = _line_value(H, n, c)
         # Identically zero: the varying part vanishes relative to the ellipse's size, the constant
         # part relative to that plus the rounding of the coordinates it was computed from.
-        size = np.abs(H[:, 1:]).reshape(len(rows), -1).max(axis=1)
+        size = np.abs(H[:, 1:]).reshape(len(rows), 4).max(axis=1, initial=0.0)
         ulps = tol.DIRECTION_ULPS * np.finfo(float).eps * (np.abs(H[:, 0]).max(axis=1) + np.abs(c))
         ident = (np.abs(coef[:, :2]).max(axis=1) <= (tol.IDENTICALLY_ZERO + slack) * size) & (
             np.abs(coef[:, 2]) <= (tol.IDENTICALLY_ZERO + slack) * size + ulps
@@ -220,31 +188,6 @@ class SegmentFamily:
         O, H = self.points(rows, k, ends)
         pts = np.concatenate([O, H], axis=1)
         return pts.min(axis=1), pts.max(axis=1)
-
-    def events(self, rows, k: int, a: np.ndarray, b: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
-        O0 = self.origin0(rows, k)
-        H0 = self.hit0(rows, k)
-        tau = self.tau[rows]
-        ray = H0 - O0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            den = trig.cross2(ray, tau)
-            ra = trig.cross2(ray, a - O0) / den
-            rb = trig.cross2(ray, b - O0) / den
-            nt = trig.dot2(n, tau)
-            ro = (c - trig.dot2(n, O0)) / nt
-            rh = (c - trig.dot2(n, H0)) / nt
-        r = np.stack([ra, rb, ro, rh], axis=1)
-        return np.where(np.isfinite(r), r, np.nan)
-
-    def mid_direction(self, rows, k: int) -> np.ndarray:
-        t = self.theta[rows] + self.angles[k]
-        return np.column_stack([np.cos(t), np.sin(t)])
-
-    def projected_extent(self, rows, k: int, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)
-        O, H = self.points(rows, k, ends)
-        v = np.einsum("rmk,rk->rm", np.concatenate([O, H], axis=1), w)
-        return v.min(axis=1), v.max(axis=1)
 
     def path_boxes(self, rows, k: int):
         ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)
@@ -328,13 +271,6 @@ def pair_ellipse(n1, c1, n2, c2, g1, g2) -> tuple[np.ndarray, np.ndarray, np.nda
     u = solve(-(n1 @ g1), -(n2 @ g2))
     v = solve(-(n1 @ perp(g1)), -(n2 @ perp(g2)))
     return center, u, v
-
-
-def _point_minus(q: np.ndarray, form: np.ndarray) -> np.ndarray:
-    """Trig form of q - F(theta) for fixed points q (n, 2)."""
-    out = -form
-    out[:, 0] = q - form[:, 0]
-    return out
 
 
 def _line_value(form: np.ndarray, n: np.ndarray, c: np.ndarray) -> np.ndarray:
