@@ -6,15 +6,22 @@ below, so that the policy can be read (and changed) here alone.
 Principles
 ----------
 * Interval end points (where a locus starts or stops) are computed as roots of
-  trigonometric or linear polynomials, never by sampling.  A root finder may
-  return *extra* candidate roots (near-tangencies, spurious roots from the
-  polynomial solver): they are harmless, because the status of every open
-  sub-interval between consecutive candidates is decided by evaluating the
-  exact predicates at its midpoint.  Missing a root would be harmful, so root
-  acceptance is generous (``ROOT_ACCEPT``) and every accepted root is polished
-  by Newton steps on the original trigonometric form.
+  trigonometric or linear polynomials, never by sampling.  Degree-1 roots are
+  in closed form (``TANGENT_RATIO`` decides a rounding-level tangency);
+  degree-2 roots come from a proven isolation (Lipschitz exclusion,
+  monotonicity, safeguarded Newton steps to rounding accuracy,
+  ``ROUNDING``), see :func:`rangeloc.hazmat.kernels.isolate_quadratic`.  A
+  root finder may return *extra* candidate roots (near-tangencies, intervals
+  still undecided at ``MIN_PIECE``): they are harmless, because the status of
+  every open sub-interval between consecutive candidates is decided by
+  evaluating the exact predicates at its midpoint.  Missing a root would be
+  harmful, so every sign change is returned.
 * Predicates evaluated at midpoints are far from their zero set, so they use
-  tiny *relative* slacks only to absorb rounding (``RAY_PARAM``).
+  tiny *relative* slacks only to absorb rounding (``RAY_PARAM``,
+  ``COLLINEAR``).
+* Candidate filters (which edges can block a piece, which edge pairs can carry
+  a locus) only ever drop what provably cannot matter; their boxes are grown
+  by ``BOX_MARGIN`` so that rounding never drops a candidate.
 * Lengths are in metres, angles in radians.  Map-dependent scales are
   derived from the workspace's size (``Workspace.scale``).
 """
@@ -30,12 +37,14 @@ from __future__ import annotations
 PARALLEL_SIN = 1e-12
 DIRECTION_ULPS = 64
 
-#: A complex root z of the half-angle polynomial is accepted as a real angle
-#: when | |z| - 1 | is below this; it is then polished on the real form.
-#: Near-double roots split off the unit circle by about sqrt(machine eps).
+#: (Companion-matrix root finding, kept as an independent cross-check of the
+#: root isolation in the tests.)  A complex root z of the half-angle
+#: polynomial is accepted as a real angle when | |z| - 1 | is below this; it
+#: is then polished on the real form.  Near-double roots split off the unit
+#: circle by about sqrt(machine eps).
 ROOT_ACCEPT = 1e-5
 
-#: Newton polishing steps applied to every accepted root.
+#: (Same cross-check.)  Newton polishing steps applied to every accepted root.
 ROOT_POLISH_STEPS = 3
 
 #: Sub-intervals shorter than this (radians, or metres along a segment locus,

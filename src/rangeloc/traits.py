@@ -11,10 +11,11 @@ two families of candidate curves, each holding many pieces at once:
 For every beam k the world origin ``O_k`` and hit point ``H_k`` are curves of
 the same kind (``O_k = p + R(theta) s_k``, ``H_k = p + R(theta) g_k`` with g_k
 the hit point in the body frame).  A family answers, vectorised over rows:
-the points at given parameters, the bounding box swept over a piece, and the
-parameters where a fixed point crosses a beam's line or a beam's end points
-cross a fixed line (the *events*).  Event equations are degree <= 2
-trigonometric polynomials for arcs and linear for segments.
+the points at given parameters and the bounding box swept over a piece.  The
+blocking stage's *events* (parameters where a fixed point crosses a beam's
+line, or a beam's end points cross a fixed line: degree <= 2 trigonometric
+polynomials for arcs, linear for segments) are computed one row at a time in
+:mod:`rangeloc.hazmat.kernels`, from the same forms.
 """
 
 from __future__ import annotations
@@ -188,6 +189,11 @@ class SegmentFamily:
         O, H = self.points(rows, k, ends)
         pts = np.concatenate([O, H], axis=1)
         return pts.min(axis=1), pts.max(axis=1)
+
+    def mid_direction(self, rows, k: int) -> np.ndarray:
+        """Unit direction of beam k (fixed along a segment piece), (rows, 2)."""
+        t = self.theta[rows] + self.angles[k]
+        return np.column_stack([np.cos(t), np.sin(t)])
 
     def path_boxes(self, rows, k: int):
         ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)

@@ -62,32 +62,3 @@ def first_hits(
         dist[s : s + step] = t[np.arange(len(k)), k]
         edge[s : s + step] = np.where(np.isfinite(dist[s : s + step]), k, -1)
     return dist, edge
-
-
-def segments_block(o: np.ndarray, h: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """Whether the open segment (o, h) meets the closed segment [q1, q2], row by row.
-
-    The open ends absorb rounding: an intersection within ``RAY_PARAM`` (relative)
-    of o or h does not count, so a ray's own wall, and walls meeting it at the hit
-    point, never block it.
-    """
-    d = h - o
-    e = q2 - q1
-    denom = cross2(d, e)
-    w = q1 - o
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = cross2(w, e) / denom  # along (o, h)
-        s = cross2(w, d) / denom  # along [q1, q2]
-    slack = tol.RAY_PARAM
-    crossing = (denom != 0) & (u > slack) & (u < 1 - slack) & (s >= -slack) & (s <= 1 + slack)
-    # Collinear overlap: the blocker lies on the ray's line and overlaps its interior.
-    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-    coll = np.abs(cross2(w, d)) <= 1e-12 * np.sqrt(dd) * (np.hypot(*w.T) + np.sqrt(dd))
-    coll &= np.abs(denom) <= 1e-12 * np.sqrt(dd) * np.hypot(*e.T)
-    if coll.any():
-        t1 = np.einsum("ij,ij->i", w, d) / dd
-        t2 = np.einsum("ij,ij->i", q2 - o, d) / dd
-        lo = np.minimum(t1, t2)
-        hi = np.maximum(t1, t2)
-        crossing |= coll & (hi > slack) & (lo < 1 - slack)
-    return crossing
