@@ -64,6 +64,9 @@ QUAD_WIDTH = 4
 #: Capacity of the per-row event buffer (degree-2 roots: at most 4 sign
 #: changes each, plus candidates near tangencies; degree-1: 2 each).
 EVENT_CAP = 64
+#: Rounding of a ray's end points in :func:`segment_blocks`, relative to their
+#: coordinates: ``DIRECTION_ULPS`` ulps.
+END_ULPS = tol.DIRECTION_ULPS * float(np.finfo(np.float64).eps)
 
 
 # ----------------------------------------------------------------------
@@ -255,7 +258,7 @@ def isolate_quadratic_rows(coef, lo, hi, tl):
         m = 0.5 * (lo[r] + hi[r])
         cnt = isolate_quadratic(
             k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], (math.cos(lo[r]), math.sin(lo[r])), (math.cos(hi[r]), math.sin(hi[r])),
-            (math.cos(m), math.sin(m)), tl[_MIN_PIECE], tl[_ROUNDING], buf, 0, cb, sa, sb, sd,
+            (math.cos(m), math.sin(m)), tl[_MIN_PIECE], tl[_ROUNDING], buf, np.int64(0), cb, sa, sb, sd,
         )
         _sort_small(buf, cnt)
         for s in range(cnt):
@@ -279,10 +282,15 @@ def _sort_small(x, n):
 def segment_blocks(ox, oy, hx, hy, q1x, q1y, q2x, q2y, ray_param, collinear):
     """Whether the open segment (o, h) meets the closed segment [q1, q2].
 
-    The open ends absorb rounding: an intersection within ``ray_param``
-    (relative) of o or h does not count, so a ray's own wall, and walls meeting
-    it at the hit point, never block it.  A blocker collinear with the ray
-    (within ``collinear``, relative) blocks when it overlaps the ray's interior.
+    The hit end absorbs rounding: an intersection within ``ray_param``
+    (relative) of h, or a blocker passing within rounding of h, does not count,
+    so a ray's own wall, and walls meeting it at the hit point, never block it.
+    The origin end does not: a blocker within the same distance of o means o is
+    on a wall, not in free space, and blocks.  "Rounding" is ``ray_param`` of
+    the ray's length or ``END_ULPS`` ulps of the end points' coordinates,
+    whichever is larger (short rays far from the origin, grazing incidence).
+    A blocker collinear with the ray (within ``collinear``, relative) blocks
+    when it overlaps the ray's interior.
     """
     dx = hx - ox
     dy = hy - oy
@@ -291,13 +299,17 @@ def segment_blocks(ox, oy, hx, hy, q1x, q1y, q2x, q2y, ray_param, collinear):
     denom = dx * ey - dy * ex
     wx = q1x - ox
     wy = q1y - oy
+    dd = max(dx * dx + dy * dy, 1e-300)
+    sd = math.sqrt(dd)
+    near = max(ray_param * sd, END_ULPS * max(abs(ox), abs(oy), abs(hx), abs(hy)))
+    if _point_segment_distance(ox, oy, q1x, q1y, q2x, q2y) <= near:
+        return True
     if denom != 0:
         u = (wx * ey - wy * ex) / denom  # along (o, h)
         s = (wx * dy - wy * dx) / denom  # along [q1, q2]
         if u > ray_param and u < 1 - ray_param and s >= -ray_param and s <= 1 + ray_param:
-            return True
-    dd = max(dx * dx + dy * dy, 1e-300)
-    sd = math.sqrt(dd)
+            if _point_segment_distance(hx, hy, q1x, q1y, q2x, q2y) > near:
+                return True
     if abs(wx * dy - wy * dx) <= collinear * sd * (math.hypot(wx, wy) + sd) and abs(denom) <= collinear * sd * math.hypot(ex, ey):
         t1 = (wx * dx + wy * dy) / dd
         t2 = ((q2x - ox) * dx + (q2y - oy) * dy) / dd
@@ -318,15 +330,20 @@ def segments_block_rows(o, h, q1, q2, tl):
 
 @njit(**_JIT)
 def _grow(x, n):
+    """A larger copy of x (room for more than n entries).  Explicit loops: numba
+    compiles slice assignment slowly."""
     y = np.empty(max(2 * len(x), n + 16), dtype=x.dtype)
-    y[: len(x)] = x
+    for s in range(len(x)):
+        y[s] = x[s]
     return y
 
 
 @njit(**_JIT)
 def _grow2(x, n):
     y = np.empty((max(2 * len(x), n + 16), x.shape[1]), dtype=x.dtype)
-    y[: len(x)] = x
+    for s in range(len(x)):
+        for t in range(x.shape[1]):
+            y[s, t] = x[s, t]
     return y
 
 
@@ -359,15 +376,22 @@ def build_grid(a, b, x0, y0, inv, nx, ny):
         for iy in range(iy0, iy1 + 1):
             for ix in range(ix0, ix1 + 1):
                 count[iy * nx + ix + 1] += 1
-    start = np.cumsum(count)
-    fill = start[:-1].copy()
+    start = np.empty(nx * ny + 1, dtype=np.int64)
+    acc = 0
+    for c in range(nx * ny + 1):
+        acc += count[c]
+        start[c] = acc
+    fill = np.empty(nx * ny, dtype=np.int64)
+    for c in range(nx * ny):
+        fill[c] = start[c]
     items = np.empty(start[-1], dtype=np.int64)
     # Per cell, the bounding box of all its edges (they may reach out of the cell).
     cbox = np.empty((nx * ny, 4))
-    cbox[:, 0] = np.inf
-    cbox[:, 1] = -np.inf
-    cbox[:, 2] = np.inf
-    cbox[:, 3] = -np.inf
+    for c in range(nx * ny):
+        cbox[c, 0] = np.inf
+        cbox[c, 1] = -np.inf
+        cbox[c, 2] = np.inf
+        cbox[c, 3] = -np.inf
     for e in range(m):
         ex0, ex1 = min(a[e, 0], b[e, 0]), max(a[e, 0], b[e, 0])
         ey0, ey1 = min(a[e, 1], b[e, 1]), max(a[e, 1], b[e, 1])
@@ -388,12 +412,6 @@ def build_grid(a, b, x0, y0, inv, nx, ny):
 
 
 @njit(**_JIT)
-def _side(x1, y1, x2, y2):
-    """A polygon side for band clipping: (y min, y max, x1, y1, x2, dx/dy)."""
-    return min(y1, y2), max(y1, y2), x1, y1, x2, (x2 - x1) / (y2 - y1) if y2 != y1 else 0.0
-
-
-@njit(**_JIT)
 def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out):
     """Edges listed in the grid cells that the convex quadrilateral (px, py) meets (each once).
 
@@ -407,8 +425,6 @@ def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out
     ymax = max(py[0], py[1], py[2], py[3])
     iy0 = _cell(ymin, gy0, inv, ny)
     iy1 = _cell(ymax, gy0, inv, ny)
-    sides = (_side(px[0], py[0], px[1], py[1]), _side(px[1], py[1], px[2], py[2]),
-             _side(px[2], py[2], px[3], py[3]), _side(px[3], py[3], px[0], py[0]))
     tiny = 1e-9 * cell
     cnt = 0
     for iy in range(iy0, iy1 + 1):
@@ -416,13 +432,16 @@ def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out
         yb1 = np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell + tiny
         xmin = np.inf
         xmax = -np.inf
-        for sd in sides:
-            ylo, yhi, x1, y1, x2, slope = sd
+        for s in range(4):
+            x1, y1 = px[s], py[s]
+            x2, y2 = px[(s + 1) % 4], py[(s + 1) % 4]
+            ylo, yhi = min(y1, y2), max(y1, y2)
             if yhi < yb0 or ylo > yb1:
                 continue
             if ylo == yhi:
                 xa, xb = x1, x2
             else:
+                slope = (x2 - x1) / (y2 - y1)
                 xa = x1 + (max(ylo, yb0) - y1) * slope
                 xb = x1 + (min(yhi, yb1) - y1) * slope
             xmin = min(xmin, xa, xb)
@@ -508,10 +527,11 @@ def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, s
     thr2 = thr * thr if thr > 0 else -1.0
     for i in range(lo_row, hi_row):
         a1x, a1y, b1x, b1y = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
-        xlo = min(a1x, b1x) - D
-        xhi = max(a1x, b1x) + D
-        ylo = min(a1y, b1y) - D
-        yhi = max(a1y, b1y) + D
+        # Grown by D plus the slack: walls exactly D apart (a rounding-level tangency) must meet.
+        xlo = min(a1x, b1x) - D - slack
+        xhi = max(a1x, b1x) + D + slack
+        ylo = min(a1y, b1y) - D - slack
+        yhi = max(a1y, b1y) + D + slack
         f1x, f1y = m1[i, 0], m1[i, 1]
         pmin1 = min(a1x * f1x + a1y * f1y, b1x * f1x + b1y * f1y) - face_slack
         first = cnt
@@ -614,8 +634,11 @@ def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi
         n1x, n1y, n2x, n2y = normals[ei, 0], normals[ei, 1], normals[ej, 0], normals[ej, 1]
         det = n1x * n2y - n1y * n2x
         # M^-1 [r1, r2] with M = [n1; n2], as in traits.pair_ellipse.
-        c1, c2 = offsets[ei], offsets[ej]
-        cx, cy = (n2y * c1 - n1y * c2) / det, (-n2x * c1 + n1x * c2) / det
+        # The center relative to vertex a[ei] (so c1 = 0): far from the origin the offsets are
+        # large, and nearly parallel walls would multiply their rounding by 1 / det.
+        rx, ry = a[ei, 0], a[ei, 1]
+        c1, c2 = 0.0, n2x * (a[ej, 0] - rx) + n2y * (a[ej, 1] - ry)
+        cx, cy = rx + (n2y * c1 - n1y * c2) / det, ry + (-n2x * c1 + n1x * c2) / det
         r1, r2 = -(n1x * g1x + n1y * g1y), -(n2x * g2x + n2y * g2y)
         ux, uy = (n2y * r1 - n1y * r2) / det, (-n2x * r1 + n1x * r2) / det
         r1, r2 = -(n1x * -g1y + n1y * g1x), -(n2x * -g2y + n2y * g2x)
@@ -1005,6 +1028,9 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
     n_out = 0
     n_cand = 0
     n_event = 0
+    # A run count of zero that numba types as int64, not as the literal 0 (a
+    # literal would compile a second specialisation of _blocked_runs).
+    no_runs = len(beams) - len(beams)
     for p in range(m):
         plo, phi_ = lo[p], hi[p]
         mid = 0.5 * (plo + phi_)
@@ -1080,7 +1106,7 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
                 e = first_cover
                 n_event += 1
                 cv_lo, cv_hi, nr = _blocked_runs(
-                    periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, cv_lo, cv_hi, 0
+                    periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, cv_lo, cv_hi, no_runs
                 )
                 span = phi_ - plo
                 for s in range(nr):
@@ -1169,24 +1195,23 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
 
 @njit(**_JIT)
 def _sort_pairs(lo, hi, n):
-    """Sort (lo, hi) pairs by lo in place (insertion sort; rows hold few intervals)."""
-    if n > 48:
-        order = np.argsort(lo[:n])
-        l2 = lo[:n][order]
-        h2 = hi[:n][order]
-        lo[:n] = l2
-        hi[:n] = h2
-        return
-    for s in range(1, n):
-        v = lo[s]
-        vh = hi[s]
-        t = s - 1
-        while t >= 0 and lo[t] > v:
-            lo[t + 1] = lo[t]
-            hi[t + 1] = hi[t]
-            t -= 1
-        lo[t + 1] = v
-        hi[t + 1] = vh
+    """Sort (lo, hi) pairs by lo in place (Shell sort: rows hold few intervals,
+    and numba compiles its generic sorts slowly)."""
+    gap = 1
+    while gap < n // 3:
+        gap = 3 * gap + 1
+    while gap >= 1:
+        for s in range(gap, n):
+            v = lo[s]
+            vh = hi[s]
+            t = s
+            while t >= gap and lo[t - gap] > v:
+                lo[t] = lo[t - gap]
+                hi[t] = hi[t - gap]
+                t -= gap
+            lo[t] = v
+            hi[t] = vh
+        gap //= 3
 
 
 # ----------------------------------------------------------------------
