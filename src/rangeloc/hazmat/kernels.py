@@ -146,6 +146,23 @@ def _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding):
 
 
 @njit(**_JIT)
+def quadratic_free(k0, k1, k2, k3, k4, h, cm, sm, min_piece, rounding):
+    """Whether :func:`isolate_quadratic` provably finds nothing on [m - h, m + h].
+
+    By Taylor, |f| >= |f(m)| - |f'(m)| h - L2 h^2 / 2 there (cm, sm: cos and
+    sin of m).  Where that stays above what could leave an interval undecided
+    at min_piece (L1 min_piece) or put an end point within rounding of a root,
+    the halving would find neither roots nor candidates.
+    """
+    a1 = abs(k1) + abs(k2)
+    a2 = abs(k3) + abs(k4)
+    noise = 2.0 * rounding * (abs(k0) + a1 + a2)
+    f0 = _q(k0, k1, k2, k3, k4, cm, sm)
+    d0 = _dq(k0, k1, k2, k3, k4, cm, sm)
+    return abs(f0) - abs(d0) * h - 0.5 * (a1 + 4 * a2) * h * h > (a1 + 2 * a2) * min_piece + 4.0 * noise
+
+
+@njit(**_JIT)
 def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
     """Sign-changing roots of ``k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t`` in [lo, hi].
 
@@ -179,6 +196,8 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, mi
     L1 = a1 + 2 * a2
     L2 = a1 + 4 * a2
     noise = 2.0 * rounding * (abs(k0) + abs(k1) + abs(k2) + abs(k3) + abs(k4))
+    if quadratic_free(k0, k1, k2, k3, k4, 0.5 * (hi - lo), trig_mid[0], trig_mid[1], min_piece, rounding):
+        return n
     top = 0
     stack_a[0] = lo
     stack_b[0] = hi
@@ -817,8 +836,10 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
         h_span = 0.5 * (hi - lo)
         for F in (O, H):
             la, lb, lc = F[2] * enx + F[3] * eny, F[4] * enx + F[5] * eny, (F[0] * enx + F[1] * eny) - ec
-            # Proven exclusion first: |f(mid)| > (|a| + |b|) h leaves no root in [lo, hi].
-            if abs(la * trig_mid[0] + lb * trig_mid[1] + lc) > (abs(la) + abs(lb)) * h_span:
+            # Proven exclusion first (Taylor, |f''| <= |a| + |b|): no root in [lo, hi].
+            fm = la * trig_mid[0] + lb * trig_mid[1] + lc
+            dm = -la * trig_mid[1] + lb * trig_mid[0]
+            if abs(fm) - abs(dm) * h_span - 0.5 * (abs(la) + abs(lb)) * h_span * h_span > 0:
                 continue
             x1, x2 = linear_roots(la, lb, lc, tl[_TANGENT])
             for x in (x1, x2):
@@ -840,6 +861,8 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
             ks1 = _cross(r2x, r2y, c2x, c2y)
             kc2 = 0.5 * (uu - vv)
             ks2 = 0.5 * (_cross(r1x, r1y, v2x, v2y) + _cross(r2x, r2y, u2x, u2y))
+            if quadratic_free(k0, kc1, ks1, kc2, ks2, 0.5 * (hi - lo), trig_mid[0], trig_mid[1], min_piece, tl[_ROUNDING]):
+                continue
             n0 = nb
             nb = isolate_quadratic(
                 k0, kc1, ks1, kc2, ks2, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, tl[_ROUNDING], bp, nb, sa[2 * MAX_DEPTH + 4 :], sa, sb, sd
