@@ -181,10 +181,28 @@ def _two_beam_loci(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     beams = list(base)
     blocks = []
     if len(arcs):
-        blocks.append(_arc_loci(arcs, _trim_blocked(ws, arcs, beams, stats, "arc"), query))
+        blocks.append(_arc_loci(arcs, _free_origins(ws, arcs, _trim_blocked(ws, arcs, beams, stats, "arc"), beams), query))
     if len(segs):
-        blocks.append(_segment_loci(segs, _trim_blocked(ws, segs, beams, stats, "segment"), query))
+        blocks.append(_segment_loci(segs, _free_origins(ws, segs, _trim_blocked(ws, segs, beams, stats, "segment"), beams), query))
     return blocks
+
+
+def _free_origins(ws: Workspace, fam, kept: IntervalSet, beams: Sequence[int]) -> IntervalSet:
+    """Drop kept pieces with a beam origin outside free space at mid-piece.
+
+    Unblocked rays reaching their walls from the free side start in free space,
+    except when a ray enters exactly through the vertex it hits; rounding widens
+    such a pose into a sliver (lengths ~1e-12 far from the origin) with its
+    origin outside the map.
+    """
+    if len(kept) == 0:
+        return kept
+    mid = 0.5 * (kept.lo + kept.hi)
+    ok = np.ones(len(kept), dtype=bool)
+    for k in beams:
+        O, _ = fam.points(kept.group, k, mid[:, None])
+        ok &= ws.contains(O[:, 0])
+    return kept.take(ok)
 
 
 def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict):
