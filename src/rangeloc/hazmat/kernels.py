@@ -815,6 +815,53 @@ def _dot_extent(periodic, F, wx, wy, lo, hi, clo, slo, chi, shi):
 
 
 @njit(**_JIT)
+def _line_free(F, enx, eny, ec, h, cm, sm):
+    """Whether n . F(theta) - c (degree 1) provably has no root on [m - h, m + h].
+
+    Taylor with |f''| <= |a| + |b| (cm, sm: cos and sin of m).
+    """
+    la, lb, lc = F[2] * enx + F[3] * eny, F[4] * enx + F[5] * eny, (F[0] * enx + F[1] * eny) - ec
+    fm = la * cm + lb * sm + lc
+    dm = -la * sm + lb * cm
+    return abs(fm) - abs(dm) * h - 0.5 * (abs(la) + abs(lb)) * h * h > 0
+
+
+@njit(**_JIT)
+def _vertex_form(O, H, qx, qy):
+    """Degree-2 coefficients of cross(H - O, q - O): vertex q on the beam's line."""
+    r1x, r1y = H[2] - O[2], H[3] - O[3]
+    r2x, r2y = H[4] - O[4], H[5] - O[5]
+    c2x, c2y = qx - O[0], qy - O[1]
+    u2x, u2y = -O[2], -O[3]
+    v2x, v2y = -O[4], -O[5]
+    uu = _cross(r1x, r1y, u2x, u2y)
+    vv = _cross(r2x, r2y, v2x, v2y)
+    k0 = 0.5 * (uu + vv)
+    kc1 = _cross(r1x, r1y, c2x, c2y)
+    ks1 = _cross(r2x, r2y, c2x, c2y)
+    kc2 = 0.5 * (uu - vv)
+    ks2 = 0.5 * (_cross(r1x, r1y, v2x, v2y) + _cross(r2x, r2y, u2x, u2y))
+    return k0, kc1, ks1, kc2, ks2
+
+
+@njit(**_JIT)
+def arc_events_free(O, H, lo, hi, cm, sm, ax, ay, bx, by, enx, eny, ec, min_piece, rounding):
+    """Whether none of the four events can fall in the arc piece [lo, hi] (cm, sm: cos, sin of its midpoint).
+
+    Then the blocking status is that at mid-piece throughout, and
+    :func:`_blocked_runs` would find no break point: a shortcut.
+    """
+    h = 0.5 * (hi - lo)
+    if not _line_free(O, enx, eny, ec, h, cm, sm) or not _line_free(H, enx, eny, ec, h, cm, sm):
+        return False
+    k0, k1, k2, k3, k4 = _vertex_form(O, H, ax, ay)
+    if not quadratic_free(k0, k1, k2, k3, k4, h, cm, sm, min_piece, rounding):
+        return False
+    k0, k1, k2, k3, k4 = _vertex_form(O, H, bx, by)
+    return quadratic_free(k0, k1, k2, k3, k4, h, cm, sm, min_piece, rounding)
+
+
+@njit(**_JIT)
 def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, bp, sa, sb, sd, out_lo, out_hi, n_out):
     """Exact intervals of [lo, hi] where the segment (O, H) is blocked by edge [a, b] (line n.x = c).
 
@@ -835,12 +882,10 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
         # O and H on the edge's line: n . F(theta) - c, degree 1.
         h_span = 0.5 * (hi - lo)
         for F in (O, H):
-            la, lb, lc = F[2] * enx + F[3] * eny, F[4] * enx + F[5] * eny, (F[0] * enx + F[1] * eny) - ec
-            # Proven exclusion first (Taylor, |f''| <= |a| + |b|): no root in [lo, hi].
-            fm = la * trig_mid[0] + lb * trig_mid[1] + lc
-            dm = -la * trig_mid[1] + lb * trig_mid[0]
-            if abs(fm) - abs(dm) * h_span - 0.5 * (abs(la) + abs(lb)) * h_span * h_span > 0:
+            # Proven exclusion first: no root in [lo, hi].
+            if _line_free(F, enx, eny, ec, h_span, trig_mid[0], trig_mid[1]):
                 continue
+            la, lb, lc = F[2] * enx + F[3] * eny, F[4] * enx + F[5] * eny, (F[0] * enx + F[1] * eny) - ec
             x1, x2 = linear_roots(la, lb, lc, tl[_TANGENT])
             for x in (x1, x2):
                 x = lo + _pmod(x - lo, TWO_PI)
@@ -848,20 +893,9 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
                     bp[nb] = x
                     nb += 1
         # a or b on the beam's line: cross(H - O, q - O), degree 2.
-        r1x, r1y = H[2] - O[2], H[3] - O[3]
-        r2x, r2y = H[4] - O[4], H[5] - O[5]
         for qx, qy in ((ax, ay), (bx, by)):
-            c2x, c2y = qx - O[0], qy - O[1]
-            u2x, u2y = -O[2], -O[3]
-            v2x, v2y = -O[4], -O[5]
-            uu = _cross(r1x, r1y, u2x, u2y)
-            vv = _cross(r2x, r2y, v2x, v2y)
-            k0 = 0.5 * (uu + vv)
-            kc1 = _cross(r1x, r1y, c2x, c2y)
-            ks1 = _cross(r2x, r2y, c2x, c2y)
-            kc2 = 0.5 * (uu - vv)
-            ks2 = 0.5 * (_cross(r1x, r1y, v2x, v2y) + _cross(r2x, r2y, u2x, u2y))
-            if quadratic_free(k0, kc1, ks1, kc2, ks2, 0.5 * (hi - lo), trig_mid[0], trig_mid[1], min_piece, tl[_ROUNDING]):
+            k0, kc1, ks1, kc2, ks2 = _vertex_form(O, H, qx, qy)
+            if quadratic_free(k0, kc1, ks1, kc2, ks2, h_span, trig_mid[0], trig_mid[1], min_piece, tl[_ROUNDING]):
                 continue
             n0 = nb
             nb = isolate_quadratic(
@@ -1002,6 +1036,68 @@ def _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, o
 
 
 @njit(**_JIT)
+def _scan_mid_ray(px, py, omx, omy, hmx, hmy, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, ray_param, collinear):
+    """The edges blocking the ray (O, H) at mid-piece, from the grid cells along it.
+
+    (px, py): a thin box around the ray.  Cells are visited from the origin's
+    end on, so that the usual blocker, near the origin, ends the scan early.
+    ``bg``: the piece's box and path boxes for :func:`_classify`.  Returns -2
+    if an edge that cannot change status blocks (the piece is dead), else the
+    first status-changing edge that blocks, or -1.
+    """
+    ex, ey, U0, U1, V0, V1 = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5]
+    ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1 = bg[6], bg[7], bg[8], bg[9], bg[10], bg[11], bg[12], bg[13]
+    nx_, ny_ = -ey, ex
+    cell = 1.0 / inv
+    iy0 = _cell(min(py[0], py[1], py[2], py[3]), gy0, inv, ny)
+    iy1 = _cell(max(py[0], py[1], py[2], py[3]), gy0, inv, ny)
+    up = hmy >= omy
+    right = hmx >= omx
+    tiny = 1e-9 * cell
+    first = -1
+    for r in range(iy1 - iy0 + 1):
+        iy = iy0 + r if up else iy1 - r
+        yb0 = -np.inf if iy == 0 else gy0 + iy * cell - tiny
+        yb1 = np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell + tiny
+        xmin = np.inf
+        xmax = -np.inf
+        for s in range(4):
+            x1, y1 = px[s], py[s]
+            x2, y2 = px[(s + 1) % 4], py[(s + 1) % 4]
+            ylo, yhi = min(y1, y2), max(y1, y2)
+            if yhi < yb0 or ylo > yb1:
+                continue
+            if ylo == yhi:
+                xa, xb = x1, x2
+            else:
+                slope = (x2 - x1) / (y2 - y1)
+                xa = x1 + (max(ylo, yb0) - y1) * slope
+                xb = x1 + (min(yhi, yb1) - y1) * slope
+            xmin = min(xmin, xa, xb)
+            xmax = max(xmax, xa, xb)
+        if xmin > xmax:
+            continue
+        ix0 = _cell(xmin - tiny, gx0, inv, nx)
+        ix1 = _cell(xmax + tiny, gx0, inv, nx)
+        for q in range(ix1 - ix0 + 1):
+            c = iy * nx + (ix0 + q if right else ix1 - q)
+            for s in range(start[c], start[c + 1]):
+                e = items[s]
+                if seen[e] == stamp:
+                    continue
+                seen[e] = stamp
+                Ax, Ay, Bx, By = ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1]
+                if not segment_blocks(omx, omy, hmx, hmy, Ax, Ay, Bx, By, ray_param, collinear):
+                    continue
+                state = _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin)
+                if state == 1:
+                    return -2
+                if state == 2 and first < 0:
+                    first = e
+    return first
+
+
+@njit(**_JIT)
 def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl):
     """The parts of each piece where no edge blocks any of ``beams``.
 
@@ -1107,27 +1203,22 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             px[2], py[2] = hmx + dx - dy, hmy + dy + dx
             px[3], py[3] = omx - dx - dy, omy - dy + dx
             stamp += 1
-            cand, nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
-            first_cover = -1
-            for ci in range(nc):
-                e = cand[ci]
-                Ax, Ay, Bx, By = ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1]
-                if not segment_blocks(omx, omy, hmx, hmy, Ax, Ay, Bx, By, tl[_RAY_PARAM], tl[_COLLINEAR]):
-                    continue
-                state = _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin)
-                if state == 0:
-                    continue
-                if state == 1:  # blocks at mid-piece and cannot change status: dead
-                    alive = False
-                    break
-                if first_cover < 0:
-                    first_cover = e
+            first_cover = _scan_mid_ray(
+                px, py, omx, omy, hmx, hmy, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, tl[_RAY_PARAM], tl[_COLLINEAR]
+            )
+            if first_cover == -2:  # blocked at mid-piece by an edge that cannot change status: dead
+                alive = False
             if not alive:
                 break
             if first_cover >= 0:
                 # Does the one blocker at mid-piece block the whole piece?
                 e = first_cover
                 n_event += 1
+                if periodic and phi_ - plo > min_piece and arc_events_free(
+                    O, H, plo, phi_, cm, sm, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], min_piece, tl[_ROUNDING]
+                ):
+                    alive = False  # no event: blocked throughout, as at mid-piece
+                    break
                 cv_lo, cv_hi, nr = _blocked_runs(
                     periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, cv_lo, cv_hi, no_runs
                 )
@@ -1175,6 +1266,20 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             O = (forms[bi, 0], forms[bi, 1], forms[bi, 2], forms[bi, 3], forms[bi, 4], forms[bi, 5])
             H = (forms[bi, 6], forms[bi, 7], forms[bi, 8], forms[bi, 9], forms[bi, 10], forms[bi, 11])
             n_event += 1
+            if periodic and phi_ - plo > min_piece and arc_events_free(
+                O, H, plo, phi_, cm, sm, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], min_piece, tl[_ROUNDING]
+            ):
+                # No event: the status at mid-piece holds throughout.
+                ox, oy = _at(periodic, O, mid, cm, sm)
+                hx, hy = _at(periodic, H, mid, cm, sm)
+                if segment_blocks(ox, oy, hx, hy, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_RAY_PARAM], tl[_COLLINEAR]):
+                    if n_bl >= len(bl_lo):
+                        bl_lo = _grow(bl_lo, n_bl)
+                        bl_hi = _grow(bl_hi, n_bl)
+                    bl_lo[n_bl] = plo
+                    bl_hi[n_bl] = phi_
+                    n_bl += 1
+                continue
             bl_lo, bl_hi, n_bl = _blocked_runs(
                 periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, bl_lo, bl_hi, n_bl
             )
