@@ -451,3 +451,21 @@ def test_opposite_beams_spanning_a_corridor_is_fast():
         pytest.fail("locate() took more than 8 s for a 4 x 1 m corridor")
     seconds, n = out.stdout.split()
     assert float(seconds) < 1.0 and int(n) > 0
+
+
+def test_collinear_vertex_rotated_far_from_origin():
+    """A unit square with a collinear vertex mid-floor, rotated by 0.3 rad and moved to (1e4, 1e4):
+    in floating point the two floor edges are no longer exactly parallel (normals' cross ~3e-12).
+    They must still be handled as one straight wall (segments), not as an ellipse whose centre is
+    ~1e12 m away (which missed the true pose by 3 cm before commit 9664ac8)."""
+    ring = _rot([(0, 0), (0.5, 0), (1, 0), (1, 1), (0, 1)], 0.3, (1.0e4, 1.0e4))
+    ws = Workspace([[ring]])
+    rig = Rig.rotating(0.2)
+    p = _rot([(0.5, 0.3)], 0.3, (1.0e4, 1.0e4))[0]
+    pose = (p[0], p[1], (0.3 - math.pi / 2 - 0.1) % TWO_PI)  # beams straddle the collinear vertex
+    d = simulate(ws, rig, pose)
+    res = locate(ws, rig, d)
+    assert _on_a_locus(res, pose, 1e-7) < 1e-7
+    E = Edges.of(ws)
+    assert not [p_ for L in res.loci for p_ in check_locus_valid(E, rig, d, L)]
+    assert any(L.kind == "segment" and set(L.edges) == {0, 1} for L in res.loci)
