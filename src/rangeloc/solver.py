@@ -505,7 +505,10 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
 
 
 def _hit_path_box(fam, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned box of beam k's hit path over each piece (the origin path is not needed)."""
     rows = np.arange(len(fam))
+    if fam.periodic:
+        return trig.form_extent(fam.hit_form(rows, k), fam.lo, fam.hi)
     (_, _), (h_lo, h_hi) = fam.path_boxes(rows, k)
     return h_lo, h_hi
 
