@@ -429,26 +429,22 @@ HANG = """
 import math, time
 from rangeloc import Rig, Workspace, locate
 ws = Workspace([[[(0, 0), (4, 0), (4, 1), (0, 1)]]])
+locate(ws, Rig.rotating(1.0), [0.5, 0.7])  # compiles (or loads) the kernels first
 t = time.perf_counter()
 res = locate(ws, Rig.rotating(math.pi), [0.5, 0.5])
 print(time.perf_counter() - t, len(res.loci))
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "root isolation blows up at multiple roots: alpha = 180 deg with d1 + d2 equal to a room's width "
-        "(a sensor perpendicular to both walls of a corridor) takes ~30 s instead of milliseconds; "
-        "kernels.isolate_quadratic halves undecided intervals near a triple root (f and f' vanish, e.g. "
-        "8 sin t + 4 sin 2t at t = pi) ~sqrt(1/MIN_PIECE) times"
-    ),
-)
 def test_opposite_beams_spanning_a_corridor_is_fast():
+    """alpha = 180 deg with d1 + d2 equal to the corridor's width: a triple root of a vertex event
+    (f, f' and f'' vanish, e.g. 8 sin t + 4 sin 2t at t = pi).  First-order exclusion tests alone
+    halved ~sqrt(1/MIN_PIECE) intervals there (~30 s); the third-order Taylor tests decide them."""
     try:
-        out = subprocess.run([sys.executable, "-c", HANG], timeout=8, capture_output=True, text=True, check=True)
+        # The timeout leaves room for a first compile of the kernels on a cold cache.
+        out = subprocess.run([sys.executable, "-c", HANG], timeout=240, capture_output=True, text=True, check=True)
     except subprocess.TimeoutExpired:
-        pytest.fail("locate() took more than 8 s for a 4 x 1 m corridor")
+        pytest.fail("locate() took more than 240 s for a 4 x 1 m corridor")
     seconds, n = out.stdout.split()
     assert float(seconds) < 1.0 and int(n) > 0
 

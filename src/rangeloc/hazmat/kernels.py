@@ -114,6 +114,29 @@ def _dq(k0, k1, k2, k3, k4, c, s):
 
 
 @njit(**_JIT)
+def _taylor_decides(k0, k1, k2, k3, k4, c, s, h, L4, fm, dfm):
+    """Third-order Taylor tests on [m - h, m + h] (c, s: cosine and sine of m).
+
+    Returns 1 when f is proven root-free there, 2 when proven monotone, 0
+    otherwise.  With L4 bounding the fourth derivative, the Lagrange remainder
+    gives |f(t) - f(m)| <= |f'| h + |f''| h^2 / 2 + |f'''| h^3 / 6 + L4 h^4 / 24
+    (all at m), and likewise for f'.  Near a multiple root f, f' and f'' all
+    vanish, so the first-order tests alone keep halving a growing number of
+    intervals; these decide every interval a few of its widths from the root.
+    """
+    c2 = c * c - s * s
+    s2 = 2.0 * s * c
+    d2 = -k1 * c - k2 * s - 4.0 * k3 * c2 - 4.0 * k4 * s2
+    d3 = k1 * s - k2 * c + 8.0 * k3 * s2 - 8.0 * k4 * c2
+    h2 = h * h
+    if abs(fm) > abs(dfm) * h + abs(d2) * h2 / 2.0 + abs(d3) * h2 * h / 6.0 + L4 * h2 * h2 / 24.0:
+        return 1
+    if abs(dfm) > abs(d2) * h + abs(d3) * h2 / 2.0 + L4 * h2 * h / 6.0:
+        return 2
+    return 0
+
+
+@njit(**_JIT)
 def _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding):
     """The root of monotone f in [a, b], f(a) and f(b) of opposite signs.
 
@@ -195,6 +218,7 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, mi
     a2 = abs(k3) + abs(k4)
     L1 = a1 + 2 * a2
     L2 = a1 + 4 * a2
+    L4 = a1 + 16 * a2
     noise = 2.0 * rounding * (abs(k0) + abs(k1) + abs(k2) + abs(k3) + abs(k4))
     if quadratic_free(k0, k1, k2, k3, k4, 0.5 * (hi - lo), trig_mid[0], trig_mid[1], min_piece, rounding):
         return n
@@ -223,7 +247,10 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, mi
         if abs(fm) > L1 * h:
             continue
         dfm = _dq(k0, k1, k2, k3, k4, cm, sm)
-        if abs(dfm) > L2 * h:
+        decided = _taylor_decides(k0, k1, k2, k3, k4, cm, sm, h, L4, fm, dfm)
+        if decided == 1:
+            continue
+        if abs(dfm) > L2 * h or decided == 2:
             if d == 0:
                 fa = _q(k0, k1, k2, k3, k4, trig_lo[0], trig_lo[1])
                 fb = _q(k0, k1, k2, k3, k4, trig_hi[0], trig_hi[1])
