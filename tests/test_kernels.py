@@ -1,0 +1,328 @@
+"""The compiled kernels (rangeloc.hazmat.kernels) against plainer references.
+
+* degree-2 root isolation against companion-matrix eigenvalues and against the
+  former numpy isolation (tests/kernel_reference.py);
+* the midpoint blocking test, the blocked runs of (piece, edge) rows, arc
+  stage 1 and the candidate pairs against the former numpy code, and the
+  blocked runs and the whole blocking stage against brute force;
+* end to end on generated office maps: the true pose lies on a returned locus,
+  and sampled poses of every locus reproduce the readings.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+
+import kernel_reference as R  # noqa: E402
+from bench import make_rig, office_map, random_free_pose  # noqa: E402
+
+from rangeloc import locate, simulate, solver  # noqa: E402
+from rangeloc import tolerance as tol  # noqa: E402
+from rangeloc.hazmat import kernels as K  # noqa: E402
+from rangeloc.hazmat.intervals import IntervalSet, merge_adjacent  # noqa: E402
+from rangeloc.hazmat.trig import cross2  # noqa: E402
+from rangeloc.loci import Query  # noqa: E402
+
+TWO_PI = 2 * math.pi
+
+
+@pytest.fixture(scope="module")
+def office():
+    ws = office_map(300, seed=4)
+    ws.edge_tree
+    return ws
+
+
+def _queries(ws, n, seed, kinds=("rotating", "two-sensor")):
+    rng = np.random.default_rng(seed)
+    out = []
+    for q in range(n):
+        rig = make_rig(kinds[q % len(kinds)], rng)
+        while True:
+            pose = random_free_pose(ws, rng)
+            try:
+                readings = simulate(ws, rig, pose)
+                break
+            except ValueError:
+                continue
+        out.append((rig, readings, pose))
+    return out
+
+
+def _families(ws, rig, readings):
+    query = Query(rig, tuple(readings))
+    base = solver._base_pair(query, ws)
+    arcs, segs = solver._candidates(ws, query, base, {})
+    return query, base, arcs, segs
+
+
+# ----------------------------------------------------------------------
+# root isolation
+def _random_quadratics(rng, n):
+    coef = rng.normal(size=(n, 5)) * rng.uniform(0.01, 10.0, (n, 1))
+    # Some near-degenerate rows: tiny degree-2 part, tiny constant, double roots.
+    coef[: n // 10, 3:] *= 1e-9
+    t0 = rng.uniform(0, TWO_PI, n // 10)
+    # (1 - cos(t - t0))^... : a tangency at t0, plus noise
+    coef[n // 10 : n // 5] = np.column_stack([np.ones(n // 10), -np.cos(t0), -np.sin(t0), np.zeros(n // 10), np.zeros(n // 10)])
+    lo = rng.uniform(0, TWO_PI, n)
+    hi = lo + rng.uniform(0.01, 1.0, n)
+    return coef, lo, hi
+
+
+def test_isolation_finds_every_simple_root_of_the_companion_matrix():
+    rng = np.random.default_rng(0)
+    coef, lo, hi = _random_quadratics(rng, 4000)
+    ours = K.isolate_quadratic_rows(coef, lo, hi, K.TOL)
+    ref = R.quadratic_roots(coef)
+    scale = np.abs(coef).sum(axis=1)
+    checked = 0
+    for r in range(len(coef)):
+        k = coef[r]
+        got = ours[r][np.isfinite(ours[r])]
+        # Every returned value is a root (or a candidate near a tangency): |f| tiny there.
+        assert np.all(np.abs(R.eval_quadratic(k[None], got[None])[0]) <= 1e-7 * scale[r]), (r, got)
+        assert np.all((got >= lo[r]) & (got <= hi[r]))
+        for t in ref[r][np.isfinite(ref[r])]:
+            t = lo[r] + (t - lo[r]) % TWO_PI
+            d = -k[1] * math.sin(t) + k[2] * math.cos(t) - 2 * k[3] * math.sin(2 * t) + 2 * k[4] * math.cos(2 * t)
+            # Simple roots well inside the interval must be found (tangencies change no sign).
+            if lo[r] + 1e-6 < t < hi[r] - 1e-6 and abs(d) > 1e-4 * scale[r]:
+                checked += 1
+                assert len(got) and np.min(np.abs(got - t)) < 1e-9, (r, t, got)
+    assert checked > 500
+
+
+def test_isolation_matches_the_numpy_isolation():
+    rng = np.random.default_rng(1)
+    coef, lo, hi = _random_quadratics(rng, 3000)
+    ours = K.isolate_quadratic_rows(coef, lo, hi, K.TOL)
+    ref = R.isolate_quadratic_roots(coef, lo, hi)
+    n = len(coef)
+    for r in range(n):
+        a = ref[r][np.isfinite(ref[r])]
+        b = ours[r][np.isfinite(ours[r])]
+        if n // 10 <= r < n // 5:
+            # Double roots: candidates cluster within ~sqrt(eps) of the tangency;
+            # which ones depends on rounding.  Both sides flag it, nearby.
+            assert (len(a) == 0) == (len(b) == 0), (r, a, b)
+            if len(a):
+                assert abs(a.mean() - b.mean()) < 1e-6
+            continue
+        assert len(a) == len(b), (r, a, b)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-13)
+
+
+# ----------------------------------------------------------------------
+# midpoint blocking test
+def test_segment_blocks_matches_numpy_including_degenerate_rows():
+    rng = np.random.default_rng(2)
+    n = 20000
+    o, h, q1, q2 = (rng.normal(size=(n, 2)) for _ in range(4))
+    d = h - o
+    m = n // 8
+    # Collinear blockers (overlapping, touching, disjoint), blockers through an end point, vertex touches.
+    s0, s1 = rng.uniform(-0.5, 1.5, (2, m))
+    q1[:m] = o[:m] + s0[:, None] * d[:m]
+    q2[:m] = o[:m] + s1[:, None] * d[:m]
+    q1[m : 2 * m] = h[m : 2 * m]
+    q1[2 * m : 3 * m] = o[2 * m : 3 * m] + rng.uniform(0, 1, m)[:, None] * d[2 * m : 3 * m]
+    q2[3 * m : 4 * m] = q1[3 * m : 4 * m]  # zero-length blocker
+    got = K.segments_block_rows(o, h, q1, q2, K.TOL)
+    want = R.segments_block(o, h, q1, q2)
+    assert np.array_equal(got, want)
+    assert 0.05 < got.mean() < 0.95
+
+
+# ----------------------------------------------------------------------
+# blocked runs of (piece, edge) rows
+def _rows_near(ws, fam, rng, n):
+    """Random (sub-piece, edge) rows, the edges among those close to the piece."""
+    sub, _ = fam.split(solver.MAX_SPAN)
+    if len(sub) == 0:
+        return sub, np.zeros(0, np.int64), np.zeros(0, np.int64)
+    rows = rng.integers(0, len(sub), n)
+    (o_lo, o_hi), (h_lo, h_hi) = sub.path_boxes(rows, 0)
+    lo = np.minimum(o_lo, h_lo) - 1.0
+    hi = np.maximum(o_hi, h_hi) + 1.0
+    edges = []
+    for r in range(n):
+        near = np.flatnonzero(
+            np.all(np.minimum(ws.a, ws.b) <= hi[r], axis=1) & np.all(np.maximum(ws.a, ws.b) >= lo[r], axis=1)
+        )
+        edges.append(rng.choice(near) if len(near) else rng.integers(0, ws.n_edges))
+    return sub, rows, np.asarray(edges, dtype=np.int64)
+
+
+def _geo(fam):
+    if fam.periodic:
+        return np.ascontiguousarray(np.column_stack([fam.center, fam.u, fam.v]))
+    return np.ascontiguousarray(np.column_stack([fam.p0, fam.tau, fam.theta, np.zeros(len(fam))]))
+
+
+def _kernel_runs(ws, sub, k, rows, edges):
+    g = _geo(sub)[rows]
+    return K.blocked_runs_rows(
+        bool(sub.periodic), np.ascontiguousarray(g), np.ascontiguousarray(sub.lo[rows]), np.ascontiguousarray(sub.hi[rows]),
+        np.ascontiguousarray(sub.s_body[k]), np.ascontiguousarray(sub.g_body[k]),
+        ws.a[edges], ws.b[edges], ws.normals[edges], ws.offsets[edges], K.TOL,
+    )
+
+
+def test_blocked_runs_match_numpy_and_brute_force(office):
+    rng = np.random.default_rng(3)
+    n_runs = 0
+    for rig, readings, _ in _queries(office, 4, 30):
+        _, base, arcs, segs = _families(office, rig, readings)
+        for fam in (arcs, segs):
+            sub, rows, edges = _rows_near(office, fam, rng, 300)
+            if len(rows) == 0:
+                continue
+            for k in base:
+                row, lo, hi = _kernel_runs(office, sub, k, rows, edges)
+                ref = R.blocked_runs(office, sub, k, rows, edges)
+                # The numpy version groups by piece: compare row by row.
+                for r in range(len(rows)):
+                    mine = [(l, h) for rr, l, h in zip(row, lo, hi) if rr == r]
+                    n_runs += len(mine)
+                    # brute force: the exact test at sample parameters away from run end points
+                    t = np.linspace(sub.lo[rows[r]], sub.hi[rows[r]], 41)[1:-1]
+                    O, H = sub.points(np.array([rows[r]]), k, t[None])
+                    e = edges[r]
+                    bl = R.segments_block(O[0], H[0], np.repeat(office.a[e][None], len(t), 0), np.repeat(office.b[e][None], len(t), 0))
+                    inside = np.zeros(len(t), bool)
+                    near_end = np.zeros(len(t), bool)
+                    for l, h in mine:
+                        inside |= (t > l) & (t < h)
+                        near_end |= (np.abs(t - l) < 1e-7) | (np.abs(t - h) < 1e-7)
+                    assert np.array_equal(inside[~near_end], bl[~near_end]), (r, mine)
+                # against the former numpy code: the same runs
+                ours = sorted((rows[r_], l, h) for r_, l, h in zip(row, lo, hi))
+                theirs = sorted(zip(ref.group, ref.lo, ref.hi))
+                assert len(ours) == len(theirs)
+                for (g1, l1, h1), (g2, l2, h2) in zip(ours, theirs):
+                    assert g1 == g2 and abs(l1 - l2) < 1e-12 and abs(h1 - h2) < 1e-12
+    assert n_runs > 20
+
+
+# ----------------------------------------------------------------------
+# stage 1 and candidate pairs
+def test_arc_stage1_matches_numpy(office):
+    for rig, readings, _ in _queries(office, 6, 31):
+        query = Query(rig, tuple(readings))
+        k1, k2 = solver._base_pair(query, office)
+        g, phi = query.hits_body, rig.angles
+        i, j = R.candidate_pairs(office, float(np.hypot(*(g[k2] - g[k1]))))
+        par = np.abs(cross2(office.normals[i], office.normals[j])) < 1e-9
+        i, j = i[~par], j[~par]
+        ours = solver._arc_stage1(office, i, j, g, phi, k1, k2)
+        ref = R.arc_stage1(office, i, j, g, phi, k1, k2)
+        assert len(ours["lo"]) == len(ref["lo"])
+        assert np.array_equal(ours["i"], ref["i"]) and np.array_equal(ours["j"], ref["j"])
+        np.testing.assert_allclose(ours["lo"], ref["lo"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours["hi"], ref["hi"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours["center"], ref["center"], rtol=1e-12, atol=1e-9)
+
+
+def test_candidate_pairs_drop_only_pairs_without_a_locus(office):
+    for rig, readings, _ in _queries(office, 6, 32):
+        query = Query(rig, tuple(readings))
+        k1, k2 = solver._base_pair(query, office)
+        g, phi = query.hits_body, rig.angles
+        D = float(np.hypot(*(g[k2] - g[k1])))
+        i, j = solver._candidate_pairs(office, g, phi, k1, k2)
+        ri, rj = R.candidate_pairs(office, D)
+        ours = set(zip(i.tolist(), j.tolist()))
+        theirs = set(zip(ri.tolist(), rj.tolist()))
+        assert ours <= theirs
+        assert list(zip(i.tolist(), j.tolist())) == sorted(ours)
+        dropped = np.array(sorted(theirs - ours), dtype=np.int64).reshape(-1, 2)
+        if len(dropped):
+            di, dj = dropped[:, 0], dropped[:, 1]
+            par = np.abs(cross2(office.normals[di], office.normals[dj])) < 1e-9
+            arcs = R.arc_stage1(office, di[~par], dj[~par], g, phi, k1, k2)
+            assert len(arcs["lo"]) == 0
+            segs = solver._segment_stage1(office, di[par], dj[par], g, phi, k1, k2)
+            assert len(segs["lo"]) == 0
+
+
+# ----------------------------------------------------------------------
+# the whole blocking stage against brute force
+def _brute_force_trim(ws, fam, beams):
+    """Every edge against every piece: the exact blocked runs, united and subtracted (no shortcuts)."""
+    sub, parent = fam.split(solver.MAX_SPAN)
+    m = len(sub)
+    rows = np.repeat(np.arange(m), ws.n_edges)
+    edges = np.tile(np.arange(ws.n_edges), m)
+    parts = [R.blocked_runs(ws, sub, k, rows, edges) for k in beams]
+    blocked = IntervalSet(
+        np.concatenate([p.group for p in parts]), np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts])
+    )
+    kept = R.subtract_union(np.arange(m), sub.lo, sub.hi, blocked)
+    return merge_adjacent(IntervalSet(parent[kept.group], kept.lo, kept.hi))
+
+
+def _measure_by_group(s: IntervalSet, n: int, min_len: float = 1e-9):
+    out = [[] for _ in range(n)]
+    for g, l, h in zip(s.group, s.lo, s.hi):
+        if h - l > min_len:
+            out[g].append((l, h))
+    return out
+
+
+def test_trim_blocked_matches_brute_force():
+    ws = office_map(100, seed=7)
+    for rig, readings, _ in _queries(ws, 6, 33):
+        _, base, arcs, segs = _families(ws, rig, readings)
+        for fam, label in ((arcs, "arc"), (segs, "segment")):
+            if len(fam) == 0:
+                continue
+            ours = _measure_by_group(solver._trim_blocked(ws, fam, list(base), {}, label), len(fam))
+            ref = _measure_by_group(_brute_force_trim(ws, fam, list(base)), len(fam))
+            for g in range(len(fam)):
+                assert len(ours[g]) == len(ref[g]), (label, g, ours[g], ref[g])
+                for (l1, h1), (l2, h2) in zip(ours[g], ref[g]):
+                    assert abs(l1 - l2) < 1e-9 and abs(h1 - h2) < 1e-9, (label, g, ours[g], ref[g])
+
+
+# ----------------------------------------------------------------------
+# end to end
+def _distance_to_loci(res, pose):
+    x, y, th = pose
+    best = np.inf
+    for loc in res.loci:
+        if loc.kind == "arc":
+            t = loc.theta_lo + math.fmod(th - loc.theta_lo + 8 * math.pi, TWO_PI)
+            for tt in (t, t - TWO_PI):
+                if loc.theta_lo - 1e-9 <= tt <= loc.theta_hi + 1e-9:
+                    p = loc.position(tt)
+                    best = min(best, math.hypot(p[0] - x, p[1] - y))
+        elif loc.kind == "segment":
+            if abs(math.remainder(loc.theta - th, TWO_PI)) < 1e-7:
+                a, b = loc.start, loc.end
+                e = b - a
+                t = np.clip(np.dot([x, y] - a, e) / max(np.dot(e, e), 1e-300), 0, 1)
+                best = min(best, float(np.hypot(*(a + t * e - [x, y]))))
+        elif abs(math.remainder(loc.theta - th, TWO_PI)) < 1e-7:
+            best = min(best, math.hypot(loc.position[0] - x, loc.position[1] - y))
+    return best
+
+
+@pytest.mark.parametrize("kinds", [("rotating", "two-sensor"), ("K=3",)])
+def test_true_pose_on_a_locus_and_loci_reproduce_readings(kinds):
+    ws = office_map(400, seed=11)
+    for rig, readings, pose in _queries(ws, 8, 34, kinds):
+        res = locate(ws, rig, readings)
+        assert _distance_to_loci(res, pose) < 1e-7, (rig, readings, pose)
+        for loc in list(res.loci)[:: max(1, len(res.loci) // 60)]:
+            for p in loc.sample(5)[1:-1] if loc.kind != "point" else [loc.pose()]:
+                r = simulate(ws, rig, p)
+                assert np.max(np.abs(r - readings) / readings) < 1e-9, (loc, p, r, readings)
