@@ -178,6 +178,12 @@ def main(argv=None) -> int:
     ap.add_argument("--rigs", nargs="*", default=["rotating", "two-sensor", "K=3", "K=6"])
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
+    # The solver's compiled kernels load from numba's cache (or compile, on a
+    # fresh install) at the first query of a process: once, reported apart.
+    t0 = time.perf_counter()
+    warm = office_map(20, seed=0)
+    locate(warm, Rig.rotating(1.0), simulate(warm, Rig.rotating(1.0), random_free_pose(warm, np.random.default_rng(0))))
+    print(f"first query of the process (kernel load or compile): {time.perf_counter() - t0:.2f} s")
     print(f"{'map':<14}{'edges':>7}  {'rig':<11}{'queries':>8}{'median ms':>11}{'p95 ms':>9}{'loci (med)':>11}{'peak MB':>9}")
     for target in args.edges:
         ws = office_map(target, seed=args.seed)
