@@ -208,7 +208,7 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, mi
     first.  ``cand`` is scratch space for them.
     """
     cap = len(out)
-    n_cand = 0
+    n_cand = n - n  # (a run-time zero: numba would specialise callees on a literal 0)
     n_first = n
     if not (math.isfinite(k0) and math.isfinite(k1) and math.isfinite(k2) and math.isfinite(k3) and math.isfinite(k4)):
         return n
@@ -903,7 +903,7 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
     """
     min_piece = tl[_MIN_PIECE]
     cap = len(bp) - 1
-    nb = 1
+    nb = n_out - n_out + 1  # (run-time value: no literal specialisation of callees)
     bp[0] = lo
     if periodic:
         # O and H on the edge's line: n . F(theta) - c, degree 1.
@@ -1286,7 +1286,7 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
                     dyn_e[n_dyn] = e
                     n_dyn += 1
         # Exact blocked intervals of every status-changing edge.
-        n_bl = 0
+        n_bl = no_runs
         for d in range(n_dyn):
             bi = dyn_b[d]
             e = dyn_e[d]
