@@ -385,7 +385,11 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     s_body = np.ascontiguousarray(sub.s_body, dtype=float)
     g_body = np.ascontiguousarray(sub.g_body, dtype=float)
     angles = np.ascontiguousarray(sub.angles, dtype=float)
-    beam_arr = np.asarray(beams, dtype=np.int64)
+    # Longest ray first: it is the likeliest to be blocked, which settles a
+    # piece before the other beams are looked at (the result is the same in
+    # any order).
+    length = np.hypot(*(sub.g_body - sub.s_body)[list(beams)].T)
+    beam_arr = np.asarray(beams, dtype=np.int64)[np.argsort(-length, kind="stable")]
     grid = kernels.edge_grid(ws)
     margin = tol.BOX_MARGIN * max(ws.scale, 1.0)
 

@@ -1063,49 +1063,41 @@ def _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, o
 
 
 @njit(**_JIT)
-def _scan_mid_ray(px, py, omx, omy, hmx, hmy, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, ray_param, collinear):
+def _scan_mid_ray(omx, omy, hmx, hmy, pad, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, ray_param, collinear):
     """The edges blocking the ray (O, H) at mid-piece, from the grid cells along it.
 
-    (px, py): a thin box around the ray.  Cells are visited from the origin's
-    end on, so that the usual blocker, near the origin, ends the scan early.
-    ``bg``: the piece's box and path boxes for :func:`_classify`.  Returns -2
-    if an edge that cannot change status blocks (the piece is dead), else the
-    first status-changing edge that blocks, or -1.
+    Cells meeting the ray grown by ``pad`` (in x and y) are visited from the
+    origin's end on, so that the usual blocker, near the origin, ends the scan
+    early.  ``bg``: the piece's box and path boxes for :func:`_classify`.
+    Returns -2 if an edge that cannot change status blocks (the piece is
+    dead), else the first status-changing edge that blocks, or -1.
     """
     ex, ey, U0, U1, V0, V1 = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5]
     ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1 = bg[6], bg[7], bg[8], bg[9], bg[10], bg[11], bg[12], bg[13]
     nx_, ny_ = -ey, ex
     cell = 1.0 / inv
-    iy0 = _cell(min(py[0], py[1], py[2], py[3]), gy0, inv, ny)
-    iy1 = _cell(max(py[0], py[1], py[2], py[3]), gy0, inv, ny)
+    ylo, yhi = min(omy, hmy), max(omy, hmy)
+    iy0 = _cell(ylo - pad, gy0, inv, ny)
+    iy1 = _cell(yhi + pad, gy0, inv, ny)
     up = hmy >= omy
     right = hmx >= omx
-    tiny = 1e-9 * cell
+    flat = omy == hmy
+    slope = 0.0 if flat else (hmx - omx) / (hmy - omy)
     first = -1
     for r in range(iy1 - iy0 + 1):
         iy = iy0 + r if up else iy1 - r
-        yb0 = -np.inf if iy == 0 else gy0 + iy * cell - tiny
-        yb1 = np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell + tiny
-        xmin = np.inf
-        xmax = -np.inf
-        for s in range(4):
-            x1, y1 = px[s], py[s]
-            x2, y2 = px[(s + 1) % 4], py[(s + 1) % 4]
-            ylo, yhi = min(y1, y2), max(y1, y2)
-            if yhi < yb0 or ylo > yb1:
-                continue
-            if ylo == yhi:
-                xa, xb = x1, x2
-            else:
-                slope = (x2 - x1) / (y2 - y1)
-                xa = x1 + (max(ylo, yb0) - y1) * slope
-                xb = x1 + (min(yhi, yb1) - y1) * slope
-            xmin = min(xmin, xa, xb)
-            xmax = max(xmax, xa, xb)
-        if xmin > xmax:
+        # The part of the ray within this row of cells (grown by pad), its x extent.
+        yb0 = max(ylo, (-np.inf if iy == 0 else gy0 + iy * cell) - pad)
+        yb1 = min(yhi, (np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell) + pad)
+        if yb0 > yb1:
             continue
-        ix0 = _cell(xmin - tiny, gx0, inv, nx)
-        ix1 = _cell(xmax + tiny, gx0, inv, nx)
+        if flat:
+            xa, xb = omx, hmx
+        else:
+            xa = omx + (yb0 - omy) * slope
+            xb = omx + (yb1 - omy) * slope
+        ix0 = _cell(min(xa, xb) - pad, gx0, inv, nx)
+        ix1 = _cell(max(xa, xb) + pad, gx0, inv, nx)
         for q in range(ix1 - ix0 + 1):
             c = iy * nx + (ix0 + q if right else ix1 - q)
             for s in range(start[c], start[c + 1]):
@@ -1218,20 +1210,9 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             bg[10], bg[11], bg[12], bg[13] = hx0, hx1, hy0, hy1
             omx, omy = _at(periodic, O, mid, cm, sm)
             hmx, hmy = _at(periodic, H, mid, cm, sm)
-            # A thin box around the ray at mid-piece (grown by the margin), for the grid look-up.
-            dx, dy = hmx - omx, hmy - omy
-            dl = math.hypot(dx, dy)
-            if dl > 0:
-                dx, dy = dx / dl * margin, dy / dl * margin
-            else:
-                dx, dy = margin, 0.0
-            px[0], py[0] = omx - dx + dy, omy - dy - dx
-            px[1], py[1] = hmx + dx + dy, hmy + dy - dx
-            px[2], py[2] = hmx + dx - dy, hmy + dy + dx
-            px[3], py[3] = omx - dx - dy, omy - dy + dx
             stamp += 1
             first_cover = _scan_mid_ray(
-                px, py, omx, omy, hmx, hmy, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, tl[_RAY_PARAM], tl[_COLLINEAR]
+                omx, omy, hmx, hmy, 2.0 * margin, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, tl[_RAY_PARAM], tl[_COLLINEAR]
             )
             if first_cover == -2:  # blocked at mid-piece by an edge that cannot change status: dead
                 alive = False
