@@ -251,7 +251,9 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
     face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
     def run(lo, hi):
-        return kernels.candidate_pairs(ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, lo, hi)
+        return kernels.candidate_pairs(
+            ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, lo, hi
+        )
 
     parts = _in_chunks(len(ws.a), run)
     return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])

@@ -549,7 +549,32 @@ def _box_max_dot(x0, x1, y0, y1, mx, my):
 
 
 @njit(**_JIT)
-def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, start, items, cbox, lo_row, hi_row):
+def _box_culled(x0, x1, y0, y1, f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near):
+    """Whether no edge inside the box [x0, x1] x [y0, y1] can pair with edge i = [a1, b1].
+
+    All on the wrong side for beam 1's facing condition, all closer than the
+    distance threshold (thr2: its square, <= 0 for none), or all farther than
+    ``near`` (from the box centre, less its half diagonal).  Empty boxes (inf
+    bounds) are culled.
+    """
+    if not (x0 <= x1):
+        return True
+    if _box_max_dot(x0, x1, y0, y1, f1x, f1y) < pmin1:
+        return True
+    if thr2 > 0:
+        far = 0.0
+        for qx in (x0, x1):
+            for qy in (y0, y1):
+                far = max(far, (qx - a1x) ** 2 + (qy - a1y) ** 2, (qx - b1x) ** 2 + (qy - b1y) ** 2)
+        if far < thr2:
+            return True
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    half = 0.5 * math.hypot(x1 - x0, y1 - y0)
+    return _point_segment_distance(cx, cy, a1x, a1y, b1x, b1y) - half > near
+
+
+@njit(**_JIT)
+def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, start, items, cbox, bbox, nbx, blk, lo_row, hi_row):
     """Ordered edge pairs (i, j), i in [lo_row, hi_row), that can carry a locus.
 
     Hit 1 is a point p of edge i, hit 2 a point q of edge j, with |q - p| = D
@@ -561,8 +586,10 @@ def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, s
     (within ``face_slack``).
 
     j runs over the edges whose bounding box meets edge i's box grown by D
-    (inclusive); grid cells whose edges all fail the distance or the first
-    facing condition are skipped whole.  Pairs come sorted by (i, j).
+    (inclusive); blocks of ``blk`` x ``blk`` grid cells (``bbox``: the
+    bounding box of each block's edges, ``nbx`` blocks per row), then cells,
+    whose edges all fail the distance or the first facing condition are
+    skipped whole.  Pairs come sorted by (i, j).
     """
     m = len(a)
     seen = np.full(m, -1, dtype=np.int64)
@@ -581,54 +608,54 @@ def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, s
         f1x, f1y = m1[i, 0], m1[i, 1]
         pmin1 = min(a1x * f1x + a1y * f1y, b1x * f1x + b1y * f1y) - face_slack
         first = cnt
-        for iy in range(_cell(ylo, gy0, inv, ny), _cell(yhi, gy0, inv, ny) + 1):
-            for ix in range(_cell(xlo, gx0, inv, nx), _cell(xhi, gx0, inv, nx) + 1):
-                c = iy * nx + ix
-                if start[c] == start[c + 1]:
+        ix0, ix1 = _cell(xlo, gx0, inv, nx), _cell(xhi, gx0, inv, nx)
+        iy0, iy1 = _cell(ylo, gy0, inv, ny), _cell(yhi, gy0, inv, ny)
+        near = D + slack
+        for by in range(iy0 // blk, iy1 // blk + 1):
+            for bx in range(ix0 // blk, ix1 // blk + 1):
+                q = by * nbx + bx
+                # A block of cells whose edges all fail is skipped whole; then cell by cell.
+                if _box_culled(bbox[q, 0], bbox[q, 1], bbox[q, 2], bbox[q, 3], f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near):
                     continue
-                cx0, cx1, cy0, cy1 = cbox[c, 0], cbox[c, 1], cbox[c, 2], cbox[c, 3]
-                # Every edge of the cell on the wrong side for beam 1, or too close to edge i?
-                if _box_max_dot(cx0, cx1, cy0, cy1, f1x, f1y) < pmin1:
-                    continue
-                if thr2 > 0:
-                    far = 0.0
-                    for qx in (cx0, cx1):
-                        for qy in (cy0, cy1):
-                            far = max(far, (qx - a1x) ** 2 + (qy - a1y) ** 2, (qx - b1x) ** 2 + (qy - b1y) ** 2)
-                    if far < thr2:
-                        continue
-                for s in range(start[c], start[c + 1]):
-                    j = items[s]
-                    if seen[j] == i:
-                        continue
-                    seen[j] = i
-                    a2x, a2y, b2x, b2y = a[j, 0], a[j, 1], b[j, 0], b[j, 1]
-                    if max(a2x, b2x) < xlo or min(a2x, b2x) > xhi or max(a2y, b2y) < ylo or min(a2y, b2y) > yhi:
-                        continue
-                    # Facing, beam 1 then beam 2.
-                    if max(a2x * f1x + a2y * f1y, b2x * f1x + b2y * f1y) < pmin1:
-                        continue
-                    f2x, f2y = m2[j, 0], m2[j, 1]
-                    if max(a2x * f2x + a2y * f2y, b2x * f2x + b2y * f2y) - min(a1x * f2x + a1y * f2y, b1x * f2x + b1y * f2y) < -face_slack:
-                        continue
-                    # Distance range (squares: the slack dwarfs their rounding).
-                    if thr2 > 0:
-                        far = max(
-                            (a1x - a2x) ** 2 + (a1y - a2y) ** 2,
-                            (a1x - b2x) ** 2 + (a1y - b2y) ** 2,
-                            (b1x - a2x) ** 2 + (b1y - a2y) ** 2,
-                            (b1x - b2x) ** 2 + (b1y - b2y) ** 2,
-                        )
-                        if far < thr2:
+                for iy in range(max(iy0, by * blk), min(iy1, by * blk + blk - 1) + 1):
+                    for ix in range(max(ix0, bx * blk), min(ix1, bx * blk + blk - 1) + 1):
+                        c = iy * nx + ix
+                        if start[c] == start[c + 1]:
                             continue
-                    if segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) > D + slack:
-                        continue
-                    if cnt >= len(oi):
-                        oi = _grow(oi, cnt)
-                        oj = _grow(oj, cnt)
-                    oi[cnt] = i
-                    oj[cnt] = j
-                    cnt += 1
+                        if _box_culled(cbox[c, 0], cbox[c, 1], cbox[c, 2], cbox[c, 3], f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near):
+                            continue
+                        for s in range(start[c], start[c + 1]):
+                            j = items[s]
+                            if seen[j] == i:
+                                continue
+                            seen[j] = i
+                            a2x, a2y, b2x, b2y = a[j, 0], a[j, 1], b[j, 0], b[j, 1]
+                            if max(a2x, b2x) < xlo or min(a2x, b2x) > xhi or max(a2y, b2y) < ylo or min(a2y, b2y) > yhi:
+                                continue
+                            # Facing, beam 1 then beam 2.
+                            if max(a2x * f1x + a2y * f1y, b2x * f1x + b2y * f1y) < pmin1:
+                                continue
+                            f2x, f2y = m2[j, 0], m2[j, 1]
+                            if max(a2x * f2x + a2y * f2y, b2x * f2x + b2y * f2y) - min(a1x * f2x + a1y * f2y, b1x * f2x + b1y * f2y) < -face_slack:
+                                continue
+                            # Distance range (squares: the slack dwarfs their rounding).
+                            if thr2 > 0:
+                                far = max(
+                                    (a1x - a2x) ** 2 + (a1y - a2y) ** 2,
+                                    (a1x - b2x) ** 2 + (a1y - b2y) ** 2,
+                                    (b1x - a2x) ** 2 + (b1y - a2y) ** 2,
+                                    (b1x - b2x) ** 2 + (b1y - b2y) ** 2,
+                                )
+                                if far < thr2:
+                                    continue
+                            if segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) > D + slack:
+                                continue
+                            if cnt >= len(oi):
+                                oi = _grow(oi, cnt)
+                                oj = _grow(oj, cnt)
+                            oi[cnt] = i
+                            oj[cnt] = j
+                            cnt += 1
         _sort_small_int(oj, first, cnt)
     return oi[:cnt], oj[:cnt]
 
@@ -1361,6 +1388,8 @@ class EdgeGrid:
 
     #: Cells per edge, about: the grid has ``CELLS_PER_EDGE * n_edges`` cells.
     CELLS_PER_EDGE = 1.0
+    #: Cells per side of the blocks that the pair search culls first.
+    BLOCK = 8
 
     def __init__(self, a: np.ndarray, b: np.ndarray):
         lo = np.minimum(a, b).min(axis=0)
@@ -1376,6 +1405,22 @@ class EdgeGrid:
         self.args = (float(lo[0]), float(lo[1]), inv, nx, ny, start, items)
         #: Per cell, the bounding box of its edges, (nx * ny, 4): x min, x max, y min, y max.
         self.cell_boxes = cbox
+        # The same per block of BLOCK x BLOCK cells.
+        B = self.BLOCK
+        nbx, nby = -(-nx // B), -(-ny // B)
+        full = np.empty((nby * B, nbx * B, 4))
+        full[..., 0::2] = np.inf
+        full[..., 1::2] = -np.inf
+        full[:ny, :nx] = cbox.reshape(ny, nx, 4)
+        blocks = full.reshape(nby, B, nbx, B, 4)
+        bbox = np.empty((nby, nbx, 4))
+        bbox[..., 0] = blocks[..., 0].min(axis=(1, 3))
+        bbox[..., 1] = blocks[..., 1].max(axis=(1, 3))
+        bbox[..., 2] = blocks[..., 2].min(axis=(1, 3))
+        bbox[..., 3] = blocks[..., 3].max(axis=(1, 3))
+        #: Per block, the bounding box of its edges, (nbx * nby, 4); ``blocks_x`` blocks per row.
+        self.block_boxes = np.ascontiguousarray(bbox.reshape(-1, 4))
+        self.blocks_x = nbx
 
 
 _GRIDS: "weakref.WeakKeyDictionary" = None  # type: ignore[assignment]
