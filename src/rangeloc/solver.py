@@ -49,6 +49,9 @@ from .workspace import Workspace
 
 TWO_PI = 2.0 * math.pi
 
+#: Candidate pieces per batch in the three-or-more-readings search (bounds peak memory).
+ISOLATE_CHUNK = 16384
+
 #: Threads that run the compiled kernels on chunks of rows (the kernels release the GIL).
 THREADS = max(1, min(2, os.cpu_count() or 1))
 
@@ -464,26 +467,33 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
         for step, k in enumerate(rest):
             if len(cont) == 0:
                 break
-            rows_all = np.arange(len(cont))
-            mn, mx = _hit_path_box(cont, k)
-            # A margin keeps boxes of straight hit paths (zero width) from degenerating.
-            margin = 1e-9 * max(ws.scale, 1.0)
-            boxes = shapely.box(mn[:, 0] - margin, mn[:, 1] - margin, mx[:, 0] + margin, mx[:, 1] + margin)
-            pc, e = ws.edge_tree.query(boxes)
-            # Walls known only to their rounding: beam k's wall against the base walls' directions.
-            slack = ws.direction_error[e] + ws.direction_error[cont.edges[pc, base[0]]] + ws.direction_error[cont.edges[pc, base[1]]]
-            roots, ident = cont.line_crossings(pc, k, ws.normals[e], ws.offsets[e], slack)
-            r_rows, r_col = np.nonzero(np.isfinite(roots) & ~ident[:, None])
-            if len(r_rows):
-                prow = pc[r_rows]
-                par = roots[r_rows, r_col]
-                poses.append(cont.pose(prow, par))
-                ed = cont.edges[prow].copy()
-                ed[:, k] = e[r_rows]
-                pose_edges.append(ed)
+            ident_rows, ident_edges = [], []
+            # Pieces in chunks: (piece, edge) rows near the hit paths are many (bounds peak memory).
+            for lo in range(0, len(cont), ISOLATE_CHUNK):
+                rows_c = np.arange(lo, min(lo + ISOLATE_CHUNK, len(cont)))
+                mn, mx = _hit_path_box(cont, k, rows_c)
+                # A margin keeps boxes of straight hit paths (zero width) from degenerating.
+                margin = 1e-9 * max(ws.scale, 1.0)
+                boxes = shapely.box(mn[:, 0] - margin, mn[:, 1] - margin, mx[:, 0] + margin, mx[:, 1] + margin)
+                pc, e = ws.edge_tree.query(boxes)
+                pc = rows_c[pc]
+                # Walls known only to their rounding: beam k's wall against the base walls' directions.
+                slack = ws.direction_error[e] + ws.direction_error[cont.edges[pc, base[0]]] + ws.direction_error[cont.edges[pc, base[1]]]
+                roots, ident = cont.line_crossings(pc, k, ws.normals[e], ws.offsets[e], slack)
+                r_rows, r_col = np.nonzero(np.isfinite(roots) & ~ident[:, None])
+                if len(r_rows):
+                    prow = pc[r_rows]
+                    par = roots[r_rows, r_col]
+                    poses.append(cont.pose(prow, par))
+                    ed = cont.edges[prow].copy()
+                    ed[:, k] = e[r_rows]
+                    pose_edges.append(ed)
+                ident_rows.append(pc[ident])
+                ident_edges.append(e[ident])
+            ident_rows = np.concatenate(ident_rows) if ident_rows else np.zeros(0, dtype=np.int64)
             # Continuum: beam k's line condition holds along the whole piece.
-            if ident.any():
-                rows, ee = pc[ident], e[ident]
+            if len(ident_rows):
+                rows, ee = ident_rows, np.concatenate(ident_edges)
                 parts = cont.restrict(rows, k, ws, ee)
                 nxt = cont.take(rows[parts.group], parts.lo, parts.hi)
                 nxt.edges[:, k] = ee[parts.group]
@@ -498,7 +508,8 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
     if poses:
         P = np.concatenate(poses)
         E = np.concatenate(pose_edges)
-        ok, hit_edges = _verify_poses(ws, query, P)
+        # Beams not used to find the candidates first: they reject most of them.
+        ok, hit_edges = _verify_poses(ws, query, P, order=rest[1:] + list(base) + rest[:1])
         # A candidate comes from the *line* of an edge; the wall actually hit (by ray casting)
         # may be a collinear neighbour, which is the one to report.
         P, E = P[ok], hit_edges[ok]
@@ -510,29 +521,36 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
     return blocks
 
 
-def _hit_path_box(fam, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Axis-aligned box of beam k's hit path over each piece (the origin path is not needed)."""
-    rows = np.arange(len(fam))
+def _hit_path_box(fam, k: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned box of beam k's hit path over pieces ``rows`` (the origin path is not needed)."""
     if fam.periodic:
-        return trig.form_extent(fam.hit_form(rows, k), fam.lo, fam.hi)
+        return trig.form_extent(fam.hit_form(rows, k), fam.lo[rows], fam.hi[rows])
     (_, _), (h_lo, h_hi) = fam.path_boxes(rows, k)
     return h_lo, h_hi
 
 
-def _verify_poses(ws: Workspace, query: Query, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Which poses (n, 3) reproduce every reading by ray casting; and each beam's first edge.
 
     A pose passes when every beam origin is in free space and every ray's
     first boundary point is at its reading within ``tolerance.READING_REL``.
+    Beams are checked in ``order`` (default: 0, 1, ...), each on the poses
+    that passed the ones before; the first edges are reported for the poses
+    that pass (-1 where a pose failed an earlier beam).
     """
-    n, K = len(poses), len(query.rig)
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    n_all, K = len(poses_all), len(query.rig)
     origins = query.rig.origins
     ang = query.rig.angles
     d = np.asarray(query.readings)
-    ok = np.ones(n, dtype=bool)
-    edges = np.full((n, K), -1, dtype=np.int64)
-    for k in range(K):
+    edges_all = np.full((n_all, K), -1, dtype=np.int64)
+    alive = np.arange(n_all)
+    for k in order if order is not None else range(K):
+        if len(alive) == 0:
+            break
+        poses = poses_all[alive]
+        n = len(poses)
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        ok = np.ones(n, dtype=bool)
         o = poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]])
         dirs = np.column_stack([np.cos(poses[:, 2] + ang[k]), np.sin(poses[:, 2] + ang[k])])
         ok &= ws.contains(o)
@@ -544,8 +562,8 @@ def _verify_poses(ws: Workspace, query: Query, poses: np.ndarray) -> tuple[np.nd
         first = np.full(n, -1, dtype=np.int64)
         if len(pi):
             t = _ray_edge_param(o[pi], dirs[pi], ws.a[ei], ws.b[ei])
-            order = np.lexsort((t, pi))
-            pi_s, t_s, e_s = pi[order], t[order], ei[order]
+            srt = np.lexsort((t, pi))
+            pi_s, t_s, e_s = pi[srt], t[srt], ei[srt]
             head = np.concatenate([[True], pi_s[1:] != pi_s[:-1]])
             dist[pi_s[head]] = t_s[head]
             first[pi_s[head]] = e_s[head]
@@ -554,8 +572,11 @@ def _verify_poses(ws: Workspace, query: Query, poses: np.ndarray) -> tuple[np.nd
         sin_inc = np.abs(trig.cross2(dirs, ws.directions[safe]))
         floor = tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o).max(axis=1) / np.maximum(sin_inc, 1e-6)
         ok &= np.abs(dist - d[k]) <= tol.READING_REL * d[k] + floor
-        edges[:, k] = first
-    return ok, edges
+        edges_all[alive, k] = first
+        alive = alive[ok]
+    ok_all = np.zeros(n_all, dtype=bool)
+    ok_all[alive] = True
+    return ok_all, edges_all
 
 
 def _ray_edge_param(o, d, a, b) -> np.ndarray:
