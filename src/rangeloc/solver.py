@@ -380,13 +380,7 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     """
     sub, parent = fam.split(MAX_SPAN)
     m = len(sub)
-    if fam.periodic:
-        geo = np.column_stack([sub.center, sub.u, sub.v]) if m else np.zeros((0, 6))
-    else:
-        geo = np.column_stack([sub.p0, sub.tau, sub.theta, np.zeros(m)]) if m else np.zeros((0, 6))
-    geo = np.ascontiguousarray(geo, dtype=float)
-    lo_all = np.ascontiguousarray(sub.lo, dtype=float)
-    hi_all = np.ascontiguousarray(sub.hi, dtype=float)
+    geo, lo_all, hi_all = _kernel_rows(sub)
     s_body = np.ascontiguousarray(sub.s_body, dtype=float)
     g_body = np.ascontiguousarray(sub.g_body, dtype=float)
     angles = np.ascontiguousarray(sub.angles, dtype=float)
@@ -468,15 +462,19 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
             if len(cont) == 0:
                 break
             ident_rows, ident_edges = [], []
+            geo, lo_all, hi_all = _kernel_rows(cont)
+            g_body = np.ascontiguousarray(cont.g_body, dtype=float)
+            grid = kernels.edge_grid(ws)
             # Pieces in chunks: (piece, edge) rows near the hit paths are many (bounds peak memory).
             for lo in range(0, len(cont), ISOLATE_CHUNK):
-                rows_c = np.arange(lo, min(lo + ISOLATE_CHUNK, len(cont)))
-                mn, mx = _hit_path_box(cont, k, rows_c)
+                hi_c = min(lo + ISOLATE_CHUNK, len(cont))
                 # A margin keeps boxes of straight hit paths (zero width) from degenerating.
                 margin = 1e-9 * max(ws.scale, 1.0)
-                boxes = shapely.box(mn[:, 0] - margin, mn[:, 1] - margin, mx[:, 0] + margin, mx[:, 1] + margin)
-                pc, e = ws.edge_tree.query(boxes)
-                pc = rows_c[pc]
+                pc, e = kernels.hit_path_edges(
+                    bool(cont.periodic), geo[lo:hi_c], lo_all[lo:hi_c], hi_all[lo:hi_c], float(g_body[k, 0]), float(g_body[k, 1]),
+                    margin, ws.a, ws.b, *grid.args,
+                )
+                pc = pc + lo
                 # Walls known only to their rounding: beam k's wall against the base walls' directions.
                 slack = ws.direction_error[e] + ws.direction_error[cont.edges[pc, base[0]]] + ws.direction_error[cont.edges[pc, base[1]]]
                 roots, ident = cont.line_crossings(pc, k, ws.normals[e], ws.offsets[e], slack)
@@ -521,12 +519,23 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
     return blocks
 
 
-def _hit_path_box(fam, k: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Axis-aligned box of beam k's hit path over pieces ``rows`` (the origin path is not needed)."""
-    if fam.periodic:
-        return trig.form_extent(fam.hit_form(rows, k), fam.lo[rows], fam.hi[rows])
-    (_, _), (h_lo, h_hi) = fam.path_boxes(rows, k)
-    return h_lo, h_hi
+def _kernel_rows(fam) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A family's pieces as the kernels take them: (geo (n, 6), lo, hi), contiguous.
+
+    ``geo`` holds center, u, v for arcs; p0, tau, theta (and a 0) for segments.
+    """
+    m = len(fam)
+    if m == 0:
+        geo = np.zeros((0, 6))
+    elif fam.periodic:
+        geo = np.column_stack([fam.center, fam.u, fam.v])
+    else:
+        geo = np.column_stack([fam.p0, fam.tau, fam.theta, np.zeros(m)])
+    return (
+        np.ascontiguousarray(geo, dtype=float),
+        np.ascontiguousarray(fam.lo, dtype=float),
+        np.ascontiguousarray(fam.hi, dtype=float),
+    )
 
 
 def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -1378,6 +1378,68 @@ def _sort_pairs(lo, hi, n):
 
 
 # ----------------------------------------------------------------------
+# three or more readings: edges near the hit paths
+@njit(**_JIT)
+def hit_path_edges(periodic, geo, lo, hi, gx, gy, margin, a, b, gx0, gy0, inv, nx, ny, start, items):
+    """(piece, edge) pairs whose bounding boxes meet: the hit path's (grown by margin) and the edge's.
+
+    The hit path of beam k (body-frame hit point (gx, gy)) over each piece;
+    its axis-aligned box is exact (ends and the angles where a coordinate is
+    extreme, as in :func:`rangeloc.hazmat.trig.form_extent`).  Boxes meet
+    inclusively, as in an STR-tree query.  Sorted by piece, then edge.
+    """
+    m = len(lo)
+    seen = np.full(len(a), -1, dtype=np.int64)
+    o_p = np.empty(4 * m + 16, dtype=np.int64)
+    o_e = np.empty(4 * m + 16, dtype=np.int64)
+    cnt = 0
+    ts = np.empty(6)
+    for p in range(m):
+        O, H = _beam_forms(periodic, geo, p, 0.0, 0.0, gx, gy)
+        plo, phi_ = lo[p], hi[p]
+        if periodic:
+            ts[0], ts[1] = plo, phi_
+            q = 2
+            for axis in range(2):
+                ang = math.atan2(H[4 + axis], H[2 + axis])
+                for shift in (0.0, PI):
+                    t = plo + _pmod(ang + shift - plo, TWO_PI)
+                    ts[q] = t if t <= phi_ else plo
+                    q += 1
+            x0 = y0 = np.inf
+            x1 = y1 = -np.inf
+            for q in range(6):
+                c, sn = math.cos(ts[q]), math.sin(ts[q])
+                x = H[0] + c * H[2] + sn * H[4]
+                y = H[1] + c * H[3] + sn * H[5]
+                x0, x1, y0, y1 = min(x0, x), max(x1, x), min(y0, y), max(y1, y)
+        else:
+            xa, ya = H[0] + H[2] * plo, H[1] + H[3] * plo
+            xb, yb = H[0] + H[2] * phi_, H[1] + H[3] * phi_
+            x0, x1, y0, y1 = min(xa, xb), max(xa, xb), min(ya, yb), max(ya, yb)
+        x0, x1, y0, y1 = x0 - margin, x1 + margin, y0 - margin, y1 + margin
+        first = cnt
+        for iy in range(_cell(y0, gy0, inv, ny), _cell(y1, gy0, inv, ny) + 1):
+            for ix in range(_cell(x0, gx0, inv, nx), _cell(x1, gx0, inv, nx) + 1):
+                c_ = iy * nx + ix
+                for s in range(start[c_], start[c_ + 1]):
+                    e = items[s]
+                    if seen[e] == p:
+                        continue
+                    seen[e] = p
+                    if max(a[e, 0], b[e, 0]) < x0 or min(a[e, 0], b[e, 0]) > x1 or max(a[e, 1], b[e, 1]) < y0 or min(a[e, 1], b[e, 1]) > y1:
+                        continue
+                    if cnt >= len(o_p):
+                        o_p = _grow(o_p, cnt)
+                        o_e = _grow(o_e, cnt)
+                    o_p[cnt] = p
+                    o_e[cnt] = e
+                    cnt += 1
+        _sort_small_int(o_e, first, cnt)
+    return o_p[:cnt], o_e[:cnt]
+
+
+# ----------------------------------------------------------------------
 # Python side
 class EdgeGrid:
     """A uniform grid over a workspace's edges (see :func:`build_grid`).
