@@ -68,12 +68,6 @@ class ArcFamily:
             trig.evaluate_form(self.hit_form(rows, k), param),
         )
 
-    def extent(self, rows, k: int) -> tuple[np.ndarray, np.ndarray]:
-        lo, hi = self.lo[rows], self.hi[rows]
-        a0, a1 = trig.form_extent(self.origin_form(rows, k), lo, hi)
-        b0, b1 = trig.form_extent(self.hit_form(rows, k), lo, hi)
-        return np.minimum(a0, b0), np.maximum(a1, b1)
-
     def path_boxes(self, rows, k: int):
         """Axis-aligned boxes of the origin path and of the hit path: ((min, max), (min, max))."""
         lo, hi = self.lo[rows], self.hi[rows]
@@ -183,12 +177,6 @@ class SegmentFamily:
     def points(self, rows, k: int, param: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         t = self.tau[rows][:, None, :] * param[..., None]
         return self.origin0(rows, k)[:, None, :] + t, self.hit0(rows, k)[:, None, :] + t
-
-    def extent(self, rows, k: int) -> tuple[np.ndarray, np.ndarray]:
-        ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)
-        O, H = self.points(rows, k, ends)
-        pts = np.concatenate([O, H], axis=1)
-        return pts.min(axis=1), pts.max(axis=1)
 
     def mid_direction(self, rows, k: int) -> np.ndarray:
         """Unit direction of beam k (fixed along a segment piece), (rows, 2)."""

@@ -47,11 +47,6 @@ def dot_form(form: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.stack([dot2(form[:, 1], w), dot2(form[:, 2], w), dot2(form[:, 0], w)], axis=-1)
 
 
-def cross_form_vector(form: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Degree-1 coefficients [a, b, c] of ``cross(F(theta), w)`` for fixed w (n, 2)."""
-    return np.stack([cross2(form[:, 1], w), cross2(form[:, 2], w), cross2(form[:, 0], w)], axis=-1)
-
-
 def eval_linear(coef: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """Evaluate degree-1 polynomials (n, 3) at theta (n,) or (n, m)."""
     if theta.ndim == 2:
@@ -63,8 +58,7 @@ def linear_roots(coef: np.ndarray) -> np.ndarray:
     """Roots of ``a cos t + b sin t + c = 0``, shape (n, 2), NaN where absent.
 
     A tangent (double) root is returned twice.  Rows with a = b = 0 have no
-    roots (identically zero rows are the caller's business, see
-    :func:`is_identically_zero`).
+    roots (identically zero rows are the caller's business).
     """
     a, b, c = coef[:, 0], coef[:, 1], coef[:, 2]
     r = np.hypot(a, b)
@@ -78,11 +72,6 @@ def linear_roots(coef: np.ndarray) -> np.ndarray:
     out[ok, 0] = np.mod(phi[ok] + delta[ok], TWO_PI)
     out[ok, 1] = np.mod(phi[ok] - delta[ok], TWO_PI)
     return out
-
-
-def is_identically_zero(coef: np.ndarray, scale: np.ndarray | float) -> np.ndarray:
-    """Rows whose coefficients all vanish relative to ``scale``."""
-    return np.max(np.abs(coef), axis=-1) <= tol.IDENTICALLY_ZERO * np.asarray(scale)
 
 
 def form_extent(form: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
