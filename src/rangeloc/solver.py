@@ -191,20 +191,25 @@ def _two_beam_loci(ws: Workspace, query: Query, base: tuple[int, int], stats: di
 
 
 def _free_origins(ws: Workspace, fam, kept: IntervalSet, beams: Sequence[int]) -> IntervalSet:
-    """Drop kept pieces with a beam origin outside free space at mid-piece.
+    """Drop kept slivers with a beam origin outside free space at mid-piece.
 
     Unblocked rays reaching their walls from the free side start in free space,
-    except when a ray enters exactly through the vertex it hits; rounding widens
-    such a pose into a sliver (lengths ~1e-12 far from the origin) with its
-    origin outside the map.
+    except when a ray enters exactly through the vertex it hits: a single
+    (invalid) pose, which rounding widens into a sliver (seen up to ~1e-10,
+    radians or metres).  Only pieces shorter than ``tol.SLIVER`` (metres
+    relative to the workspace scale for segments) are checked.
     """
     if len(kept) == 0:
         return kept
-    mid = 0.5 * (kept.lo + kept.hi)
+    limit = tol.SLIVER * (1.0 if fam.periodic else max(ws.scale, 1.0))
+    short = np.flatnonzero(kept.hi - kept.lo < limit)
+    if len(short) == 0:
+        return kept
+    mid = 0.5 * (kept.lo[short] + kept.hi[short])
     ok = np.ones(len(kept), dtype=bool)
     for k in beams:
-        O, _ = fam.points(kept.group, k, mid[:, None])
-        ok &= ws.contains(O[:, 0])
+        O, _ = fam.points(kept.group[short], k, mid[:, None])
+        ok[short] &= ws.contains(O[:, 0])
     return kept.take(ok)
 
 
@@ -381,6 +386,7 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     sub, parent = fam.split(MAX_SPAN)
     m = len(sub)
     geo, lo_all, hi_all = _kernel_rows(sub)
+    hit_edges = np.ascontiguousarray(sub.edges, dtype=np.int64)
     s_body = np.ascontiguousarray(sub.s_body, dtype=float)
     g_body = np.ascontiguousarray(sub.g_body, dtype=float)
     angles = np.ascontiguousarray(sub.angles, dtype=float)
@@ -394,7 +400,7 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
 
     def run(lo, hi):
         return kernels.trim_blocked(
-            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], s_body, g_body, angles, beam_arr,
+            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], s_body, g_body, angles, beam_arr,
             ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL,
         )
 

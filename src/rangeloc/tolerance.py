@@ -73,6 +73,14 @@ COLLINEAR = 1e-12
 #: below ROUNDING * (1 + |theta|).
 ROUNDING = 4e-16
 
+#: Kept pieces shorter than this (radians, or metres relative to the
+#: workspace scale) are checked for beam origins in free space: a ray that
+#: enters exactly through the vertex it hits is a single invalid pose, which
+#: rounding widens into a sliver (seen up to ~1e-10).  Longer pieces need no
+#: check: unblocked rays that reach their walls from the free side start in
+#: free space.
+SLIVER = 1e-7
+
 #: A piece is dead when a single blocker's exactly computed blocked run covers
 #: it up to this fraction of its length at either end.
 COVER_REL = 1e-12

@@ -90,7 +90,7 @@ def linear_roots(a, b, c, tangent):
     A ratio |c| / hypot(a, b) up to ``1 + tangent`` is a rounding-level
     tangency: a double root.
     """
-    r = math.hypot(a, b)
+    r = math.sqrt(a * a + b * b)
     if not (r > 0.0):
         return np.nan, np.nan
     ratio = -c / r
@@ -114,49 +114,25 @@ def _dq(k0, k1, k2, k3, k4, c, s):
 
 
 @njit(**_JIT)
-def _taylor_decides(k0, k1, k2, k3, k4, c, s, h, L4, fm, dfm):
-    """Third-order Taylor tests on [m - h, m + h] (c, s: cosine and sine of m).
+def _quartic_newton(p0, p1, p2, p3, p4, a, b, fa, noise, eps):
+    """The root of the monotone quartic P in [a, b], P(a) and P(b) of opposite signs.
 
-    Returns 1 when f is proven root-free there, 2 when proven monotone, 0
-    otherwise.  With L4 bounding the fourth derivative, the Lagrange remainder
-    gives |f(t) - f(m)| <= |f'| h + |f''| h^2 / 2 + |f'''| h^3 / 6 + L4 h^4 / 24
-    (all at m), and likewise for f'.  Near a multiple root f, f' and f'' all
-    vanish, so the first-order tests alone keep halving a growing number of
-    intervals; these decide every interval a few of its widths from the root.
-    """
-    c2 = c * c - s * s
-    s2 = 2.0 * s * c
-    d2 = -k1 * c - k2 * s - 4.0 * k3 * c2 - 4.0 * k4 * s2
-    d3 = k1 * s - k2 * c + 8.0 * k3 * s2 - 8.0 * k4 * c2
-    h2 = h * h
-    if abs(fm) > abs(dfm) * h + abs(d2) * h2 / 2.0 + abs(d3) * h2 * h / 6.0 + L4 * h2 * h2 / 24.0:
-        return 1
-    if abs(dfm) > abs(d2) * h + abs(d3) * h2 / 2.0 + L4 * h2 * h / 6.0:
-        return 2
-    return 0
-
-
-@njit(**_JIT)
-def _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding):
-    """The root of monotone f in [a, b], f(a) and f(b) of opposite signs.
-
-    Newton steps, replaced by bisection whenever a step leaves the bracket.
+    Newton steps, replaced by bisection whenever a step leaves the bracket;
+    stops at steps below ``eps`` or where |P| is within ``noise`` of zero.
     """
     x = 0.5 * (a + b)
     out = x
     for _ in range(60):
-        cx, sx = math.cos(x), math.sin(x)
-        fx = _q(k0, k1, k2, k3, k4, cx, sx)
+        fx = (((p4 * x + p3) * x + p2) * x + p1) * x + p0
         if (fx <= 0) == (fa <= 0):  # the root lies right of x
             a = x
             fa = fx
         else:
             b = x
-        dfx = _dq(k0, k1, k2, k3, k4, cx, sx)
+        dfx = ((4.0 * p4 * x + 3.0 * p3) * x + 2.0 * p2) * x + p1
         nx = x - fx / dfx
         if not math.isfinite(nx) or nx < a or nx > b:
             nx = 0.5 * (a + b)
-        eps = rounding * (1.0 + abs(x))
         at_root = abs(fx) <= noise
         done = (abs(nx - x) <= eps) or at_root or (b - a <= eps)
         if at_root:
@@ -185,23 +161,36 @@ def quadratic_free(k0, k1, k2, k3, k4, h, cm, sm, min_piece, rounding):
     return abs(f0) - abs(d0) * h - 0.5 * (a1 + 4 * a2) * h * h > (a1 + 2 * a2) * min_piece + 4.0 * noise
 
 
+#: Longest stretch (radians) that :func:`isolate_quadratic` maps to one
+#: half-angle polynomial; longer ranges are cut into equal stretches.
+QUARTIC_SPAN = 0.5
+
+
 @njit(**_JIT)
 def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
-    """Sign-changing roots of ``k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t`` in [lo, hi].
+    """Sign-changing roots of ``f = k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t`` in [lo, hi].
 
     ``trig_lo``, ``trig_hi``, ``trig_mid``: (cos, sin) of lo, hi and their
-    midpoint ``0.5 * (lo + hi)``.  Appends them to ``out`` from position ``n`` (up to its capacity) and
-    returns the new count.  Root isolation with proofs instead of samples: an
-    interval [m - h, m + h] is root-free when |f(m)| > L1 h (L1 bounds |f'|),
-    and f is monotone on it when |f'(m)| > L2 h (L2 bounds |f''|); a monotone
-    interval holds one root exactly when f changes sign across it, which
-    safeguarded Newton steps then find to rounding accuracy.  Undecided
-    intervals are halved.  Roots of even multiplicity (tangencies) change no
-    sign; they are returned only when an interval stays undecided down to
-    ``min_piece``, as a candidate break point (harmless, see
-    :mod:`rangeloc.tolerance`).  A root within rounding of an end point of a
-    monotone interval is that end point.  An identically zero (or non-finite)
-    polynomial has no sign change and returns nothing.
+    midpoint ``0.5 * (lo + hi)``.  Appends them to ``out`` from position ``n``
+    (up to its capacity) and returns the new count.
+
+    Trig-free root isolation with proofs instead of samples.  About the
+    midpoint m of a stretch of half-width h <= ``QUARTIC_SPAN`` / 2, the
+    half-angle substitution t = m + 2 atan(u) turns f into
+    P(u) / (1 + u^2)^2 with P a quartic, |u| <= tan(h / 2): same roots, same
+    signs, no trigonometric function inside the search.  A u-interval
+    [c - r, c + r] is root-free when |P(c)| exceeds its exact Taylor bound
+    |P1(c)| r + |P2(c)| r^2 / 2 + |P3(c)| r^3 / 6 + |p4| r^4 (Pk: the k-th
+    derivative; plus rounding noise), and P is monotone on it when |P1(c)|
+    exceeds the like bound of P1; a monotone interval holds one root exactly
+    when P changes sign across it, which safeguarded Newton steps then find to
+    rounding accuracy.  Undecided intervals are halved.  Roots of even
+    multiplicity (tangencies) change no sign; they are returned only when an
+    interval stays undecided down to ``min_piece`` (in t), as a candidate
+    break point (harmless, see :mod:`rangeloc.tolerance`).  A root within
+    rounding of an end point of a monotone interval is that end point.  An
+    identically zero (or non-finite) polynomial has no sign change and returns
+    nothing.
 
     Every sign-changing root is returned; candidates (which cluster around a
     tangency) fill the remaining places up to ``QUAD_WIDTH`` in all, smallest
@@ -214,71 +203,88 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, mi
         return n
     if k0 == 0.0 and k1 == 0.0 and k2 == 0.0 and k3 == 0.0 and k4 == 0.0:
         return n
-    a1 = abs(k1) + abs(k2)
-    a2 = abs(k3) + abs(k4)
-    L1 = a1 + 2 * a2
-    L2 = a1 + 4 * a2
-    L4 = a1 + 16 * a2
-    noise = 2.0 * rounding * (abs(k0) + abs(k1) + abs(k2) + abs(k3) + abs(k4))
     if quadratic_free(k0, k1, k2, k3, k4, 0.5 * (hi - lo), trig_mid[0], trig_mid[1], min_piece, rounding):
         return n
-    top = 0
-    stack_a[0] = lo
-    stack_b[0] = hi
-    stack_d[0] = 0
-    top = 1
-    while top > 0:
-        top -= 1
-        a = stack_a[top]
-        b = stack_b[top]
-        d = stack_d[top]
-        m = 0.5 * (a + b)
-        if d >= MAX_DEPTH:  # depth exhausted: the midpoint is a candidate
-            if n_cand < len(cand):
-                cand[n_cand] = m
-                n_cand += 1
-            continue
-        h = 0.5 * (b - a)
-        if d == 0:  # the whole range: cosines and sines are known
+    scale = abs(k0) + abs(k1) + abs(k2) + abs(k3) + abs(k4)
+    n_stretch = max(1, int(math.ceil((hi - lo) / QUARTIC_SPAN)))
+    width = (hi - lo) / n_stretch
+    for q in range(n_stretch):
+        a0 = lo + q * width
+        b0 = hi if q == n_stretch - 1 else lo + (q + 1) * width
+        mc = 0.5 * (a0 + b0)
+        if n_stretch == 1:
             cm, sm = trig_mid
         else:
-            cm, sm = math.cos(m), math.sin(m)
-        fm = _q(k0, k1, k2, k3, k4, cm, sm)
-        if abs(fm) > L1 * h:
-            continue
-        dfm = _dq(k0, k1, k2, k3, k4, cm, sm)
-        decided = _taylor_decides(k0, k1, k2, k3, k4, cm, sm, h, L4, fm, dfm)
-        if decided == 1:
-            continue
-        if abs(dfm) > L2 * h or decided == 2:
-            if d == 0:
-                fa = _q(k0, k1, k2, k3, k4, trig_lo[0], trig_lo[1])
-                fb = _q(k0, k1, k2, k3, k4, trig_hi[0], trig_hi[1])
-            else:
-                fa = _q(k0, k1, k2, k3, k4, math.cos(a), math.sin(a))
-                fb = _q(k0, k1, k2, k3, k4, math.cos(b), math.sin(b))
-            if abs(fa) <= noise or abs(fb) <= noise:
-                # A root within rounding of an end point is that end point: a candidate.
+            cm, sm = math.cos(mc), math.sin(mc)
+        # f about mc: k1 cos + k2 sin = K1 cos(t - mc) + K2 sin(t - mc), likewise for 2t.
+        c2, s2 = cm * cm - sm * sm, 2.0 * sm * cm
+        K1, K2 = k1 * cm + k2 * sm, k2 * cm - k1 * sm
+        K3, K4 = k3 * c2 + k4 * s2, k4 * c2 - k3 * s2
+        # (1 + u^2)^2 f with cos(t - mc) = (1 - u^2) / (1 + u^2), sin(t - mc) = 2u / (1 + u^2).
+        p0 = k0 + K1 + K3
+        p1 = 2.0 * K2 + 4.0 * K4
+        p2 = 2.0 * k0 - 6.0 * K3
+        p3 = 2.0 * K2 - 4.0 * K4
+        p4 = k0 - K1 + K3
+        T = math.tan(0.25 * (b0 - a0))
+        w2 = (1.0 + T * T) ** 2
+        # Rounding of f (and of the rotation above) carried through the factor (1 + u^2)^2.
+        noise = 4.0 * rounding * scale * w2
+        dnoise = 4.0 * rounding * (abs(p1) + 2.0 * abs(p2) * T + 3.0 * abs(p3) * T * T + 4.0 * abs(p4) * T * T * T)
+        # Newton's step tolerance in u: t = mc + 2 atan(u) moves at most twice as far.
+        eps = 0.5 * rounding * (1.0 + abs(mc))
+        stack_a[0] = -T
+        stack_b[0] = T
+        stack_d[0] = 0
+        top = 1
+        while top > 0:
+            top -= 1
+            a = stack_a[top]
+            b = stack_b[top]
+            d = stack_d[top]
+            m = 0.5 * (a + b)
+            if d >= MAX_DEPTH:  # depth exhausted: the midpoint is a candidate
                 if n_cand < len(cand):
-                    cand[n_cand] = a if abs(fa) <= noise else b
+                    cand[n_cand] = mc + 2.0 * math.atan(m)
                     n_cand += 1
-            elif (fa < 0) != (fb < 0):
-                if n < cap:
-                    out[n] = _bracketed_newton(k0, k1, k2, k3, k4, a, b, fa, noise, rounding)
-                    n += 1
-            continue
-        if h < min_piece:
-            if n_cand < len(cand):
-                cand[n_cand] = m
-                n_cand += 1
-            continue
-        stack_a[top] = a
-        stack_b[top] = m
-        stack_d[top] = d + 1
-        stack_a[top + 1] = m
-        stack_b[top + 1] = b
-        stack_d[top + 1] = d + 1
-        top += 2
+                continue
+            h = 0.5 * (b - a)
+            f0 = (((p4 * m + p3) * m + p2) * m + p1) * m + p0
+            f1 = ((4.0 * p4 * m + 3.0 * p3) * m + 2.0 * p2) * m + p1
+            f2 = (12.0 * p4 * m + 6.0 * p3) * m + 2.0 * p2
+            f3 = 24.0 * p4 * m + 6.0 * p3
+            h2 = h * h
+            if abs(f0) - noise > abs(f1) * h + abs(f2) * h2 * 0.5 + abs(f3) * h2 * h / 6.0 + abs(p4) * h2 * h2:
+                continue
+            if abs(f1) - dnoise > abs(f2) * h + abs(f3) * h2 * 0.5 + 4.0 * abs(p4) * h2 * h:
+                fa = (((p4 * a + p3) * a + p2) * a + p1) * a + p0
+                fb = (((p4 * b + p3) * b + p2) * b + p1) * b + p0
+                if abs(fa) <= noise or abs(fb) <= noise:
+                    # A root within rounding of an end point is that end point: a candidate.
+                    if n_cand < len(cand):
+                        if abs(fa) <= noise:
+                            cand[n_cand] = a0 if a == -T else mc + 2.0 * math.atan(a)
+                        else:
+                            cand[n_cand] = b0 if b == T else mc + 2.0 * math.atan(b)
+                        n_cand += 1
+                elif (fa < 0) != (fb < 0):
+                    if n < cap:
+                        u = _quartic_newton(p0, p1, p2, p3, p4, a, b, fa, noise, eps)
+                        out[n] = min(max(mc + 2.0 * math.atan(u), a0), b0)
+                        n += 1
+                continue
+            if 2.0 * h < min_piece:
+                if n_cand < len(cand):
+                    cand[n_cand] = mc + 2.0 * math.atan(m)
+                    n_cand += 1
+                continue
+            stack_a[top] = a
+            stack_b[top] = m
+            stack_d[top] = d + 1
+            stack_a[top + 1] = m
+            stack_b[top + 1] = b
+            stack_d[top + 1] = d + 1
+            top += 2
     if n_cand:
         _sort_small(cand, n_cand)
         for s in range(n_cand):
@@ -348,15 +354,26 @@ def segment_blocks(ox, oy, hx, hy, q1x, q1y, q2x, q2y, ray_param, collinear):
     dd = max(dx * dx + dy * dy, 1e-300)
     sd = math.sqrt(dd)
     near = max(ray_param * sd, END_ULPS * max(abs(ox), abs(oy), abs(hx), abs(hy)))
-    if _point_segment_distance(ox, oy, q1x, q1y, q2x, q2y) <= near:
+    # Most edges tested lie wholly on one side of the ray's line, far from it:
+    # none of the three tests below can then pass (each needs an end point, or
+    # the lines' crossing within ray_param of the edge's ends, within about
+    # ``reach`` of the line).  Twice the reach absorbs the rounding of both
+    # computations.
+    c1 = wx * dy - wy * dx
+    c2 = (q2x - ox) * dy - (q2y - oy) * dx
+    reach = max(near, ray_param * (abs(ex) + abs(ey)), collinear * (abs(wx) + abs(wy) + abs(ex) + abs(ey) + sd))
+    if c1 * c2 > 0.0 and min(abs(c1), abs(c2)) > 2.0 * reach * sd:
+        return False
+    near2 = near * near
+    if _point_segment_dist2(ox, oy, q1x, q1y, q2x, q2y) <= near2:
         return True
     if denom != 0:
         u = (wx * ey - wy * ex) / denom  # along (o, h)
         s = (wx * dy - wy * dx) / denom  # along [q1, q2]
         if u > ray_param and u < 1 - ray_param and s >= -ray_param and s <= 1 + ray_param:
-            if _point_segment_distance(hx, hy, q1x, q1y, q2x, q2y) > near:
+            if _point_segment_dist2(hx, hy, q1x, q1y, q2x, q2y) > near2:
                 return True
-    if abs(wx * dy - wy * dx) <= collinear * sd * (math.hypot(wx, wy) + sd) and abs(denom) <= collinear * sd * math.hypot(ex, ey):
+    if abs(c1) <= collinear * sd * (math.sqrt(wx * wx + wy * wy) + sd) and abs(denom) <= collinear * sd * math.sqrt(ex * ex + ey * ey):
         t1 = (wx * dx + wy * dy) / dd
         t2 = ((q2x - ox) * dx + (q2y - oy) * dy) / dd
         if max(t1, t2) > ray_param and min(t1, t2) < 1 - ray_param:
@@ -512,12 +529,15 @@ def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out
 # ----------------------------------------------------------------------
 # step 1: candidate pairs
 @njit(**_JIT)
-def _point_segment_distance(px, py, ax, ay, bx, by):
+def _point_segment_dist2(px, py, ax, ay, bx, by):
+    """Squared distance from p to the segment [a, b] (squares: no libm ``hypot`` in hot loops)."""
     ex = bx - ax
     ey = by - ay
     ee = max(ex * ex + ey * ey, 1e-300)
     t = min(max(((px - ax) * ex + (py - ay) * ey) / ee, 0.0), 1.0)
-    return math.hypot(px - (ax + t * ex), py - (ay + t * ey))
+    qx = px - (ax + t * ex)
+    qy = py - (ay + t * ey)
+    return qx * qx + qy * qy
 
 
 @njit(**_JIT)
@@ -526,8 +546,8 @@ def _cross(px, py, qx, qy):
 
 
 @njit(**_JIT)
-def segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y):
-    """Smallest distance between segments [a1, b1] and [a2, b2] (0 when they meet)."""
+def segment_dist2(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y):
+    """Smallest squared distance between segments [a1, b1] and [a2, b2] (0 when they meet)."""
     d1 = _cross(b2x - a2x, b2y - a2y, a1x - a2x, a1y - a2y)
     d2 = _cross(b2x - a2x, b2y - a2y, b1x - a2x, b1y - a2y)
     d3 = _cross(b1x - a1x, b1y - a1y, a2x - a1x, a2y - a1y)
@@ -535,10 +555,10 @@ def segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y):
     if d1 * d2 <= 0 and d3 * d4 <= 0 and not (d1 == 0 and d2 == 0):
         return 0.0
     return min(
-        _point_segment_distance(a1x, a1y, a2x, a2y, b2x, b2y),
-        _point_segment_distance(b1x, b1y, a2x, a2y, b2x, b2y),
-        _point_segment_distance(a2x, a2y, a1x, a1y, b1x, b1y),
-        _point_segment_distance(b2x, b2y, a1x, a1y, b1x, b1y),
+        _point_segment_dist2(a1x, a1y, a2x, a2y, b2x, b2y),
+        _point_segment_dist2(b1x, b1y, a2x, a2y, b2x, b2y),
+        _point_segment_dist2(a2x, a2y, a1x, a1y, b1x, b1y),
+        _point_segment_dist2(b2x, b2y, a1x, a1y, b1x, b1y),
     )
 
 
@@ -569,8 +589,8 @@ def _box_culled(x0, x1, y0, y1, f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near)
         if far < thr2:
             return True
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    half = 0.5 * math.hypot(x1 - x0, y1 - y0)
-    return _point_segment_distance(cx, cy, a1x, a1y, b1x, b1y) - half > near
+    half = 0.5 * math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
+    return near + half < math.sqrt(_point_segment_dist2(cx, cy, a1x, a1y, b1x, b1y))
 
 
 @njit(**_JIT)
@@ -648,7 +668,7 @@ def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, s
                                 )
                                 if far < thr2:
                                     continue
-                            if segment_distance(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) > D + slack:
+                            if segment_dist2(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) > near * near:
                                 continue
                             if cnt >= len(oi):
                                 oi = _grow(oi, cnt)
@@ -1073,7 +1093,7 @@ def _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, o
     lo_c = min(U0 * pa, U1 * pa) + min(V0 * pb, V1 * pb)
     hi_c = max(U0 * pa, U1 * pa) + max(V0 * pb, V1 * pb)
     line = nsx * Ax + nsy * Ay
-    slack = margin * math.hypot(nsx, nsy)
+    slack = margin * math.sqrt(nsx * nsx + nsy * nsy)
     if not (line >= lo_c - slack and line <= hi_c + slack):
         return 0
     if ua >= U0 and ua <= U1 and va >= V0 and va <= V1:
@@ -1144,7 +1164,28 @@ def _scan_mid_ray(omx, omy, hmx, hmy, pad, gx0, gy0, inv, nx, ny, start, items, 
 
 
 @njit(**_JIT)
-def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl):
+def _behind_hit_line(wnx, wny, wc, clearance, ax, ay, bx, by, rounding):
+    """Whether edge [a, b] lies behind the line n . x = c of the wall a ray hits, so that it cannot block the ray.
+
+    The open ray reaches its wall from the free side (n . x > c), so an edge
+    in the closed half-plane behind the line can meet it only at the hit
+    point, which never blocks.  Rounding: the end points' heights n . x - c
+    are known within ``rho``; the shortcut needs them below ``rho`` and the
+    ray's ``clearance`` (its height at parameter 1 - RAY_PARAM, less than
+    zero if unknown) above twice ``rho``, so that any crossing of a wrongly
+    classified edge would lie within RAY_PARAM of the hit point, where
+    :func:`segment_blocks` does not count it.
+    """
+    if clearance <= 0.0:
+        return False
+    rho = 8.0 * rounding * (abs(ax) + abs(ay) + abs(bx) + abs(by) + abs(wc))
+    if clearance < 2.0 * rho:
+        return False
+    return wnx * ax + wny * ay - wc <= rho and wnx * bx + wny * by - wc <= rho
+
+
+@njit(**_JIT)
+def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl):
     """The parts of each piece where no edge blocks any of ``beams``.
 
     Per piece and beam: the rays sweep a region inside an oriented box aligned
@@ -1164,6 +1205,14 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
        status-changing edges, and keep what no edge blocks (parts longer
        than ``MIN_PIECE``).
 
+    Edges behind the line of the wall a beam hits (``hit_edges[p, k]``, -1
+    if not known) never block it, and need no blocked intervals: the open ray
+    reaches that wall from its free side, so it lies strictly in front of the
+    line.  The shortcut is taken when the ray's incidence over the piece keeps
+    every point of the ray but its last ``RAY_PARAM`` further from the line
+    than the rounding of the edge's end points' heights (see
+    :func:`_behind_hit_line`).
+
     Returns (row, lo, hi) of the kept intervals, sorted by row then lo, and
     (candidate rows, event rows) counts.
     """
@@ -1177,6 +1226,8 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
     dyn_e = np.empty(64, dtype=np.int64)
     forms = np.empty((len(beams), 12))
     bgeo = np.empty((len(beams), 14))
+    # Per beam: the hit wall's line (n, c) and the clearance of the ray from it.
+    wall = np.empty((len(beams), 4))
     bl_lo = np.empty(64)
     bl_hi = np.empty(64)
     cv_lo = np.empty(16)
@@ -1235,6 +1286,25 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             bg[0], bg[1], bg[2], bg[3], bg[4], bg[5] = ex, ey, U0, U1, V0, V1
             bg[6], bg[7], bg[8], bg[9] = ox0, ox1, oy0, oy1
             bg[10], bg[11], bg[12], bg[13] = hx0, hx1, hy0, hy1
+            wall[bi, 3] = -1.0
+            own = hit_edges[p, k]
+            if own >= 0:
+                wnx, wny = en[own, 0], en[own, 1]
+                if periodic:
+                    # n . e(theta), e the beam's direction at heading theta.
+                    ca, sa_ = math.cos(angles[k]), math.sin(angles[k])
+                    _, inc = _linear_extent(wnx * ca + wny * sa_, wny * ca - wnx * sa_, 0.0, plo, phi_, clo, slo, chi, shi)
+                else:
+                    inc = wnx * ex + wny * ey
+                wall[bi, 0], wall[bi, 1], wall[bi, 2] = wnx, wny, ec[own]
+                length = math.sqrt((g_body[k, 0] - s_body[k, 0]) ** 2 + (g_body[k, 1] - s_body[k, 1]) ** 2)
+                # The origin's height above the line must dwarf what segment_blocks
+                # calls "on a wall" (ray_param of the length or END_ULPS ulps of the
+                # coordinates); then the ray's point at parameter 1 - RAY_PARAM is at
+                # least this high.
+                big = max(abs(ox0), abs(ox1), abs(oy0), abs(oy1), abs(hx0), abs(hx1), abs(hy0), abs(hy1))
+                if -inc * length >= 4.0 * (tl[_RAY_PARAM] * length + END_ULPS * big):
+                    wall[bi, 3] = -inc * tl[_RAY_PARAM] * length
             omx, omy = _at(periodic, O, mid, cm, sm)
             hmx, hmy = _at(periodic, H, mid, cm, sm)
             stamp += 1
@@ -1282,6 +1352,8 @@ def trim_blocked(periodic, geo, lo, hi, s_body, g_body, angles, beams, ea, eb, e
             cand, nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
             for ci in range(nc):
                 e = cand[ci]
+                if _behind_hit_line(wall[bi, 0], wall[bi, 1], wall[bi, 2], wall[bi, 3], ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_ROUNDING]):
+                    continue
                 state = _classify(ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin)
                 if state == 0:
                     continue
