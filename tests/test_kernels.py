@@ -1,7 +1,8 @@
 """The compiled kernels (rangeloc.hazmat.kernels) against plainer references.
 
 * degree-2 root isolation against companion-matrix eigenvalues and against the
-  former numpy isolation (tests/kernel_reference.py);
+  former numpy isolation (tests/kernel_reference.py); the arcs of stage 1's
+  degree-1 conditions against dense sampling;
 * the midpoint blocking test, the blocked runs of (piece, edge) rows, arc
   stage 1 and the candidate pairs against the former numpy code, and the
   blocked runs and the whole blocking stage against brute force;
@@ -119,6 +120,76 @@ def test_isolation_matches_the_numpy_isolation():
             continue
         assert len(a) == len(b), (r, a, b)
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-13)
+
+
+def test_pseudo_angle_is_increasing_with_the_angle():
+    t = np.sort(np.random.default_rng(3).uniform(0, TWO_PI, 20000))
+    t = np.concatenate([[0.0], t, [math.pi / 2, math.pi, 1.5 * math.pi]])
+    t.sort()
+    p = np.array([K._pseudo_angle(math.cos(x), math.sin(x)) for x in t])
+    assert p[0] == 0.0 and np.all(np.diff(p) >= 0) and p[-1] < 4.0
+    # The derivative lies in [1/2, 1]: pseudo lengths bound angle lengths.
+    dp, dt = np.diff(p), np.diff(t)
+    ok = dt > 1e-9
+    assert np.all(dp[ok] >= 0.5 * dt[ok] - 1e-12) and np.all(dp[ok] <= dt[ok] + 1e-12)
+
+
+def _circle_runs(coef):
+    n = len(coef)
+    scratch = [np.empty(2 * n + 2) for _ in range(3)] + [np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1)]
+    c = np.array(coef, dtype=float)
+    k = K.circle_runs(c, n, tol.MIN_PIECE, *scratch)
+    return k, scratch[5][: max(k, 0)], scratch[6][: max(k, 0)]
+
+
+def test_circle_runs_against_dense_sampling():
+    rng = np.random.default_rng(11)
+    t = np.linspace(0, TWO_PI, 100001)
+    checked = 0
+    for case in range(400):
+        n = int(rng.integers(1, 7))
+        coef = rng.normal(size=(n, 3))
+        coef[:, 2] *= rng.uniform(0, 1.5)
+        if case % 5 == 0:
+            coef[0, 2] = 0.0  # a facing condition: half the circle
+        k, lo, hi = _circle_runs(coef)
+        val = coef[:, 0, None] * np.cos(t) + coef[:, 1, None] * np.sin(t) + coef[:, 2, None]
+        holds = np.all(val >= 0, axis=0)
+        inside = np.zeros_like(t, dtype=bool)
+        for a, b in zip(lo, hi):
+            assert 0 <= a < TWO_PI and a < b <= a + TWO_PI
+            inside |= ((t >= a) & (t <= b)) | ((t + TWO_PI >= a) & (t + TWO_PI <= b))
+        # Away from the run ends (and from the conditions' roots) the runs are exactly where all hold.
+        ends = np.concatenate([lo, np.mod(hi, TWO_PI)]) if k > 0 else np.zeros(0)
+        near = np.zeros_like(t, dtype=bool)
+        for e in ends:
+            near |= np.abs(np.angle(np.exp(1j * (t - e)))) < 1e-6
+        if k < 0:
+            assert not holds.any()
+        assert np.array_equal(inside[~near], holds[~near]), case
+        checked += int(holds.any())
+        # Run ends are roots of one of the conditions.
+        for e in ends:
+            if abs(e) > 1e-12 and abs(e - TWO_PI) > 1e-12:
+                v = np.abs(coef[:, 0] * math.cos(e) + coef[:, 1] * math.sin(e) + coef[:, 2])
+                assert v.min() < 1e-12 * np.abs(coef).sum(), (case, e)
+    assert checked > 100
+
+
+def test_circle_runs_degenerate_conditions():
+    # Tangent line: holds everywhere (c > 0 side) or nowhere (c < 0).
+    assert _circle_runs([[1.0, 0.0, 1.0]])[0] == 1
+    k, lo, hi = _circle_runs([[1.0, 0.0, 1.0]])
+    assert lo[0] == 0.0 and hi[0] == TWO_PI
+    assert _circle_runs([[1.0, 0.0, -1.0]])[0] == -1
+    assert _circle_runs([[0.0, 0.0, -1.0]])[0] == -1
+    assert _circle_runs([[0.0, 0.0, 0.0]])[0] == 1
+    assert _circle_runs([[np.nan, 0.0, 1.0]])[0] == -1
+    # A run across angle 0 comes back as one run whose hi exceeds 2 pi.
+    k, lo, hi = _circle_runs([[1.0, 0.0, 0.0]])
+    assert k == 1 and abs(lo[0] - 1.5 * math.pi) < 1e-15 and abs(hi[0] - 2.5 * math.pi) < 1e-15
+    # Two conditions whose arcs do not meet.
+    assert _circle_runs([[1.0, 0.0, -0.5], [-1.0, 0.0, -0.5]])[0] == 0
 
 
 # ----------------------------------------------------------------------

@@ -13,8 +13,9 @@ start to finish in compiled code instead:
 * :func:`candidate_pairs` -- ordered edge pairs whose distance range contains
   D (step 1 of the algorithm in :mod:`rangeloc.solver`).
 * :func:`arc_stage1` -- the six degree-1 on-edge and facing conditions of
-  every non-parallel pair, their roots, midpoint decisions, runs and the
-  circle wrap (step 3).
+  every non-parallel pair: each holds on one arc of the circle of headings,
+  and :func:`circle_runs` intersects the arcs without trigonometric functions
+  until the run ends (step 3).
 * :func:`trim_blocked` -- the blocking stage (step 4) for one candidate piece
   at a time: oriented-box candidates, the mid-piece test, the constant-status
   and covering shortcuts, the exact blocked intervals of every
@@ -22,11 +23,12 @@ start to finish in compiled code instead:
 
 Numerical contract (the same as the numpy code these kernels replaced, which
 lives on in ``tests/kernel_reference.py`` as an independent cross-check):
-interval end points are roots -- degree-1 roots in closed form, degree-2
-roots by the proven isolation of :func:`isolate_quadratic` (Lipschitz
-exclusion, monotonicity, safeguarded Newton) -- and the status of every piece
-between consecutive break points is decided by the exact predicate at its
-midpoint.  All tolerances come from :mod:`rangeloc.tolerance`; they reach the
+interval end points are roots -- degree-1 roots in closed form (the
+intersections of a line with the unit circle), degree-2 roots by the proven
+isolation of :func:`isolate_quadratic` (exclusion and monotonicity by exact
+Taylor bounds on the half-angle quartic, safeguarded Newton) -- and the status
+of every piece between consecutive break points is decided by the exact
+predicate at its midpoint (in stage 1, by which arcs contain it).  All tolerances come from :mod:`rangeloc.tolerance`; they reach the
 kernels as an argument (:data:`TOL`), because numba freezes module globals
 into its on-disk cache.
 
@@ -64,6 +66,9 @@ QUAD_WIDTH = 4
 #: Capacity of the per-row event buffer (degree-2 roots: at most 4 sign
 #: changes each, plus candidates near tangencies; degree-1: 2 each).
 EVENT_CAP = 64
+#: Blocked runs one call of :func:`_blocked_runs` adds, at most (runs
+#: alternate with free stretches between at most EVENT_CAP + 2 break points).
+RUNS_PER_CALL = EVENT_CAP // 2 + 2
 #: Rounding of a ray's end points in :func:`segment_blocks`, relative to their
 #: coordinates: ``DIRECTION_ULPS`` ulps.
 END_ULPS = tol.DIRECTION_ULPS * float(np.finfo(np.float64).eps)
@@ -481,7 +486,10 @@ def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out
     Row by row of cells, the quadrilateral's x extent within the row's band
     (the bands overlap a little, so that rounding loses nothing) gives the
     cells to visit.  ``seen`` (one slot per edge) and ``stamp`` (unique per
-    query) deduplicate.  Returns (out, count) -- ``out`` may be reallocated.
+    query) deduplicate.  Writes the edges to ``out`` (capacity: one slot per
+    edge, which the deduplication never exceeds) and returns their count.
+    Arrays are never reallocated in the hot kernels: numba reference-counts a
+    loop-carried array that may be replaced on every iteration.
     """
     cell = 1.0 / inv
     ymin = min(py[0], py[1], py[2], py[3])
@@ -519,11 +527,9 @@ def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out
                 e = items[s]
                 if seen[e] != stamp:
                     seen[e] = stamp
-                    if cnt >= len(out):
-                        out = _grow(out, cnt)
                     out[cnt] = e
                     cnt += 1
-    return out, cnt
+    return cnt
 
 
 # ----------------------------------------------------------------------
@@ -694,21 +700,149 @@ def _sort_small_int(x, lo, hi):
 # ----------------------------------------------------------------------
 # step 3: on-edge and facing conditions of arc pairs
 @njit(**_JIT)
+def _pseudo_angle(c, s):
+    """A trig-free stand-in for atan2(s, c) on the unit circle: 0 at angle 0,
+    increasing with the angle, 4 at 2 pi; its derivative is between 1/2 and 1."""
+    if s >= 0.0:
+        if c >= 0.0:
+            return s / (c + s)
+        return 1.0 + (-c) / (s - c)
+    if c < 0.0:
+        return 2.0 + (-s) / (-c - s)
+    return 3.0 + c / (c - s)
+
+
+@njit(**_JIT)
+def _break_angle(p, c, s):
+    """The angle in [0, 2 pi] of a break point (pseudo-angle p, point (c, s)); 0 and 4 are exact."""
+    if p <= 0.0:
+        return 0.0
+    if p >= 4.0:
+        return TWO_PI
+    t = math.atan2(s, c)
+    if t < 0.0:
+        t += TWO_PI
+    return t
+
+
+@njit(**_JIT)
+def circle_runs(coef, n_coef, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi):
+    """Runs of angles where ``a cos + b sin + c >= 0`` for every row (a, b, c) of ``coef[:n_coef]``.
+
+    Each condition holds on one arc of the unit circle between the two points
+    where its line meets the circle (or everywhere, or nowhere, when the line
+    misses it or touches it: by the sign of c).  The points come from a square
+    root, are ordered by :func:`_pseudo_angle`, and the elementary arcs between
+    consecutive ones are in or out by plain comparisons; only the ends of the
+    runs become angles (atan2).  Elementary arcs shorter than ``min_piece``
+    carry no status, runs not longer than it are dropped.  Runs lie in
+    [0, 2 pi]; one that ends at 2 pi is joined to one starting at 0 (``hi``
+    then exceeds 2 pi).
+
+    Returns the number of runs (in ``r_lo``, ``r_hi``: room for n_coef + 1),
+    or -1 if a condition holds nowhere.  ``bp``, ``bc``, ``bs`` (2 n_coef + 2
+    break points: pseudo-angle, cos, sin) and ``cps``, ``cpe`` (n_coef: each
+    condition's arc in pseudo-angles, cps < 0 when it holds everywhere) are
+    scratch.
+    """
+    nb = 1
+    bp[0], bc[0], bs[0] = 0.0, 1.0, 0.0
+    for q in range(n_coef):
+        a, b, c = coef[q, 0], coef[q, 1], coef[q, 2]
+        r2 = a * a + b * b
+        if not (c * c < r2):
+            if not (c >= 0.0) or r2 != r2:  # (NaN holds nowhere)
+                return -1
+            cps[q] = -1.0
+            continue
+        # The line a x + b y + c = 0 meets the circle at f -+ t (-b, a) / r with
+        # f = -c (a, b) / r^2; going counter-clockwise, the condition starts
+        # to hold at the first point and stops at the second.
+        r = math.sqrt(r2)
+        t = math.sqrt(max(1.0 - c * c / r2, 0.0)) / r
+        fx, fy = -c * a / r2, -c * b / r2
+        for side in range(2):
+            sg = -1.0 if side == 0 else 1.0
+            px, py = fx - sg * t * b, fy + sg * t * a
+            p = _pseudo_angle(px, py)
+            if side == 0:
+                cps[q] = p
+            else:
+                cpe[q] = p
+            bp[nb], bc[nb], bs[nb] = p, px, py
+            nb += 1
+    bp[nb], bc[nb], bs[nb] = 4.0, 1.0, 0.0
+    nb += 1
+    # Insertion sort by pseudo-angle (a dozen entries), carrying the points.
+    for u in range(1, nb):
+        v, vc, vs = bp[u], bc[u], bs[u]
+        w = u - 1
+        while w >= 0 and bp[w] > v:
+            bp[w + 1], bc[w + 1], bs[w + 1] = bp[w], bc[w], bs[w]
+            w -= 1
+        bp[w + 1], bc[w + 1], bs[w + 1] = v, vc, vs
+    # A pseudo-angle length below min_piece / 2 is an angle length below min_piece.
+    short = 0.5 * min_piece
+    n_run = 0
+    in_run = False
+    lo_k = hi_k = 0
+    for u in range(nb - 1):
+        l, h = bp[u], bp[u + 1]
+        if not (h - l > short):
+            continue
+        x = 0.5 * (l + h)
+        keep = True
+        for q in range(n_coef):
+            ps, pe = cps[q], cpe[q]
+            if ps < 0.0:
+                continue
+            if not ((ps <= x and x <= pe) if ps <= pe else (x >= ps or x <= pe)):
+                keep = False
+                break
+        if keep:
+            if not in_run:
+                lo_k = u
+                in_run = True
+            hi_k = u + 1
+        elif in_run:
+            in_run = False
+            r_lo[n_run] = _break_angle(bp[lo_k], bc[lo_k], bs[lo_k])
+            r_hi[n_run] = _break_angle(bp[hi_k], bc[hi_k], bs[hi_k])
+            n_run += 1
+    if in_run:
+        r_lo[n_run] = _break_angle(bp[lo_k], bc[lo_k], bs[lo_k])
+        r_hi[n_run] = _break_angle(bp[hi_k], bc[hi_k], bs[hi_k])
+        n_run += 1
+    w = 0
+    for u in range(n_run):
+        if r_hi[u] - r_lo[u] > min_piece:
+            r_lo[w], r_hi[w] = r_lo[u], r_hi[u]
+            w += 1
+    n_run = w
+    eps = 10 * min_piece
+    if n_run >= 2 and r_lo[0] <= eps and r_hi[n_run - 1] >= TWO_PI - eps:
+        r_hi[n_run - 1] = TWO_PI + r_hi[0]
+        for u in range(n_run - 1):
+            r_lo[u], r_hi[u] = r_lo[u + 1], r_hi[u + 1]
+        n_run -= 1
+    return n_run
+
+
+@njit(**_JIT)
 def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi2, tl):
     """Ellipse of every non-parallel pair and the runs where all six conditions hold.
 
     Conditions (degree 1 in theta), for beam 1 on edge i and beam 2 on edge j:
     hit position along the edge >= 0 and <= its length, and the ray travelling
-    against the edge's free-side normal.  Their roots split the circle, the
-    midpoint of each piece decides it, and a run ending at 2 pi is joined to
-    one starting at 0 (``hi`` then exceeds 2 pi).
+    against the edge's free-side normal; :func:`circle_runs` intersects the
+    arcs where they hold (a run ending at 2 pi is joined to one starting at 0,
+    ``hi`` then exceeds 2 pi).
 
     Returns (row, lo, hi, center, u, v): one entry per run, ``row`` indexing
     the input pairs.
     """
     n = len(i)
     min_piece = tl[_MIN_PIECE]
-    tangent = tl[_TANGENT]
     cap = n // 2 + 16
     o_row = np.empty(cap, dtype=np.int64)
     o_lo = np.empty(cap)
@@ -716,6 +850,10 @@ def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi
     o_geo = np.empty((cap, 6))
     coef = np.empty((6, 3))
     bp = np.empty(14)
+    bc = np.empty(14)
+    bs = np.empty(14)
+    cps = np.empty(6)
+    cpe = np.empty(6)
     r_lo = np.empty(8)
     r_hi = np.empty(8)
     cnt = 0
@@ -736,7 +874,6 @@ def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi
         ux, uy = (n2y * r1 - n1y * r2) / det, (-n2x * r1 + n1x * r2) / det
         r1, r2 = -(n1x * -g1y + n1y * g1x), -(n2x * -g2y + n2y * g2x)
         vx, vy = (n2y * r1 - n1y * r2) / det, (-n2x * r1 + n1x * r2) / det
-        ok = True
         for side in range(2):
             if side == 0:
                 edge, gx, gy, ex, ey = ei, g1x, g1y, e1x, e1y
@@ -756,59 +893,8 @@ def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi
             coef[q + 2, 0] = -(nx_ * ex + ny_ * ey)
             coef[q + 2, 1] = -(nx_ * -ey + ny_ * ex)
             coef[q + 2, 2] = 0.0
-        nb = 1
-        bp[0] = 0.0
-        for s in range(6):
-            ca, cb, cc = coef[s, 0], coef[s, 1], coef[s, 2]
-            x1, x2 = linear_roots(ca, cb, cc, tangent)
-            if math.isnan(x1):
-                # No root: the sign is that of c everywhere; a negative one rules the pair out.
-                if cc < 0 and (abs(cc) > math.hypot(ca, cb)):
-                    ok = False
-                    break
-                continue
-            if x1 > 0.0 and x1 < TWO_PI:
-                bp[nb] = x1
-                nb += 1
-            if x2 > 0.0 and x2 < TWO_PI:
-                bp[nb] = x2
-                nb += 1
-        if not ok:
-            continue
-        bp[nb] = TWO_PI
-        nb += 1
-        _sort_small(bp, nb)
-        nrun = 0
-        in_run = False
-        for s in range(nb - 1):
-            l, h = bp[s], bp[s + 1]
-            if not (h - l > min_piece):
-                continue
-            mid = 0.5 * (l + h)
-            cm, sm = math.cos(mid), math.sin(mid)
-            keep = True
-            for c_ in range(6):
-                if not (coef[c_, 0] * cm + coef[c_, 1] * sm + coef[c_, 2] >= 0):
-                    keep = False
-                    break
-            if keep:
-                if not in_run:
-                    r_lo[nrun] = l
-                    in_run = True
-                r_hi[nrun] = h
-            elif in_run:
-                in_run = False
-                nrun += 1
-        if in_run:
-            nrun += 1
-        if nrun == 0:
-            continue
-        first = 0
-        eps = 10 * min_piece
-        if nrun >= 2 and r_lo[0] <= eps and r_hi[nrun - 1] >= TWO_PI - eps:
-            r_hi[nrun - 1] = TWO_PI + r_hi[0]
-            first = 1
-        for s in range(first, nrun):
+        nrun = circle_runs(coef, 6, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi)
+        for s in range(nrun):
             if cnt >= len(o_row):
                 o_row = _grow(o_row, cnt)
                 o_lo = _grow(o_lo, cnt)
@@ -936,7 +1022,7 @@ def arc_events_free(O, H, lo, hi, cm, sm, ax, ay, bx, by, enx, eny, ec, min_piec
 
 
 @njit(**_JIT)
-def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, bp, sa, sb, sd, out_lo, out_hi, n_out):
+def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, bp, qc, sa, sb, sd, out_lo, out_hi, n_out):
     """Exact intervals of [lo, hi] where the segment (O, H) is blocked by edge [a, b] (line n.x = c).
 
     The blocking status can change only at the four orientation events: a or
@@ -945,8 +1031,9 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
     the exact test at each piece's midpoint decides, and blocked pieces merge
     into runs (pieces shorter than ``MIN_PIECE`` carry no status and never
     split a run).  ``trig_*``: (cos, sin) of lo, hi and their midpoint (arcs).
-    Appends the runs to (out_lo, out_hi) from n_out; returns (out_lo, out_hi,
-    n_out).
+    Appends the runs to (out_lo, out_hi) from n_out (the caller leaves room
+    for ``RUNS_PER_CALL``) and returns the new count.  ``bp``, ``qc``, ``sa``,
+    ``sb``, ``sd``: scratch (break points, root candidates, halving stack).
     """
     min_piece = tl[_MIN_PIECE]
     cap = len(bp) - 1
@@ -973,7 +1060,7 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
                 continue
             n0 = nb
             nb = isolate_quadratic(
-                k0, kc1, ks1, kc2, ks2, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, tl[_ROUNDING], bp, nb, sa[2 * MAX_DEPTH + 4 :], sa, sb, sd
+                k0, kc1, ks1, kc2, ks2, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, tl[_ROUNDING], bp, nb, qc, sa, sb, sd
             )
             # Keep only roots strictly inside (lo, hi), like every other event.
             w = n0
@@ -1022,20 +1109,14 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
             run_hi = h
         elif in_run:
             in_run = False
-            if n_out >= len(out_lo):
-                out_lo = _grow(out_lo, n_out)
-                out_hi = _grow(out_hi, n_out)
             out_lo[n_out] = run_lo
             out_hi[n_out] = run_hi
             n_out += 1
     if in_run:
-        if n_out >= len(out_lo):
-            out_lo = _grow(out_lo, n_out)
-            out_hi = _grow(out_hi, n_out)
         out_lo[n_out] = run_lo
         out_hi[n_out] = run_hi
         n_out += 1
-    return out_lo, out_hi, n_out
+    return n_out
 
 
 @njit(**_JIT)
@@ -1047,7 +1128,8 @@ def blocked_runs_rows(periodic, geo, lo, hi, sk, gk, ea, eb, en, ec, tl):
     """
     n = len(lo)
     bp = np.empty(EVENT_CAP + 2)
-    sa = np.empty(2 * MAX_DEPTH + 4 + EVENT_CAP)  # tail: candidate scratch
+    qc = np.empty(EVENT_CAP)
+    sa = np.empty(2 * MAX_DEPTH + 4)
     sb = np.empty(2 * MAX_DEPTH + 4)
     sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
     o_lo = np.empty(n + 16)
@@ -1055,14 +1137,17 @@ def blocked_runs_rows(periodic, geo, lo, hi, sk, gk, ea, eb, en, ec, tl):
     o_row = np.empty(n + 16, dtype=np.int64)
     cnt = 0
     for r in range(n):
+        if cnt + RUNS_PER_CALL > len(o_lo):
+            o_lo = _grow(o_lo, cnt + RUNS_PER_CALL)
+            o_hi = _grow(o_hi, cnt + RUNS_PER_CALL)
         O, H = _beam_forms(periodic, geo, r, sk[0], sk[1], gk[0], gk[1])
         before = cnt
         m = 0.5 * (lo[r] + hi[r])
         tlo = (math.cos(lo[r]), math.sin(lo[r])) if periodic else (0.0, 0.0)
         thi = (math.cos(hi[r]), math.sin(hi[r])) if periodic else (0.0, 0.0)
         tmid = (math.cos(m), math.sin(m)) if periodic else (0.0, 0.0)
-        o_lo, o_hi, cnt = _blocked_runs(
-            periodic, O, H, lo[r], hi[r], tlo, thi, tmid, ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, sa, sb, sd, o_lo, o_hi, cnt
+        cnt = _blocked_runs(
+            periodic, O, H, lo[r], hi[r], tlo, thi, tmid, ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, qc, sa, sb, sd, o_lo, o_hi, cnt
         )
         if cnt > len(o_row):
             o_row = _grow(o_row, cnt)
@@ -1221,19 +1306,22 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
     min_piece = tl[_MIN_PIECE]
     seen = np.full(n_edges, -1, dtype=np.int64)
     stamp = 0
-    cand = np.empty(256, dtype=np.int64)
-    dyn_b = np.empty(64, dtype=np.int64)
-    dyn_e = np.empty(64, dtype=np.int64)
+    # Scratch of fixed size (see _query_polygon on reallocation): each edge is
+    # a candidate at most once per beam.
+    cand = np.empty(n_edges + 1, dtype=np.int64)
+    dyn_b = np.empty(n_edges * len(beams) + 1, dtype=np.int64)
+    dyn_e = np.empty(n_edges * len(beams) + 1, dtype=np.int64)
     forms = np.empty((len(beams), 12))
     bgeo = np.empty((len(beams), 14))
     # Per beam: the hit wall's line (n, c) and the clearance of the ray from it.
     wall = np.empty((len(beams), 4))
-    bl_lo = np.empty(64)
-    bl_hi = np.empty(64)
-    cv_lo = np.empty(16)
-    cv_hi = np.empty(16)
+    bl_lo = np.empty(64 * RUNS_PER_CALL)
+    bl_hi = np.empty(64 * RUNS_PER_CALL)
+    cv_lo = np.empty(RUNS_PER_CALL)
+    cv_hi = np.empty(RUNS_PER_CALL)
     bp = np.empty(EVENT_CAP + 2)
-    sa = np.empty(2 * MAX_DEPTH + 4 + EVENT_CAP)  # tail: candidate scratch
+    qc = np.empty(EVENT_CAP)
+    sa = np.empty(2 * MAX_DEPTH + 4)
     sb = np.empty(2 * MAX_DEPTH + 4)
     sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
     px = np.empty(4)
@@ -1324,8 +1412,8 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
                 ):
                     alive = False  # no event: blocked throughout, as at mid-piece
                     break
-                cv_lo, cv_hi, nr = _blocked_runs(
-                    periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, cv_lo, cv_hi, no_runs
+                nr = _blocked_runs(
+                    periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, cv_lo, cv_hi, no_runs
                 )
                 span = phi_ - plo
                 for s in range(nr):
@@ -1349,7 +1437,7 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
             px[2], py[2] = (U1 + pad) * ex + (V1 + pad) * nx_, (U1 + pad) * ey + (V1 + pad) * ny_
             px[3], py[3] = (U0 - pad) * ex + (V1 + pad) * nx_, (U0 - pad) * ey + (V1 + pad) * ny_
             stamp += 1
-            cand, nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
+            nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
             for ci in range(nc):
                 e = cand[ci]
                 if _behind_hit_line(wall[bi, 0], wall[bi, 1], wall[bi, 2], wall[bi, 3], ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_ROUNDING]):
@@ -1359,14 +1447,14 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
                     continue
                 n_cand += 1
                 if state == 2:
-                    if n_dyn >= len(dyn_b):
-                        dyn_b = _grow(dyn_b, n_dyn)
-                        dyn_e = _grow(dyn_e, n_dyn)
                     dyn_b[n_dyn] = bi
                     dyn_e[n_dyn] = e
                     n_dyn += 1
         # Exact blocked intervals of every status-changing edge.
         n_bl = no_runs
+        if n_dyn * RUNS_PER_CALL > len(bl_lo):
+            bl_lo = np.empty(2 * n_dyn * RUNS_PER_CALL)
+            bl_hi = np.empty(2 * n_dyn * RUNS_PER_CALL)
         for d in range(n_dyn):
             bi = dyn_b[d]
             e = dyn_e[d]
@@ -1380,15 +1468,12 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
                 ox, oy = _at(periodic, O, mid, cm, sm)
                 hx, hy = _at(periodic, H, mid, cm, sm)
                 if segment_blocks(ox, oy, hx, hy, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_RAY_PARAM], tl[_COLLINEAR]):
-                    if n_bl >= len(bl_lo):
-                        bl_lo = _grow(bl_lo, n_bl)
-                        bl_hi = _grow(bl_hi, n_bl)
                     bl_lo[n_bl] = plo
                     bl_hi[n_bl] = phi_
                     n_bl += 1
                 continue
-            bl_lo, bl_hi, n_bl = _blocked_runs(
-                periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, sa, sb, sd, bl_lo, bl_hi, n_bl
+            n_bl = _blocked_runs(
+                periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, bl_lo, bl_hi, n_bl
             )
         # The piece minus the union of the blocked intervals.
         w = 0
