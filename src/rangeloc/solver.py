@@ -56,18 +56,20 @@ ISOLATE_CHUNK = 16384
 THREADS = max(1, min(2, os.cpu_count() or 1))
 
 #: Rows per kernel chunk, at least; work is split into several chunks per
-#: thread so that uneven rows still balance.
+#: thread so that uneven rows still balance.  (Rows of the pair search are
+#: edges, each paired with the edges around it: far more work per row.)
 MIN_CHUNK = 1024
+MIN_CHUNK_PAIRS = 128
 CHUNKS_PER_THREAD = 4
 
 _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
 
 
-def _in_chunks(n: int, fn: Callable[[int, int], object]) -> list[tuple[int, object]]:
+def _in_chunks(n: int, fn: Callable[[int, int], object], min_chunk: int = MIN_CHUNK) -> list[tuple[int, object]]:
     """``fn(lo, hi)`` over consecutive chunks of range(n), on the kernel threads: [(lo, result), ...] in order."""
     global _pool
-    k = max(1, min(THREADS * CHUNKS_PER_THREAD, n // MIN_CHUNK))
+    k = max(1, min(THREADS * CHUNKS_PER_THREAD, n // min_chunk))
     if THREADS == 1 or k == 1:
         return [(0, fn(0, n))]
     bounds = np.linspace(0, n, k + 1).astype(np.int64)
@@ -263,7 +265,7 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
             ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, lo, hi
         )
 
-    parts = _in_chunks(len(ws.a), run)
+    parts = _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS)
     return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])
 
 

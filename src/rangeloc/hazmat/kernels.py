@@ -172,11 +172,10 @@ QUARTIC_SPAN = 0.5
 
 
 @njit(**_JIT)
-def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
+def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_mid, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
     """Sign-changing roots of ``f = k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t`` in [lo, hi].
 
-    ``trig_lo``, ``trig_hi``, ``trig_mid``: (cos, sin) of lo, hi and their
-    midpoint ``0.5 * (lo + hi)``.  Appends them to ``out`` from position ``n``
+    ``trig_mid``: (cos, sin) of the midpoint ``0.5 * (lo + hi)``.  Appends them to ``out`` from position ``n``
     (up to its capacity) and returns the new count.
 
     Trig-free root isolation with proofs instead of samples.  About the
@@ -314,8 +313,7 @@ def isolate_quadratic_rows(coef, lo, hi, tl):
         k = coef[r]
         m = 0.5 * (lo[r] + hi[r])
         cnt = isolate_quadratic(
-            k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], (math.cos(lo[r]), math.sin(lo[r])), (math.cos(hi[r]), math.sin(hi[r])),
-            (math.cos(m), math.sin(m)), tl[_MIN_PIECE], tl[_ROUNDING], buf, np.int64(0), cb, sa, sb, sd,
+            k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], (math.cos(m), math.sin(m)), tl[_MIN_PIECE], tl[_ROUNDING], buf, np.int64(0), cb, sa, sb, sd,
         )
         _sort_small(buf, cnt)
         for s in range(cnt):
@@ -939,36 +937,37 @@ def _at(periodic, F, t, ct, st):
 
 
 @njit(**_JIT)
-def _linear_extent(a, b, c, lo, hi, clo, slo, chi, shi):
-    """Exact (min, max) of ``a cos + b sin + c`` over [lo, hi] (hi - lo < pi / 2).
+def _sin_range(A, B, ch, sh):
+    """Exact (min, max) of ``A cos d + B sin d`` over |d| <= h (ch, sh: cos h, sin h; h < pi / 2).
 
-    Extremes are at the ends or where the derivative vanishes; that happens
-    inside only if the derivative changes sign between the ends.
+    Extremes are at the ends, or at the one critical point atan(B / A) if it
+    lies inside: |B| cos h < |A| sin h; there the value is +-hypot(A, B).
     """
-    vlo = a * clo + b * slo + c
-    vhi = a * chi + b * shi + c
-    mn = min(vlo, vhi)
-    mx = max(vlo, vhi)
-    dlo = -a * slo + b * clo
-    dhi = -a * shi + b * chi
-    if (dlo > 0) != (dhi > 0) or dlo == 0 or dhi == 0 or not (hi - lo < 0.5 * PI):
-        phi = math.atan2(b, a)
-        for shift in (0.0, PI):
-            t = lo + _pmod(phi + shift - lo, TWO_PI)
-            if t <= hi:
-                v = a * math.cos(t) + b * math.sin(t) + c
-                mn = min(mn, v)
-                mx = max(mx, v)
+    v1 = A * ch - B * sh
+    v2 = A * ch + B * sh
+    mn = min(v1, v2)
+    mx = max(v1, v2)
+    if abs(B) * ch < abs(A) * sh:
+        r = math.sqrt(A * A + B * B)
+        if A > 0:
+            mx = r
+        else:
+            mn = -r
     return mn, mx
 
 
 @njit(**_JIT)
-def _dot_extent(periodic, F, wx, wy, lo, hi, clo, slo, chi, shi):
-    """(min, max) over the piece of w . F."""
+def _dot_extent(periodic, F, wx, wy, lo, hi, cm, sm, ch, sh):
+    """Exact (min, max) over the piece [lo, hi] of w . F.
+
+    Arcs: about the midpoint m (cm, sm: its cos and sin; ch, sh: those of the
+    half-width h < pi / 2), a cos t + b sin t = A cos d + B sin d, d = t - m.
+    """
     if periodic:
-        return _linear_extent(
-            F[2] * wx + F[3] * wy, F[4] * wx + F[5] * wy, F[0] * wx + F[1] * wy, lo, hi, clo, slo, chi, shi
-        )
+        a, b = F[2] * wx + F[3] * wy, F[4] * wx + F[5] * wy
+        c = F[0] * wx + F[1] * wy
+        mn, mx = _sin_range(a * cm + b * sm, b * cm - a * sm, ch, sh)
+        return mn + c, mx + c
     va = (F[0] + F[2] * lo) * wx + (F[1] + F[3] * lo) * wy
     vb = (F[0] + F[2] * hi) * wx + (F[1] + F[3] * hi) * wy
     return min(va, vb), max(va, vb)
@@ -1022,7 +1021,7 @@ def arc_events_free(O, H, lo, hi, cm, sm, ax, ay, bx, by, enx, eny, ec, min_piec
 
 
 @njit(**_JIT)
-def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, bp, qc, sa, sb, sd, out_lo, out_hi, n_out):
+def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, bp, qc, sa, sb, sd, out_lo, out_hi, n_out):
     """Exact intervals of [lo, hi] where the segment (O, H) is blocked by edge [a, b] (line n.x = c).
 
     The blocking status can change only at the four orientation events: a or
@@ -1030,7 +1029,7 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
     line (degree 1); linear in s for segments.  The events split the piece,
     the exact test at each piece's midpoint decides, and blocked pieces merge
     into runs (pieces shorter than ``MIN_PIECE`` carry no status and never
-    split a run).  ``trig_*``: (cos, sin) of lo, hi and their midpoint (arcs).
+    split a run).  ``trig_mid``: (cos, sin) of the midpoint (arcs).
     Appends the runs to (out_lo, out_hi) from n_out (the caller leaves room
     for ``RUNS_PER_CALL``) and returns the new count.  ``bp``, ``qc``, ``sa``,
     ``sb``, ``sd``: scratch (break points, root candidates, halving stack).
@@ -1060,7 +1059,7 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_lo, trig_hi, trig_mid, ax, ay, bx
                 continue
             n0 = nb
             nb = isolate_quadratic(
-                k0, kc1, ks1, kc2, ks2, lo, hi, trig_lo, trig_hi, trig_mid, min_piece, tl[_ROUNDING], bp, nb, qc, sa, sb, sd
+                k0, kc1, ks1, kc2, ks2, lo, hi, trig_mid, min_piece, tl[_ROUNDING], bp, nb, qc, sa, sb, sd
             )
             # Keep only roots strictly inside (lo, hi), like every other event.
             w = n0
@@ -1143,11 +1142,9 @@ def blocked_runs_rows(periodic, geo, lo, hi, sk, gk, ea, eb, en, ec, tl):
         O, H = _beam_forms(periodic, geo, r, sk[0], sk[1], gk[0], gk[1])
         before = cnt
         m = 0.5 * (lo[r] + hi[r])
-        tlo = (math.cos(lo[r]), math.sin(lo[r])) if periodic else (0.0, 0.0)
-        thi = (math.cos(hi[r]), math.sin(hi[r])) if periodic else (0.0, 0.0)
         tmid = (math.cos(m), math.sin(m)) if periodic else (0.0, 0.0)
         cnt = _blocked_runs(
-            periodic, O, H, lo[r], hi[r], tlo, thi, tmid, ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, qc, sa, sb, sd, o_lo, o_hi, cnt
+            periodic, O, H, lo[r], hi[r], tmid, ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, qc, sa, sb, sd, o_lo, o_hi, cnt
         )
         if cnt > len(o_row):
             o_row = _grow(o_row, cnt)
@@ -1338,11 +1335,10 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
     for p in range(m):
         plo, phi_ = lo[p], hi[p]
         mid = 0.5 * (plo + phi_)
-        clo = slo = chi = shi = cm = sm = 0.0
+        cm = sm = ch = sh = 0.0
         if periodic:
-            clo, slo = math.cos(plo), math.sin(plo)
-            chi, shi = math.cos(phi_), math.sin(phi_)
             cm, sm = math.cos(mid), math.sin(mid)
+            ch, sh = math.cos(0.5 * (phi_ - plo)), math.sin(0.5 * (phi_ - plo))
             heading = mid
         else:
             heading = geo[p, 4]
@@ -1359,17 +1355,17 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
             t = heading + angles[k]
             ex, ey = math.cos(t), math.sin(t)
             nx_, ny_ = -ey, ex
-            a0, a1 = _dot_extent(periodic, O, ex, ey, plo, phi_, clo, slo, chi, shi)
-            b0, b1 = _dot_extent(periodic, H, ex, ey, plo, phi_, clo, slo, chi, shi)
+            a0, a1 = _dot_extent(periodic, O, ex, ey, plo, phi_, cm, sm, ch, sh)
+            b0, b1 = _dot_extent(periodic, H, ex, ey, plo, phi_, cm, sm, ch, sh)
             U0, U1 = min(a0, b0) - margin, max(a1, b1) + margin
-            a0, a1 = _dot_extent(periodic, O, nx_, ny_, plo, phi_, clo, slo, chi, shi)
-            b0, b1 = _dot_extent(periodic, H, nx_, ny_, plo, phi_, clo, slo, chi, shi)
+            a0, a1 = _dot_extent(periodic, O, nx_, ny_, plo, phi_, cm, sm, ch, sh)
+            b0, b1 = _dot_extent(periodic, H, nx_, ny_, plo, phi_, cm, sm, ch, sh)
             V0, V1 = min(a0, b0) - margin, max(a1, b1) + margin
             # Axis-aligned boxes of the origin and hit paths.
-            ox0, ox1 = _dot_extent(periodic, O, 1.0, 0.0, plo, phi_, clo, slo, chi, shi)
-            oy0, oy1 = _dot_extent(periodic, O, 0.0, 1.0, plo, phi_, clo, slo, chi, shi)
-            hx0, hx1 = _dot_extent(periodic, H, 1.0, 0.0, plo, phi_, clo, slo, chi, shi)
-            hy0, hy1 = _dot_extent(periodic, H, 0.0, 1.0, plo, phi_, clo, slo, chi, shi)
+            ox0, ox1 = _dot_extent(periodic, O, 1.0, 0.0, plo, phi_, cm, sm, ch, sh)
+            oy0, oy1 = _dot_extent(periodic, O, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
+            hx0, hx1 = _dot_extent(periodic, H, 1.0, 0.0, plo, phi_, cm, sm, ch, sh)
+            hy0, hy1 = _dot_extent(periodic, H, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
             bg = bgeo[bi]
             bg[0], bg[1], bg[2], bg[3], bg[4], bg[5] = ex, ey, U0, U1, V0, V1
             bg[6], bg[7], bg[8], bg[9] = ox0, ox1, oy0, oy1
@@ -1381,7 +1377,8 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
                 if periodic:
                     # n . e(theta), e the beam's direction at heading theta.
                     ca, sa_ = math.cos(angles[k]), math.sin(angles[k])
-                    _, inc = _linear_extent(wnx * ca + wny * sa_, wny * ca - wnx * sa_, 0.0, plo, phi_, clo, slo, chi, shi)
+                    a_, b_ = wnx * ca + wny * sa_, wny * ca - wnx * sa_
+                    _, inc = _sin_range(a_ * cm + b_ * sm, b_ * cm - a_ * sm, ch, sh)
                 else:
                     inc = wnx * ex + wny * ey
                 wall[bi, 0], wall[bi, 1], wall[bi, 2] = wnx, wny, ec[own]
@@ -1413,7 +1410,7 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
                     alive = False  # no event: blocked throughout, as at mid-piece
                     break
                 nr = _blocked_runs(
-                    periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, cv_lo, cv_hi, no_runs
+                    periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, cv_lo, cv_hi, no_runs
                 )
                 span = phi_ - plo
                 for s in range(nr):
@@ -1473,7 +1470,7 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
                     n_bl += 1
                 continue
             n_bl = _blocked_runs(
-                periodic, O, H, plo, phi_, (clo, slo), (chi, shi), (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, bl_lo, bl_hi, n_bl
+                periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, bl_lo, bl_hi, n_bl
             )
         # The piece minus the union of the blocked intervals.
         w = 0
