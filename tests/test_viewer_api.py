@@ -500,8 +500,17 @@ def checkpoint(maps_dir):
     return Workspace.load(maps_dir / "fdml" / "checkpoint.json")
 
 
-def test_slow_queries_time_out_and_bound_the_queue(checkpoint):
-    # checkpoint.json (274 edges) takes a few hundred ms: far over a 5 ms limit.
+def test_slow_queries_time_out_and_bound_the_queue(checkpoint, monkeypatch):
+    import rangeloc.viewer.app as viewer_app
+
+    # A query that takes 0.5 s (whatever the solver's speed): far over a 5 ms limit.
+    real_locate = viewer_app.locate
+
+    def slow_locate(*args, **kwargs):
+        time.sleep(0.5)
+        return real_locate(*args, **kwargs)
+
+    monkeypatch.setattr(viewer_app, "locate", slow_locate)
     limits = Limits(timeout_s=0.005, workers=1, max_pending=1)
     with TestClient(create_app(checkpoint, limits=limits)) as c:
         body = {"d1": 3.0, "alpha": 90, "d2": 4.5}
