@@ -492,3 +492,43 @@ def candidate_pairs(ws, D: float):
     i, j = i[ok], j[ok]
     ok = segment_distance(a[i], b[i], a[j], b[j]) <= D + slack
     return i[ok].astype(np.int64), j[ok].astype(np.int64)
+
+
+def segment_stage1(ws, i, j, g, phi, k1, k2):
+    """The solver's former numpy ``_segment_stage1``: headings of parallel pairs, slide ranges, facing."""
+    TWO_PI = 2 * np.pi
+    ni, nj = ws.normals[i], ws.normals[j]
+    g1, g2 = g[k1], g[k2]
+    w = g2 - g1
+    # Line j measured with edge i's normal (they agree within rounding): n_i . x = n_i . m_j.
+    coef = np.column_stack([ni @ w, ni @ perp(w), ws.offsets[i] - np.einsum("ij,ij->i", ni, ws.midpoints[j])])
+    roots = linear_roots(coef)
+    # A tangent root comes back twice: keep one copy.
+    dup = np.abs(np.angle(np.exp(1j * (roots[:, 0] - roots[:, 1])))) < 1e-12
+    roots[dup, 1] = np.nan
+    rows, col = np.nonzero(np.isfinite(roots))
+    th = roots[rows, col]
+    i, j, ni, nj = i[rows], j[rows], ni[rows], nj[rows]
+    c, s_ = np.cos(th), np.sin(th)
+
+    def rot(w):
+        return np.column_stack([c * w[0] - s_ * w[1], s_ * w[0] + c * w[1]])
+
+    Rg1, Rg2 = rot(g1), rot(g2)
+    rho = ws.offsets[i] - np.einsum("ij,ij->i", ni, Rg1)
+    tau = ws.directions[i]
+    # Origin of the slide parameter next to edge i (not at the foot of the world origin, which
+    # for a map far from (0, 0) would make s large and its rounding coarse).
+    p0 = rho[:, None] * ni + np.einsum("ij,ij->i", tau, ws.a[i])[:, None] * tau
+    q1 = np.einsum("ij,ij->i", tau, p0 + Rg1 - ws.a[i])
+    lo1, hi1 = -q1, ws.lengths[i] - q1
+    kappa = np.einsum("ij,ij->i", ws.directions[j], tau)
+    q2 = np.einsum("ij,ij->i", ws.directions[j], p0 + Rg2 - ws.a[j])
+    e1 = np.column_stack([np.cos(th + phi[k1]), np.sin(th + phi[k1])])
+    e2 = np.column_stack([np.cos(th + phi[k2]), np.sin(th + phi[k2])])
+    r_a, r_b = (0.0 - q2) / kappa, (ws.lengths[j] - q2) / kappa
+    lo = np.maximum(lo1, np.minimum(r_a, r_b))
+    hi = np.minimum(hi1, np.maximum(r_a, r_b))
+    facing = (np.einsum("ij,ij->i", ni, e1) < 0) & (np.einsum("ij,ij->i", nj, e2) < 0)
+    ok = facing & (hi - lo > tol.MIN_PIECE * max(ws.scale, 1.0))
+    return dict(i=i[ok], j=j[ok], p0=p0[ok], tau=tau[ok], theta=np.mod(th[ok], TWO_PI), lo=lo[ok], hi=hi[ok])

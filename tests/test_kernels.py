@@ -294,13 +294,36 @@ def test_arc_stage1_matches_numpy(office):
         i, j = R.candidate_pairs(office, float(np.hypot(*(g[k2] - g[k1]))))
         par = np.abs(cross2(office.normals[i], office.normals[j])) < 1e-9
         i, j = i[~par], j[~par]
-        ours = solver._arc_stage1(office, i, j, g, phi, k1, k2)
+        ours, none = solver._stage1(office, i, j, g, phi, k1, k2)
+        assert len(none["lo"]) == 0
         ref = R.arc_stage1(office, i, j, g, phi, k1, k2)
         assert len(ours["lo"]) == len(ref["lo"])
         assert np.array_equal(ours["i"], ref["i"]) and np.array_equal(ours["j"], ref["j"])
         np.testing.assert_allclose(ours["lo"], ref["lo"], rtol=0, atol=1e-12)
         np.testing.assert_allclose(ours["hi"], ref["hi"], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(ours["center"], ref["center"], rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(ours["geo"][:, 0:2], ref["center"], rtol=1e-12, atol=1e-9)
+
+
+def test_segment_stage1_matches_numpy(office):
+    checked = 0
+    for rig, readings, _ in _queries(office, 8, 35):
+        query = Query(rig, tuple(readings))
+        k1, k2 = solver._base_pair(query, office)
+        g, phi = query.hits_body, rig.angles
+        i, j = R.candidate_pairs(office, float(np.hypot(*(g[k2] - g[k1]))))
+        par = np.abs(cross2(office.normals[i], office.normals[j])) < tol.PARALLEL_SIN + office.direction_error[i] + office.direction_error[j]
+        i, j = i[par], j[par]
+        none, ours = solver._stage1(office, i, j, g, phi, k1, k2)
+        assert len(none["lo"]) == 0
+        ref = R.segment_stage1(office, i, j, g, phi, k1, k2)
+        assert np.array_equal(ours["i"], ref["i"]) and np.array_equal(ours["j"], ref["j"])
+        np.testing.assert_allclose(ours["lo"], ref["lo"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours["hi"], ref["hi"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours["geo"][:, 0:2], ref["p0"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours["geo"][:, 2:4], ref["tau"], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(ours["geo"][:, 4], ref["theta"], rtol=0, atol=1e-14)
+        checked += len(ours["lo"])
+    assert checked > 10
 
 
 def test_candidate_pairs_drop_only_pairs_without_a_locus(office):
@@ -321,7 +344,7 @@ def test_candidate_pairs_drop_only_pairs_without_a_locus(office):
             par = np.abs(cross2(office.normals[di], office.normals[dj])) < 1e-9
             arcs = R.arc_stage1(office, di[~par], dj[~par], g, phi, k1, k2)
             assert len(arcs["lo"]) == 0
-            segs = solver._segment_stage1(office, di[par], dj[par], g, phi, k1, k2)
+            segs = R.segment_stage1(office, di[par], dj[par], g, phi, k1, k2)
             assert len(segs["lo"]) == 0
 
 

@@ -40,11 +40,11 @@ import shapely
 from . import tolerance as tol
 from .errors import InputError
 from .hazmat import kernels, trig
-from .hazmat.intervals import IntervalSet, merge_adjacent
+from .hazmat.intervals import IntervalSet
 from .hazmat.raycast import first_hits
 from .loci import EllipticArc, IsolatedPose, LociList, Locus, Query, Result, Segment
 from .rig import Rig
-from .traits import ArcFamily, SegmentFamily, pair_ellipse, perp
+from .traits import ArcFamily, SegmentFamily
 from .workspace import Workspace
 
 TWO_PI = 2.0 * math.pi
@@ -223,15 +223,13 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
     phi = query.rig.angles
     i, j = _candidate_pairs(ws, g, phi, k1, k2)
     stats["pairs"] = int(len(i))
-    cross = trig.cross2(ws.normals[i], ws.normals[j])
-    par = np.abs(cross) < tol.PARALLEL_SIN + ws.direction_error[i] + ws.direction_error[j]
-    arc_parts, seg_parts = [], []
-    if (~par).any():
-        arc_parts.append(_arc_stage1(ws, i[~par], j[~par], g, phi, k1, k2))
-    if par.any():
-        seg_parts.append(_segment_stage1(ws, i[par], j[par], g, phi, k1, k2))
-    arcs = _concat_arcs(arc_parts, s, g, phi, base)
-    segs = _concat_segments(seg_parts, s, g, phi, base)
+    arc, seg = _stage1(ws, i, j, g, phi, k1, k2)
+    geo = arc["geo"]
+    arcs = ArcFamily(geo[:, 0:2], geo[:, 2:4], geo[:, 4:6], arc["lo"], arc["hi"], s, g, phi, geo=geo)
+    arcs.edges = _edge_table(arc, len(s), base)
+    geo = seg["geo"]
+    segs = SegmentFamily(geo[:, 0:2], geo[:, 2:4], geo[:, 4], seg["lo"], seg["hi"], s, g, phi)
+    segs.edges = _edge_table(seg, len(s), base)
     stats["arc_pieces"] = len(arcs)
     stats["segment_pieces"] = len(segs)
     return arcs, segs
@@ -269,98 +267,43 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
     return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])
 
 
-def _arc_stage1(ws, i, j, g, phi, k1, k2):
-    """Ellipses of non-parallel pairs, trimmed by the six on-edge and facing conditions."""
+def _stage1(ws, i, j, g, phi, k1, k2) -> tuple[dict, dict]:
+    """Curves of the pairs (i, j): ellipses of non-parallel pairs, segments of
+    parallel ones, trimmed by the six on-edge and facing conditions (kernel
+    :func:`rangeloc.hazmat.kernels.stage1`).
+
+    Returns two dicts of arrays: ``i``, ``j``, ``lo``, ``hi`` and ``geo``
+    (arcs: center, u, v; segments: p0, tau, theta).
+    """
     g1 = np.ascontiguousarray(g[k1], dtype=float)
     g2 = np.ascontiguousarray(g[k2], dtype=float)
+    seg_min = tol.MIN_PIECE * max(ws.scale, 1.0)
 
     def run(lo, hi):
-        return kernels.arc_stage1(
-            i[lo:hi], j[lo:hi], ws.normals, ws.offsets, ws.directions, ws.a, ws.lengths, g1, g2, float(phi[k1]), float(phi[k2]), kernels.TOL
+        return kernels.stage1(
+            i[lo:hi], j[lo:hi], ws.normals, ws.offsets, ws.directions, ws.a, ws.midpoints, ws.lengths, ws.direction_error,
+            g1, g2, float(phi[k1]), float(phi[k2]), seg_min, kernels.TOL,
         )
 
     parts = _in_chunks(len(i), run)
-    r = np.concatenate([p[0] + start for start, p in parts])
-    lo = np.concatenate([p[1] for _, p in parts])
-    hi = np.concatenate([p[2] for _, p in parts])
-    geo = np.concatenate([p[3] for _, p in parts])
-    return dict(i=i[r], j=j[r], center=geo[:, 0:2], u=geo[:, 2:4], v=geo[:, 4:6], lo=lo, hi=hi)
 
+    def gather(at):
+        if len(parts) == 1:
+            row, lo, hi, geo = parts[0][1][at : at + 4]
+        else:
+            row = np.concatenate([p[at] + start for start, p in parts])
+            lo, hi, geo = (np.concatenate([p[at + k] for _, p in parts]) for k in (1, 2, 3))
+        return dict(i=i[row], j=j[row], lo=lo, hi=hi, geo=geo)
 
-def _segment_stage1(ws, i, j, g, phi, k1, k2):
-    ni, nj = ws.normals[i], ws.normals[j]
-    g1, g2 = g[k1], g[k2]
-    w = g2 - g1
-    # Line j measured with edge i's normal (they agree within rounding): n_i . x = n_i . m_j.
-    coef = np.column_stack([ni @ w, ni @ perp(w), ws.offsets[i] - np.einsum("ij,ij->i", ni, ws.midpoints[j])])
-    roots = trig.linear_roots(coef)
-    # A tangent root comes back twice: keep one copy.
-    dup = np.abs(np.angle(np.exp(1j * (roots[:, 0] - roots[:, 1])))) < 1e-12
-    roots[dup, 1] = np.nan
-    rows, col = np.nonzero(np.isfinite(roots))
-    th = roots[rows, col]
-    i, j, ni, nj = i[rows], j[rows], ni[rows], nj[rows]
-    c, s_ = np.cos(th), np.sin(th)
-
-    def rot(w):
-        return np.column_stack([c * w[0] - s_ * w[1], s_ * w[0] + c * w[1]])
-
-    Rg1, Rg2 = rot(g1), rot(g2)
-    rho = ws.offsets[i] - np.einsum("ij,ij->i", ni, Rg1)
-    tau = ws.directions[i]
-    # Origin of the slide parameter next to edge i (not at the foot of the world origin, which
-    # for a map far from (0, 0) would make s large and its rounding coarse).
-    p0 = rho[:, None] * ni + np.einsum("ij,ij->i", tau, ws.a[i])[:, None] * tau
-    q1 = np.einsum("ij,ij->i", tau, p0 + Rg1 - ws.a[i])
-    lo1, hi1 = -q1, ws.lengths[i] - q1
-    kappa = np.einsum("ij,ij->i", ws.directions[j], tau)
-    q2 = np.einsum("ij,ij->i", ws.directions[j], p0 + Rg2 - ws.a[j])
-    e1 = np.column_stack([np.cos(th + phi[k1]), np.sin(th + phi[k1])])
-    e2 = np.column_stack([np.cos(th + phi[k2]), np.sin(th + phi[k2])])
-    r_a, r_b = (0.0 - q2) / kappa, (ws.lengths[j] - q2) / kappa
-    lo = np.maximum(lo1, np.minimum(r_a, r_b))
-    hi = np.minimum(hi1, np.maximum(r_a, r_b))
-    facing = (np.einsum("ij,ij->i", ni, e1) < 0) & (np.einsum("ij,ij->i", nj, e2) < 0)
-    ok = facing & (hi - lo > tol.MIN_PIECE * max(ws.scale, 1.0))
-    return dict(i=i[ok], j=j[ok], p0=p0[ok], tau=tau[ok], theta=np.mod(th[ok], TWO_PI), lo=lo[ok], hi=hi[ok])
-
-
-def _concat(parts, keys):
-    if not parts:
-        return None
-    return {k: np.concatenate([p[k] for p in parts]) for k in keys}
+    return gather(0), gather(4)
 
 
 def _edge_table(d, K: int, base) -> np.ndarray:
     """(m, K) edge index per beam, -1 where not known yet."""
-    n = 0 if d is None else len(d["i"])
-    edges = np.full((n, K), -1, dtype=np.int64)
-    if n:
-        edges[:, base[0]] = d["i"]
-        edges[:, base[1]] = d["j"]
+    edges = np.full((len(d["i"]), K), -1, dtype=np.int64)
+    edges[:, base[0]] = d["i"]
+    edges[:, base[1]] = d["j"]
     return edges
-
-
-def _concat_arcs(parts, s, g, phi, base) -> ArcFamily:
-    d = _concat(parts, ["i", "j", "center", "u", "v", "lo", "hi"])
-    if d is None:
-        z2, z = np.zeros((0, 2)), np.zeros(0)
-        fam = ArcFamily(z2, z2, z2, z, z, s, g, phi)
-    else:
-        fam = ArcFamily(d["center"], d["u"], d["v"], d["lo"], d["hi"], s, g, phi)
-    fam.edges = _edge_table(d, len(s), base)
-    return fam
-
-
-def _concat_segments(parts, s, g, phi, base) -> SegmentFamily:
-    d = _concat(parts, ["i", "j", "p0", "tau", "theta", "lo", "hi"])
-    if d is None:
-        z2, z = np.zeros((0, 2)), np.zeros(0)
-        fam = SegmentFamily(z2, z2, z, z, z, s, g, phi)
-    else:
-        fam = SegmentFamily(d["p0"], d["tau"], d["theta"], d["lo"], d["hi"], s, g, phi)
-    fam.edges = _edge_table(d, len(s), base)
-    return fam
 
 
 #: Longest sub-piece (radians) in the blocking stage: short pieces sweep thin
@@ -385,24 +328,23 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
 
     One piece at a time, start to finish, in :func:`rangeloc.hazmat.kernels.trim_blocked`.
     """
-    sub, parent = fam.split(MAX_SPAN)
-    m = len(sub)
-    geo, lo_all, hi_all = _kernel_rows(sub)
-    hit_edges = np.ascontiguousarray(sub.edges, dtype=np.int64)
-    s_body = np.ascontiguousarray(sub.s_body, dtype=float)
-    g_body = np.ascontiguousarray(sub.g_body, dtype=float)
-    angles = np.ascontiguousarray(sub.angles, dtype=float)
+    m = len(fam)
+    geo, lo_all, hi_all = _kernel_rows(fam)
+    hit_edges = np.ascontiguousarray(fam.edges, dtype=np.int64)
+    s_body = np.ascontiguousarray(fam.s_body, dtype=float)
+    g_body = np.ascontiguousarray(fam.g_body, dtype=float)
+    angles = np.ascontiguousarray(fam.angles, dtype=float)
     # Longest ray first: it is the likeliest to be blocked, which settles a
     # piece before the other beams are looked at (the result is the same in
     # any order).
-    length = np.hypot(*(sub.g_body - sub.s_body)[list(beams)].T)
+    length = np.hypot(*(fam.g_body - fam.s_body)[list(beams)].T)
     beam_arr = np.asarray(beams, dtype=np.int64)[np.argsort(-length, kind="stable")]
     grid = kernels.edge_grid(ws)
     margin = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
     def run(lo, hi):
         return kernels.trim_blocked(
-            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], s_body, g_body, angles, beam_arr,
+            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
             ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL,
         )
 
@@ -410,10 +352,9 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     row = np.concatenate([p[0] + start for start, p in parts])
     lo = np.concatenate([p[1] for _, p in parts])
     hi = np.concatenate([p[2] for _, p in parts])
-    stats[f"{label}_subpieces"] = stats.get(f"{label}_subpieces", 0) + m
-    stats[f"{label}_candidate_rows"] = stats.get(f"{label}_candidate_rows", 0) + sum(int(p[3]) for _, p in parts)
-    stats[f"{label}_event_rows"] = stats.get(f"{label}_event_rows", 0) + sum(int(p[4]) for _, p in parts)
-    return merge_adjacent(IntervalSet(parent[row], lo, hi))
+    for key, at in (("subpieces", 5), ("candidate_rows", 3), ("event_rows", 4)):
+        stats[f"{label}_{key}"] = stats.get(f"{label}_{key}", 0) + sum(int(p[at]) for _, p in parts)
+    return IntervalSet(row, lo, hi)
 
 
 def _arc_loci(fam: ArcFamily, kept: IntervalSet, query: Query) -> tuple[int, Callable[[int], Locus]]:
@@ -536,7 +477,7 @@ def _kernel_rows(fam) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if m == 0:
         geo = np.zeros((0, 6))
     elif fam.periodic:
-        geo = np.column_stack([fam.center, fam.u, fam.v])
+        geo = fam.geo if fam.geo is not None else np.column_stack([fam.center, fam.u, fam.v])
     else:
         geo = np.column_stack([fam.p0, fam.tau, fam.theta, np.zeros(m)])
     return (

@@ -39,8 +39,10 @@ class ArcFamily:
 
     periodic = True
 
-    def __init__(self, center, u, v, lo, hi, s_body: np.ndarray, g_body: np.ndarray, angles: np.ndarray):
+    def __init__(self, center, u, v, lo, hi, s_body: np.ndarray, g_body: np.ndarray, angles: np.ndarray, geo: np.ndarray | None = None):
         self.center, self.u, self.v = center, u, v
+        #: (n, 6) center, u, v side by side when the family was built from one such array (the kernels' layout).
+        self.geo = geo
         self.lo, self.hi = lo, hi
         self.s_body = s_body  # (K, 2) beam origins in the body frame
         self.g_body = g_body  # (K, 2) hit points in the body frame

@@ -51,11 +51,12 @@ PI = math.pi
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 # Positions in the tolerance vector.
-_MIN_PIECE, _RAY_PARAM, _TANGENT, _COLLINEAR, _ROUNDING, _COVER = 0, 1, 2, 3, 4, 5
+_MIN_PIECE, _RAY_PARAM, _TANGENT, _COLLINEAR, _ROUNDING, _COVER, _PARALLEL = 0, 1, 2, 3, 4, 5, 6
 
 #: The tolerances the kernels use, in the order of the ``_*`` positions above.
 TOL = np.array(
-    [tol.MIN_PIECE, tol.RAY_PARAM, tol.TANGENT_RATIO, tol.COLLINEAR, tol.ROUNDING, tol.COVER_REL], dtype=np.float64
+    [tol.MIN_PIECE, tol.RAY_PARAM, tol.TANGENT_RATIO, tol.COLLINEAR, tol.ROUNDING, tol.COVER_REL, tol.PARALLEL_SIN],
+    dtype=np.float64,
 )
 
 #: Depth limit of the root isolation's interval halving.
@@ -827,25 +828,84 @@ def circle_runs(coef, n_coef, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi):
 
 
 @njit(**_JIT)
-def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi2, tl):
-    """Ellipse of every non-parallel pair and the runs where all six conditions hold.
+def _segment_pieces(r, ei, ej, normals, offsets, directions, a, mid, lengths, g1x, g1y, g2x, g2y, phi1, phi2, tangent, seg_min, s_row, s_lo, s_hi, s_geo, cnt):
+    """Segment pieces of the parallel pair (ei, ej), appended at ``cnt`` (room for two); returns the new count.
 
-    Conditions (degree 1 in theta), for beam 1 on edge i and beam 2 on edge j:
-    hit position along the edge >= 0 and <= its length, and the ray travelling
-    against the edge's free-side normal; :func:`circle_runs` intersects the
-    arcs where they hold (a run ending at 2 pi is joined to one starting at 0,
-    ``hi`` then exceeds 2 pi).
+    Hit 2 on the line of edge j, measured with edge i's normal (they agree
+    within rounding): n_i . (p + R(theta) g2) = n_i . m_j with p on line i
+    shifted by R(theta) g1 -- one degree-1 equation in theta, at most two
+    headings.  For each, the slide parameter s (metres along edge i, from next
+    to it: a map far from (0, 0) would make s large and its rounding coarse)
+    runs where both hits lie within their edges; both rays must face their
+    walls.
+    """
+    n1x, n1y, n2x, n2y = normals[ei, 0], normals[ei, 1], normals[ej, 0], normals[ej, 1]
+    wx, wy = g2x - g1x, g2y - g1y
+    mjx, mjy = mid[ej, 0], mid[ej, 1]
+    x1, x2 = linear_roots(n1x * wx + n1y * wy, -n1x * wy + n1y * wx, offsets[ei] - (n1x * mjx + n1y * mjy), tangent)
+    if math.isnan(x1):
+        return cnt
+    # A tangent root comes back twice: keep one copy.
+    d = _pmod(x1 - x2 + PI, TWO_PI) - PI
+    n_roots = 1 if abs(d) < 1e-12 else 2
+    tx, ty = directions[ei, 0], directions[ei, 1]
+    ax, ay = a[ei, 0], a[ei, 1]
+    for q in range(n_roots):
+        th = x1 if q == 0 else x2
+        c, sn = math.cos(th), math.sin(th)
+        r1x, r1y = c * g1x - sn * g1y, sn * g1x + c * g1y
+        r2x, r2y = c * g2x - sn * g2y, sn * g2x + c * g2y
+        rho = offsets[ei] - (n1x * r1x + n1y * r1y)
+        ta = tx * ax + ty * ay
+        p0x, p0y = rho * n1x + ta * tx, rho * n1y + ta * ty
+        q1 = tx * (p0x + r1x - ax) + ty * (p0y + r1y - ay)
+        lo1, hi1 = -q1, lengths[ei] - q1
+        djx, djy = directions[ej, 0], directions[ej, 1]
+        kappa = djx * tx + djy * ty
+        q2 = djx * (p0x + r2x - a[ej, 0]) + djy * (p0y + r2y - a[ej, 1])
+        r_a, r_b = (0.0 - q2) / kappa, (lengths[ej] - q2) / kappa
+        lo = max(lo1, min(r_a, r_b))
+        hi = min(hi1, max(r_a, r_b))
+        facing = (n1x * math.cos(th + phi1) + n1y * math.sin(th + phi1) < 0) and (n2x * math.cos(th + phi2) + n2y * math.sin(th + phi2) < 0)
+        if facing and hi - lo > seg_min:
+            s_row[cnt] = r
+            s_lo[cnt] = lo
+            s_hi[cnt] = hi
+            s_geo[cnt, 0], s_geo[cnt, 1], s_geo[cnt, 2], s_geo[cnt, 3] = p0x, p0y, tx, ty
+            s_geo[cnt, 4] = _pmod(th, TWO_PI)
+            cnt += 1
+    return cnt
 
-    Returns (row, lo, hi, center, u, v): one entry per run, ``row`` indexing
-    the input pairs.
+
+@njit(**_JIT)
+def stage1(i, j, normals, offsets, directions, a, mid, lengths, dir_err, g1, g2, phi1, phi2, seg_min, tl):
+    """The candidate curves of every pair, trimmed by the six on-edge and facing conditions.
+
+    Non-parallel pairs: the ellipse, and the runs of headings where the six
+    conditions (degree 1 in theta) hold -- hit position along each edge >= 0
+    and <= its length, each ray travelling against its edge's free-side
+    normal; :func:`circle_runs` intersects the arcs where they hold (a run
+    ending at 2 pi is joined to one starting at 0, ``hi`` then exceeds 2 pi).
+    Parallel pairs (the sine of the angle between the walls below
+    ``PARALLEL_SIN`` plus both edges' direction uncertainty ``dir_err``):
+    segments, see :func:`_segment_pieces` (pieces not longer than
+    ``seg_min`` metres dropped).
+
+    Returns (row, lo, hi, geo) for arcs (geo: center, u, v) and for segments
+    (geo: p0, tau, theta); ``row`` indexes the input pairs.
     """
     n = len(i)
     min_piece = tl[_MIN_PIECE]
-    cap = n // 2 + 16
+    cap = n + 16
     o_row = np.empty(cap, dtype=np.int64)
     o_lo = np.empty(cap)
     o_hi = np.empty(cap)
     o_geo = np.empty((cap, 6))
+    s_row = np.empty(2 * n + 2, dtype=np.int64)
+    s_lo = np.empty(2 * n + 2)
+    s_hi = np.empty(2 * n + 2)
+    s_geo = np.empty((2 * n + 2, 5))
+    s_cnt = 0
     coef = np.empty((6, 3))
     bp = np.empty(14)
     bc = np.empty(14)
@@ -862,6 +922,13 @@ def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi
         ei, ej = i[r], j[r]
         n1x, n1y, n2x, n2y = normals[ei, 0], normals[ei, 1], normals[ej, 0], normals[ej, 1]
         det = n1x * n2y - n1y * n2x
+        if abs(det) < tl[_PARALLEL] + dir_err[ei] + dir_err[ej]:
+            # Parallel (or identical) walls: the heading is fixed, the position slides (segments).
+            s_cnt = _segment_pieces(
+                r, ei, ej, normals, offsets, directions, a, mid, lengths, g1x, g1y, g2x, g2y, phi1, phi2, tl[_TANGENT], seg_min,
+                s_row, s_lo, s_hi, s_geo, s_cnt,
+            )
+            continue
         # M^-1 [r1, r2] with M = [n1; n2], as in traits.pair_ellipse.
         # The center relative to vertex a[ei] (so c1 = 0): far from the origin the offsets are
         # large, and nearly parallel walls would multiply their rounding by 1 / det.
@@ -893,7 +960,7 @@ def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi
             coef[q + 2, 2] = 0.0
         nrun = circle_runs(coef, 6, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi)
         for s in range(nrun):
-            if cnt >= len(o_row):
+            if cnt >= len(o_row):  # (rare: more runs than pairs + 16)
                 o_row = _grow(o_row, cnt)
                 o_lo = _grow(o_lo, cnt)
                 o_hi = _grow(o_hi, cnt)
@@ -904,7 +971,7 @@ def arc_stage1(i, j, normals, offsets, directions, a, lengths, g1, g2, phi1, phi
             o_geo[cnt, 0], o_geo[cnt, 1], o_geo[cnt, 2] = cx, cy, ux
             o_geo[cnt, 3], o_geo[cnt, 4], o_geo[cnt, 5] = uy, vx, vy
             cnt += 1
-    return o_row[:cnt], o_lo[:cnt], o_hi[:cnt], o_geo[:cnt]
+    return o_row[:cnt], o_lo[:cnt], o_hi[:cnt], o_geo[:cnt], s_row[:s_cnt], s_lo[:s_cnt], s_hi[:s_cnt], s_geo[:s_cnt]
 
 
 # ----------------------------------------------------------------------
@@ -1267,10 +1334,11 @@ def _behind_hit_line(wnx, wny, wc, clearance, ax, ay, bx, by, rounding):
 
 
 @njit(**_JIT)
-def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl):
+def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl):
     """The parts of each piece where no edge blocks any of ``beams``.
 
-    Per piece and beam: the rays sweep a region inside an oriented box aligned
+    Arc pieces are cut into sub-pieces no longer than ``max_span`` radians.
+    Per sub-piece and beam: the rays sweep a region inside an oriented box aligned
     with the ray at mid-piece (exact extents of the swept origin and hit
     paths, grown by ``margin``); only edges meeting the box (exact separating
     axis test) can block.  An edge can change its blocking status only where
@@ -1295,8 +1363,9 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
     than the rounding of the edge's end points' heights (see
     :func:`_behind_hit_line`).
 
-    Returns (row, lo, hi) of the kept intervals, sorted by row then lo, and
-    (candidate rows, event rows) counts.
+    Returns (row, lo, hi) of the kept intervals, sorted by row then lo (parts
+    of one piece that touch, within 10 ``MIN_PIECE``, are joined), and the
+    counts of candidate rows, event rows and sub-pieces.
     """
     m = len(lo)
     n_edges = len(ea)
@@ -1332,182 +1401,199 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, s_body, g_body, angles, beams
     # A run count of zero that numba types as int64, not as the literal 0 (a
     # literal would compile a second specialisation of _blocked_runs).
     no_runs = len(beams) - len(beams)
+    n_sub_all = 0
     for p in range(m):
-        plo, phi_ = lo[p], hi[p]
-        mid = 0.5 * (plo + phi_)
-        cm = sm = ch = sh = 0.0
+        # Sub-pieces no longer than max_span (arcs): short pieces sweep thin
+        # regions, so few edges are near them and most root searches end at
+        # once.  The same expression gives a sub-piece's end and its
+        # successor's start, so they touch exactly.
+        span = hi[p] - lo[p]
+        n_sub = 1
         if periodic:
-            cm, sm = math.cos(mid), math.sin(mid)
-            ch, sh = math.cos(0.5 * (phi_ - plo)), math.sin(0.5 * (phi_ - plo))
-            heading = mid
-        else:
-            heading = geo[p, 4]
-        alive = True
-        n_dyn = 0
-        # Phase A, per beam: the edges blocking the ray at mid-piece lie along
-        # that ray, so a look-up of the cells along it finds them all.
-        for bi in range(len(beams)):
-            k = beams[bi]
-            O, H = _beam_forms(periodic, geo, p, s_body[k, 0], s_body[k, 1], g_body[k, 0], g_body[k, 1])
-            for s in range(6):
-                forms[bi, s] = O[s]
-                forms[bi, 6 + s] = H[s]
-            t = heading + angles[k]
-            ex, ey = math.cos(t), math.sin(t)
-            nx_, ny_ = -ey, ex
-            a0, a1 = _dot_extent(periodic, O, ex, ey, plo, phi_, cm, sm, ch, sh)
-            b0, b1 = _dot_extent(periodic, H, ex, ey, plo, phi_, cm, sm, ch, sh)
-            U0, U1 = min(a0, b0) - margin, max(a1, b1) + margin
-            a0, a1 = _dot_extent(periodic, O, nx_, ny_, plo, phi_, cm, sm, ch, sh)
-            b0, b1 = _dot_extent(periodic, H, nx_, ny_, plo, phi_, cm, sm, ch, sh)
-            V0, V1 = min(a0, b0) - margin, max(a1, b1) + margin
-            # Axis-aligned boxes of the origin and hit paths.
-            ox0, ox1 = _dot_extent(periodic, O, 1.0, 0.0, plo, phi_, cm, sm, ch, sh)
-            oy0, oy1 = _dot_extent(periodic, O, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
-            hx0, hx1 = _dot_extent(periodic, H, 1.0, 0.0, plo, phi_, cm, sm, ch, sh)
-            hy0, hy1 = _dot_extent(periodic, H, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
-            bg = bgeo[bi]
-            bg[0], bg[1], bg[2], bg[3], bg[4], bg[5] = ex, ey, U0, U1, V0, V1
-            bg[6], bg[7], bg[8], bg[9] = ox0, ox1, oy0, oy1
-            bg[10], bg[11], bg[12], bg[13] = hx0, hx1, hy0, hy1
-            wall[bi, 3] = -1.0
-            own = hit_edges[p, k]
-            if own >= 0:
-                wnx, wny = en[own, 0], en[own, 1]
-                if periodic:
-                    # n . e(theta), e the beam's direction at heading theta.
-                    ca, sa_ = math.cos(angles[k]), math.sin(angles[k])
-                    a_, b_ = wnx * ca + wny * sa_, wny * ca - wnx * sa_
-                    _, inc = _sin_range(a_ * cm + b_ * sm, b_ * cm - a_ * sm, ch, sh)
-                else:
-                    inc = wnx * ex + wny * ey
-                wall[bi, 0], wall[bi, 1], wall[bi, 2] = wnx, wny, ec[own]
-                length = math.sqrt((g_body[k, 0] - s_body[k, 0]) ** 2 + (g_body[k, 1] - s_body[k, 1]) ** 2)
-                # The origin's height above the line must dwarf what segment_blocks
-                # calls "on a wall" (ray_param of the length or END_ULPS ulps of the
-                # coordinates); then the ray's point at parameter 1 - RAY_PARAM is at
-                # least this high.
-                big = max(abs(ox0), abs(ox1), abs(oy0), abs(oy1), abs(hx0), abs(hx1), abs(hy0), abs(hy1))
-                if -inc * length >= 4.0 * (tl[_RAY_PARAM] * length + END_ULPS * big):
-                    wall[bi, 3] = -inc * tl[_RAY_PARAM] * length
-            omx, omy = _at(periodic, O, mid, cm, sm)
-            hmx, hmy = _at(periodic, H, mid, cm, sm)
-            stamp += 1
-            first_cover = _scan_mid_ray(
-                omx, omy, hmx, hmy, 2.0 * margin, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, tl[_RAY_PARAM], tl[_COLLINEAR]
-            )
-            if first_cover == -2:  # blocked at mid-piece by an edge that cannot change status: dead
-                alive = False
+            n_sub = max(1, int(math.ceil(span / max_span - 1e-12)))
+        step = span / n_sub
+        n_sub_all += n_sub
+        for sub in range(n_sub):
+            plo = lo[p] + sub * step
+            phi_ = hi[p] if sub == n_sub - 1 else lo[p] + (sub + 1) * step
+            mid = 0.5 * (plo + phi_)
+            cm = sm = ch = sh = 0.0
+            if periodic:
+                cm, sm = math.cos(mid), math.sin(mid)
+                ch, sh = math.cos(0.5 * (phi_ - plo)), math.sin(0.5 * (phi_ - plo))
+                heading = mid
+            else:
+                heading = geo[p, 4]
+            alive = True
+            n_dyn = 0
+            # Phase A, per beam: the edges blocking the ray at mid-piece lie along
+            # that ray, so a look-up of the cells along it finds them all.
+            for bi in range(len(beams)):
+                k = beams[bi]
+                O, H = _beam_forms(periodic, geo, p, s_body[k, 0], s_body[k, 1], g_body[k, 0], g_body[k, 1])
+                for s in range(6):
+                    forms[bi, s] = O[s]
+                    forms[bi, 6 + s] = H[s]
+                t = heading + angles[k]
+                ex, ey = math.cos(t), math.sin(t)
+                nx_, ny_ = -ey, ex
+                a0, a1 = _dot_extent(periodic, O, ex, ey, plo, phi_, cm, sm, ch, sh)
+                b0, b1 = _dot_extent(periodic, H, ex, ey, plo, phi_, cm, sm, ch, sh)
+                U0, U1 = min(a0, b0) - margin, max(a1, b1) + margin
+                a0, a1 = _dot_extent(periodic, O, nx_, ny_, plo, phi_, cm, sm, ch, sh)
+                b0, b1 = _dot_extent(periodic, H, nx_, ny_, plo, phi_, cm, sm, ch, sh)
+                V0, V1 = min(a0, b0) - margin, max(a1, b1) + margin
+                # Axis-aligned boxes of the origin and hit paths.
+                ox0, ox1 = _dot_extent(periodic, O, 1.0, 0.0, plo, phi_, cm, sm, ch, sh)
+                oy0, oy1 = _dot_extent(periodic, O, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
+                hx0, hx1 = _dot_extent(periodic, H, 1.0, 0.0, plo, phi_, cm, sm, ch, sh)
+                hy0, hy1 = _dot_extent(periodic, H, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
+                bg = bgeo[bi]
+                bg[0], bg[1], bg[2], bg[3], bg[4], bg[5] = ex, ey, U0, U1, V0, V1
+                bg[6], bg[7], bg[8], bg[9] = ox0, ox1, oy0, oy1
+                bg[10], bg[11], bg[12], bg[13] = hx0, hx1, hy0, hy1
+                wall[bi, 3] = -1.0
+                own = hit_edges[p, k]
+                if own >= 0:
+                    wnx, wny = en[own, 0], en[own, 1]
+                    if periodic:
+                        # n . e(theta), e the beam's direction at heading theta.
+                        ca, sa_ = math.cos(angles[k]), math.sin(angles[k])
+                        a_, b_ = wnx * ca + wny * sa_, wny * ca - wnx * sa_
+                        _, inc = _sin_range(a_ * cm + b_ * sm, b_ * cm - a_ * sm, ch, sh)
+                    else:
+                        inc = wnx * ex + wny * ey
+                    wall[bi, 0], wall[bi, 1], wall[bi, 2] = wnx, wny, ec[own]
+                    length = math.sqrt((g_body[k, 0] - s_body[k, 0]) ** 2 + (g_body[k, 1] - s_body[k, 1]) ** 2)
+                    # The origin's height above the line must dwarf what segment_blocks
+                    # calls "on a wall" (ray_param of the length or END_ULPS ulps of the
+                    # coordinates); then the ray's point at parameter 1 - RAY_PARAM is at
+                    # least this high.
+                    big = max(abs(ox0), abs(ox1), abs(oy0), abs(oy1), abs(hx0), abs(hx1), abs(hy0), abs(hy1))
+                    if -inc * length >= 4.0 * (tl[_RAY_PARAM] * length + END_ULPS * big):
+                        wall[bi, 3] = -inc * tl[_RAY_PARAM] * length
+                omx, omy = _at(periodic, O, mid, cm, sm)
+                hmx, hmy = _at(periodic, H, mid, cm, sm)
+                stamp += 1
+                first_cover = _scan_mid_ray(
+                    omx, omy, hmx, hmy, 2.0 * margin, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, tl[_RAY_PARAM], tl[_COLLINEAR]
+                )
+                if first_cover == -2:  # blocked at mid-piece by an edge that cannot change status: dead
+                    alive = False
+                if not alive:
+                    break
+                if first_cover >= 0:
+                    # Does the one blocker at mid-piece block the whole piece?
+                    e = first_cover
+                    n_event += 1
+                    if periodic and phi_ - plo > min_piece and arc_events_free(
+                        O, H, plo, phi_, cm, sm, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], min_piece, tl[_ROUNDING]
+                    ):
+                        alive = False  # no event: blocked throughout, as at mid-piece
+                        break
+                    nr = _blocked_runs(
+                        periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, cv_lo, cv_hi, no_runs
+                    )
+                    span = phi_ - plo
+                    for s in range(nr):
+                        if cv_lo[s] <= plo + tl[_COVER] * span and cv_hi[s] >= phi_ - tl[_COVER] * span:
+                            alive = False
+                    if not alive:
+                        break
             if not alive:
-                break
-            if first_cover >= 0:
-                # Does the one blocker at mid-piece block the whole piece?
-                e = first_cover
+                continue
+            # Phase B, per beam: every status-changing edge meeting the oriented box.
+            for bi in range(len(beams)):
+                bg = bgeo[bi]
+                ex, ey, U0, U1, V0, V1 = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5]
+                ox0, ox1, oy0, oy1 = bg[6], bg[7], bg[8], bg[9]
+                hx0, hx1, hy0, hy1 = bg[10], bg[11], bg[12], bg[13]
+                nx_, ny_ = -ey, ex
+                # The box (grown once more, for the grid look-up only), corners in order.
+                pad = margin
+                px[0], py[0] = (U0 - pad) * ex + (V0 - pad) * nx_, (U0 - pad) * ey + (V0 - pad) * ny_
+                px[1], py[1] = (U1 + pad) * ex + (V0 - pad) * nx_, (U1 + pad) * ey + (V0 - pad) * ny_
+                px[2], py[2] = (U1 + pad) * ex + (V1 + pad) * nx_, (U1 + pad) * ey + (V1 + pad) * ny_
+                px[3], py[3] = (U0 - pad) * ex + (V1 + pad) * nx_, (U0 - pad) * ey + (V1 + pad) * ny_
+                stamp += 1
+                nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
+                for ci in range(nc):
+                    e = cand[ci]
+                    if _behind_hit_line(wall[bi, 0], wall[bi, 1], wall[bi, 2], wall[bi, 3], ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_ROUNDING]):
+                        continue
+                    state = _classify(ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin)
+                    if state == 0:
+                        continue
+                    n_cand += 1
+                    if state == 2:
+                        dyn_b[n_dyn] = bi
+                        dyn_e[n_dyn] = e
+                        n_dyn += 1
+            # Exact blocked intervals of every status-changing edge.
+            n_bl = no_runs
+            if n_dyn * RUNS_PER_CALL > len(bl_lo):
+                bl_lo = np.empty(2 * n_dyn * RUNS_PER_CALL)
+                bl_hi = np.empty(2 * n_dyn * RUNS_PER_CALL)
+            for d in range(n_dyn):
+                bi = dyn_b[d]
+                e = dyn_e[d]
+                O = (forms[bi, 0], forms[bi, 1], forms[bi, 2], forms[bi, 3], forms[bi, 4], forms[bi, 5])
+                H = (forms[bi, 6], forms[bi, 7], forms[bi, 8], forms[bi, 9], forms[bi, 10], forms[bi, 11])
                 n_event += 1
                 if periodic and phi_ - plo > min_piece and arc_events_free(
                     O, H, plo, phi_, cm, sm, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], min_piece, tl[_ROUNDING]
                 ):
-                    alive = False  # no event: blocked throughout, as at mid-piece
-                    break
-                nr = _blocked_runs(
-                    periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, cv_lo, cv_hi, no_runs
+                    # No event: the status at mid-piece holds throughout.
+                    ox, oy = _at(periodic, O, mid, cm, sm)
+                    hx, hy = _at(periodic, H, mid, cm, sm)
+                    if segment_blocks(ox, oy, hx, hy, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_RAY_PARAM], tl[_COLLINEAR]):
+                        bl_lo[n_bl] = plo
+                        bl_hi[n_bl] = phi_
+                        n_bl += 1
+                    continue
+                n_bl = _blocked_runs(
+                    periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, bl_lo, bl_hi, n_bl
                 )
-                span = phi_ - plo
-                for s in range(nr):
-                    if cv_lo[s] <= plo + tl[_COVER] * span and cv_hi[s] >= phi_ - tl[_COVER] * span:
-                        alive = False
-                if not alive:
+            # The piece minus the union of the blocked intervals.
+            w = 0
+            for s in range(n_bl):
+                l, h = max(bl_lo[s], plo), min(bl_hi[s], phi_)
+                if h > l:
+                    bl_lo[w] = l
+                    bl_hi[w] = h
+                    w += 1
+            n_bl = w
+            _sort_pairs(bl_lo, bl_hi, n_bl)
+            cur = plo
+            s = 0
+            while True:
+                if s < n_bl:
+                    end = bl_lo[s]
+                else:
+                    end = phi_
+                if end - cur > min_piece:
+                    if n_out > 0 and o_row[n_out - 1] == p and cur - o_hi[n_out - 1] <= 10 * min_piece:
+                        # Touches the part kept before it (the previous sub-piece's end): one interval.
+                        o_hi[n_out - 1] = max(o_hi[n_out - 1], end)
+                    else:
+                        if n_out >= len(o_row):
+                            o_row = _grow(o_row, n_out)
+                            o_lo = _grow(o_lo, n_out)
+                            o_hi = _grow(o_hi, n_out)
+                        o_row[n_out] = p
+                        o_lo[n_out] = cur
+                        o_hi[n_out] = end
+                        n_out += 1
+                if s >= n_bl:
                     break
-        if not alive:
-            continue
-        # Phase B, per beam: every status-changing edge meeting the oriented box.
-        for bi in range(len(beams)):
-            bg = bgeo[bi]
-            ex, ey, U0, U1, V0, V1 = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5]
-            ox0, ox1, oy0, oy1 = bg[6], bg[7], bg[8], bg[9]
-            hx0, hx1, hy0, hy1 = bg[10], bg[11], bg[12], bg[13]
-            nx_, ny_ = -ey, ex
-            # The box (grown once more, for the grid look-up only), corners in order.
-            pad = margin
-            px[0], py[0] = (U0 - pad) * ex + (V0 - pad) * nx_, (U0 - pad) * ey + (V0 - pad) * ny_
-            px[1], py[1] = (U1 + pad) * ex + (V0 - pad) * nx_, (U1 + pad) * ey + (V0 - pad) * ny_
-            px[2], py[2] = (U1 + pad) * ex + (V1 + pad) * nx_, (U1 + pad) * ey + (V1 + pad) * ny_
-            px[3], py[3] = (U0 - pad) * ex + (V1 + pad) * nx_, (U0 - pad) * ey + (V1 + pad) * ny_
-            stamp += 1
-            nc = _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, cand)
-            for ci in range(nc):
-                e = cand[ci]
-                if _behind_hit_line(wall[bi, 0], wall[bi, 1], wall[bi, 2], wall[bi, 3], ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_ROUNDING]):
-                    continue
-                state = _classify(ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1, margin)
-                if state == 0:
-                    continue
-                n_cand += 1
-                if state == 2:
-                    dyn_b[n_dyn] = bi
-                    dyn_e[n_dyn] = e
-                    n_dyn += 1
-        # Exact blocked intervals of every status-changing edge.
-        n_bl = no_runs
-        if n_dyn * RUNS_PER_CALL > len(bl_lo):
-            bl_lo = np.empty(2 * n_dyn * RUNS_PER_CALL)
-            bl_hi = np.empty(2 * n_dyn * RUNS_PER_CALL)
-        for d in range(n_dyn):
-            bi = dyn_b[d]
-            e = dyn_e[d]
-            O = (forms[bi, 0], forms[bi, 1], forms[bi, 2], forms[bi, 3], forms[bi, 4], forms[bi, 5])
-            H = (forms[bi, 6], forms[bi, 7], forms[bi, 8], forms[bi, 9], forms[bi, 10], forms[bi, 11])
-            n_event += 1
-            if periodic and phi_ - plo > min_piece and arc_events_free(
-                O, H, plo, phi_, cm, sm, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], min_piece, tl[_ROUNDING]
-            ):
-                # No event: the status at mid-piece holds throughout.
-                ox, oy = _at(periodic, O, mid, cm, sm)
-                hx, hy = _at(periodic, H, mid, cm, sm)
-                if segment_blocks(ox, oy, hx, hy, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_RAY_PARAM], tl[_COLLINEAR]):
-                    bl_lo[n_bl] = plo
-                    bl_hi[n_bl] = phi_
-                    n_bl += 1
-                continue
-            n_bl = _blocked_runs(
-                periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, bl_lo, bl_hi, n_bl
-            )
-        # The piece minus the union of the blocked intervals.
-        w = 0
-        for s in range(n_bl):
-            l, h = max(bl_lo[s], plo), min(bl_hi[s], phi_)
-            if h > l:
-                bl_lo[w] = l
-                bl_hi[w] = h
-                w += 1
-        n_bl = w
-        _sort_pairs(bl_lo, bl_hi, n_bl)
-        cur = plo
-        s = 0
-        while True:
-            if s < n_bl:
-                end = bl_lo[s]
-            else:
-                end = phi_
-            if end - cur > min_piece:
-                if n_out >= len(o_row):
-                    o_row = _grow(o_row, n_out)
-                    o_lo = _grow(o_lo, n_out)
-                    o_hi = _grow(o_hi, n_out)
-                o_row[n_out] = p
-                o_lo[n_out] = cur
-                o_hi[n_out] = end
-                n_out += 1
-            if s >= n_bl:
-                break
-            # One union run: intervals whose lo does not exceed the running max of hi.
-            run_hi = bl_hi[s]
-            s += 1
-            while s < n_bl and not (bl_lo[s] > run_hi):
-                run_hi = max(run_hi, bl_hi[s])
+                # One union run: intervals whose lo does not exceed the running max of hi.
+                run_hi = bl_hi[s]
                 s += 1
-            cur = max(run_hi, end)
-    return o_row[:n_out], o_lo[:n_out], o_hi[:n_out], n_cand, n_event
+                while s < n_bl and not (bl_lo[s] > run_hi):
+                    run_hi = max(run_hi, bl_hi[s])
+                    s += 1
+                cur = max(run_hi, end)
+    return o_row[:n_out], o_lo[:n_out], o_hi[:n_out], n_cand, n_event, n_sub_all
 
 
 @njit(**_JIT)
