@@ -326,6 +326,38 @@ def test_segment_stage1_matches_numpy(office):
     assert checked > 10
 
 
+def test_kernels_resume_when_their_output_is_full(office, monkeypatch):
+    """candidate_pairs and trim_blocked stop when their fixed-size output would
+    overflow; the solver goes on from there: the same answer as with room to spare."""
+    rig, readings, _ = _queries(office, 1, 36)[0]
+    query = Query(rig, tuple(readings))
+    base = solver._base_pair(query, office)
+    g, phi = query.hits_body, rig.angles
+    want_pairs = solver._candidate_pairs(office, g, phi, *base)
+    arcs, _ = solver._candidates(office, query, base, {})
+    want_kept = solver._trim_blocked(office, arcs, list(base), {}, "arc")
+    calls = {"pairs": 0, "trim": 0}
+    real_pairs, real_trim = K.candidate_pairs, K.trim_blocked
+
+    # A thousandth of the room the solver offers (which doubles on each retry).
+    def small_pairs(*args):
+        calls["pairs"] += 1
+        return real_pairs(*args[:-1], max(1, args[-1] >> 10))
+
+    def small_trim(*args):
+        calls["trim"] += 1
+        return real_trim(*args[:-1], max(1, args[-1] >> 10))
+
+    monkeypatch.setattr(K, "candidate_pairs", small_pairs)
+    monkeypatch.setattr(K, "trim_blocked", small_trim)
+    got_pairs = solver._candidate_pairs(office, g, phi, *base)
+    got_kept = solver._trim_blocked(office, arcs, list(base), {}, "arc")
+    assert calls["pairs"] > 8 and calls["trim"] > 4
+    assert np.array_equal(got_pairs[0], want_pairs[0]) and np.array_equal(got_pairs[1], want_pairs[1])
+    assert np.array_equal(got_kept.group, want_kept.group)
+    assert np.array_equal(got_kept.lo, want_kept.lo) and np.array_equal(got_kept.hi, want_kept.hi)
+
+
 def test_candidate_pairs_drop_only_pairs_without_a_locus(office):
     for rig, readings, _ in _queries(office, 6, 32):
         query = Query(rig, tuple(readings))

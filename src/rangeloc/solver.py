@@ -259,12 +259,20 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
     face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
     def run(lo, hi):
-        return kernels.candidate_pairs(
-            ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, lo, hi
-        )
+        # The kernel stops early when its output would overflow: go on from there with twice the room.
+        out, cap = [], 16 * (hi - lo) + 64
+        while lo < hi:
+            i, j, lo = kernels.candidate_pairs(
+                ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, lo, hi, cap
+            )
+            out.append((i, j))
+            cap *= 2
+        return out
 
-    parts = _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS)
-    return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])
+    parts = [ij for _, chunk in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS) for ij in chunk]
+    if not parts:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def _stage1(ws, i, j, g, phi, k1, k2) -> tuple[dict, dict]:
@@ -343,12 +351,22 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     margin = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
     def run(lo, hi):
-        return kernels.trim_blocked(
-            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
-            ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL,
-        )
+        # The kernel stops early when its output would overflow: go on from
+        # there with twice the room (kept parts are usually fewer than pieces).
+        out, cap = [], 2 * (hi - lo) + 64
+        while lo < hi:
+            r = kernels.trim_blocked(
+                bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
+                ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL, cap,
+            )
+            out.append((lo, r))
+            lo += r[6]
+            cap *= 2
+        return out
 
-    parts = _in_chunks(m, run)
+    parts = [(start, r) for _, chunk in _in_chunks(m, run) for start, r in chunk]
+    if not parts:
+        return IntervalSet.empty()
     row = np.concatenate([p[0] + start for start, p in parts])
     lo = np.concatenate([p[1] for _, p in parts])
     hi = np.concatenate([p[2] for _, p in parts])

@@ -49,6 +49,10 @@ TWO_PI = 2.0 * math.pi
 PI = math.pi
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+#: Helpers with array arguments called once per item of a hot loop, from one
+#: place: inlined, so that numba does not reference-count their arguments
+#: (atomic operations) on every call.
+_JIT_INLINE = dict(_JIT, inline="always")
 
 # Positions in the tolerance vector.
 _MIN_PIECE, _RAY_PARAM, _TANGENT, _COLLINEAR, _ROUNDING, _COVER, _PARALLEL = 0, 1, 2, 3, 4, 5, 6
@@ -67,6 +71,13 @@ QUAD_WIDTH = 4
 #: Capacity of the per-row event buffer (degree-2 roots: at most 4 sign
 #: changes each, plus candidates near tangencies; degree-1: 2 each).
 EVENT_CAP = 64
+#: Scratch of the root searches, one (SCRATCH_ROWS, SCRATCH_WIDTH) float
+#: array: break points / roots, root candidates, the halving stack's interval
+#: ends and depths.  One array instead of five: numba reference-counts every
+#: array argument of a call it does not inline, with atomic operations.
+SCR_OUT, SCR_CAND, SCR_A, SCR_B, SCR_DEPTH = 0, 1, 2, 3, 4
+SCRATCH_ROWS = 5
+SCRATCH_WIDTH = max(EVENT_CAP + 2, 2 * MAX_DEPTH + 4)
 #: Blocked runs one call of :func:`_blocked_runs` adds, at most (runs
 #: alternate with free stretches between at most EVENT_CAP + 2 break points).
 RUNS_PER_CALL = EVENT_CAP // 2 + 2
@@ -173,11 +184,11 @@ QUARTIC_SPAN = 0.5
 
 
 @njit(**_JIT)
-def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_mid, min_piece, rounding, out, n, cand, stack_a, stack_b, stack_d):
+def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_mid, min_piece, rounding, scr, n, cap):
     """Sign-changing roots of ``f = k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t`` in [lo, hi].
 
-    ``trig_mid``: (cos, sin) of the midpoint ``0.5 * (lo + hi)``.  Appends them to ``out`` from position ``n``
-    (up to its capacity) and returns the new count.
+    ``trig_mid``: (cos, sin) of the midpoint ``0.5 * (lo + hi)``.  Appends them to row ``SCR_OUT`` of the
+    scratch array ``scr`` from position ``n`` (up to ``cap``) and returns the new count.
 
     Trig-free root isolation with proofs instead of samples.  About the
     midpoint m of a stretch of half-width h <= ``QUARTIC_SPAN`` / 2, the
@@ -199,9 +210,9 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_mid, min_piece, rounding,
 
     Every sign-changing root is returned; candidates (which cluster around a
     tangency) fill the remaining places up to ``QUAD_WIDTH`` in all, smallest
-    first.  ``cand`` is scratch space for them.
+    first.
     """
-    cap = len(out)
+    cand_cap = scr.shape[1]
     n_cand = n - n  # (a run-time zero: numba would specialise callees on a literal 0)
     n_first = n
     if not (math.isfinite(k0) and math.isfinite(k1) and math.isfinite(k2) and math.isfinite(k3) and math.isfinite(k4)):
@@ -238,19 +249,19 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_mid, min_piece, rounding,
         dnoise = 4.0 * rounding * (abs(p1) + 2.0 * abs(p2) * T + 3.0 * abs(p3) * T * T + 4.0 * abs(p4) * T * T * T)
         # Newton's step tolerance in u: t = mc + 2 atan(u) moves at most twice as far.
         eps = 0.5 * rounding * (1.0 + abs(mc))
-        stack_a[0] = -T
-        stack_b[0] = T
-        stack_d[0] = 0
+        scr[SCR_A, 0] = -T
+        scr[SCR_B, 0] = T
+        scr[SCR_DEPTH, 0] = 0.0
         top = 1
         while top > 0:
             top -= 1
-            a = stack_a[top]
-            b = stack_b[top]
-            d = stack_d[top]
+            a = scr[SCR_A, top]
+            b = scr[SCR_B, top]
+            d = int(scr[SCR_DEPTH, top])
             m = 0.5 * (a + b)
             if d >= MAX_DEPTH:  # depth exhausted: the midpoint is a candidate
-                if n_cand < len(cand):
-                    cand[n_cand] = mc + 2.0 * math.atan(m)
+                if n_cand < cand_cap:
+                    scr[SCR_CAND, n_cand] = mc + 2.0 * math.atan(m)
                     n_cand += 1
                 continue
             h = 0.5 * (b - a)
@@ -266,36 +277,36 @@ def isolate_quadratic(k0, k1, k2, k3, k4, lo, hi, trig_mid, min_piece, rounding,
                 fb = (((p4 * b + p3) * b + p2) * b + p1) * b + p0
                 if abs(fa) <= noise or abs(fb) <= noise:
                     # A root within rounding of an end point is that end point: a candidate.
-                    if n_cand < len(cand):
+                    if n_cand < cand_cap:
                         if abs(fa) <= noise:
-                            cand[n_cand] = a0 if a == -T else mc + 2.0 * math.atan(a)
+                            scr[SCR_CAND, n_cand] = a0 if a == -T else mc + 2.0 * math.atan(a)
                         else:
-                            cand[n_cand] = b0 if b == T else mc + 2.0 * math.atan(b)
+                            scr[SCR_CAND, n_cand] = b0 if b == T else mc + 2.0 * math.atan(b)
                         n_cand += 1
                 elif (fa < 0) != (fb < 0):
                     if n < cap:
                         u = _quartic_newton(p0, p1, p2, p3, p4, a, b, fa, noise, eps)
-                        out[n] = min(max(mc + 2.0 * math.atan(u), a0), b0)
+                        scr[SCR_OUT, n] = min(max(mc + 2.0 * math.atan(u), a0), b0)
                         n += 1
                 continue
             if 2.0 * h < min_piece:
-                if n_cand < len(cand):
-                    cand[n_cand] = mc + 2.0 * math.atan(m)
+                if n_cand < cand_cap:
+                    scr[SCR_CAND, n_cand] = mc + 2.0 * math.atan(m)
                     n_cand += 1
                 continue
-            stack_a[top] = a
-            stack_b[top] = m
-            stack_d[top] = d + 1
-            stack_a[top + 1] = m
-            stack_b[top + 1] = b
-            stack_d[top + 1] = d + 1
+            scr[SCR_A, top] = a
+            scr[SCR_B, top] = m
+            scr[SCR_DEPTH, top] = d + 1
+            scr[SCR_A, top + 1] = m
+            scr[SCR_B, top + 1] = b
+            scr[SCR_DEPTH, top + 1] = d + 1
             top += 2
     if n_cand:
-        _sort_small(cand, n_cand)
+        _sort_row(scr, SCR_CAND, n_cand)
         for s in range(n_cand):
             if n - n_first >= QUAD_WIDTH or n >= cap:
                 break
-            out[n] = cand[s]
+            scr[SCR_OUT, n] = scr[SCR_CAND, s]
             n += 1
     return n
 
@@ -305,21 +316,29 @@ def isolate_quadratic_rows(coef, lo, hi, tl):
     """:func:`isolate_quadratic` over rows of coefficients (n, 5): roots (n, EVENT_CAP) NaN-padded, sorted."""
     n_rows = len(coef)
     out = np.full((n_rows, EVENT_CAP), np.nan)
-    buf = np.empty(EVENT_CAP)
-    cb = np.empty(EVENT_CAP)
-    sa = np.empty(2 * MAX_DEPTH + 4 + EVENT_CAP)  # tail: candidate scratch
-    sb = np.empty(2 * MAX_DEPTH + 4)
-    sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
+    scr = np.empty((SCRATCH_ROWS, SCRATCH_WIDTH))
     for r in range(n_rows):
         k = coef[r]
         m = 0.5 * (lo[r] + hi[r])
         cnt = isolate_quadratic(
-            k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], (math.cos(m), math.sin(m)), tl[_MIN_PIECE], tl[_ROUNDING], buf, np.int64(0), cb, sa, sb, sd,
+            k[0], k[1], k[2], k[3], k[4], lo[r], hi[r], (math.cos(m), math.sin(m)), tl[_MIN_PIECE], tl[_ROUNDING], scr, np.int64(0), EVENT_CAP,
         )
-        _sort_small(buf, cnt)
+        _sort_row(scr, SCR_OUT, cnt)
         for s in range(cnt):
-            out[r, s] = buf[s]
+            out[r, s] = scr[SCR_OUT, s]
     return out
+
+
+@njit(**_JIT)
+def _sort_row(x, row, n):
+    """Insertion sort of x[row, :n] in place."""
+    for s in range(1, n):
+        v = x[row, s]
+        t = s - 1
+        while t >= 0 and x[row, t] > v:
+            x[row, t + 1] = x[row, t]
+            t -= 1
+        x[row, t + 1] = v
 
 
 @njit(**_JIT)
@@ -406,17 +425,6 @@ def _grow(x, n):
 
 
 @njit(**_JIT)
-def _grow2(x, n):
-    y = np.empty((max(2 * len(x), n + 16), x.shape[1]), dtype=x.dtype)
-    for s in range(len(x)):
-        for t in range(x.shape[1]):
-            y[s, t] = x[s, t]
-    return y
-
-
-# ----------------------------------------------------------------------
-# uniform grid over the edges
-@njit(**_JIT)
 def _cell(x, x0, inv, n):
     f = (x - x0) * inv
     if not (f > 0.0):  # also NaN
@@ -478,7 +486,7 @@ def build_grid(a, b, x0, y0, inv, nx, ny):
     return start, items, cbox
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _query_polygon(px, py, gx0, gy0, inv, nx, ny, start, items, seen, stamp, out):
     """Edges listed in the grid cells that the convex quadrilateral (px, py) meets (each once).
 
@@ -599,7 +607,7 @@ def _box_culled(x0, x1, y0, y1, f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near)
 
 
 @njit(**_JIT)
-def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, start, items, cbox, bbox, nbx, blk, lo_row, hi_row):
+def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, start, items, cbox, bbox, nbx, blk, lo_row, hi_row, cap):
     """Ordered edge pairs (i, j), i in [lo_row, hi_row), that can carry a locus.
 
     Hit 1 is a point p of edge i, hit 2 a point q of edge j, with |q - p| = D
@@ -614,12 +622,14 @@ def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, s
     (inclusive); blocks of ``blk`` x ``blk`` grid cells (``bbox``: the
     bounding box of each block's edges, ``nbx`` blocks per row), then cells,
     whose edges all fail the distance or the first facing condition are
-    skipped whole.  Pairs come sorted by (i, j).
+    skipped whole.  Pairs come sorted by (i, j).  Returns (i, j, next row):
+    the rows done end before ``hi_row`` when more than ``cap`` pairs would be
+    needed (the caller goes on from there; nothing is reallocated in the loop).
     """
     m = len(a)
     seen = np.full(m, -1, dtype=np.int64)
-    oi = np.empty(8 * (hi_row - lo_row) + 16, dtype=np.int64)
-    oj = np.empty(8 * (hi_row - lo_row) + 16, dtype=np.int64)
+    oi = np.empty(cap, dtype=np.int64)
+    oj = np.empty(cap, dtype=np.int64)
     cnt = 0
     thr = D - slack
     thr2 = thr * thr if thr > 0 else -1.0
@@ -675,14 +685,13 @@ def candidate_pairs(a, b, D, slack, m1, m2, face_slack, gx0, gy0, inv, nx, ny, s
                                     continue
                             if segment_dist2(a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y) > near * near:
                                 continue
-                            if cnt >= len(oi):
-                                oi = _grow(oi, cnt)
-                                oj = _grow(oj, cnt)
+                            if cnt >= cap:
+                                return oi[:first], oj[:first], i
                             oi[cnt] = i
                             oj[cnt] = j
                             cnt += 1
         _sort_small_int(oj, first, cnt)
-    return oi[:cnt], oj[:cnt]
+    return oi[:cnt], oj[:cnt], hi_row
 
 
 @njit(**_JIT)
@@ -724,7 +733,7 @@ def _break_angle(p, c, s):
     return t
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def circle_runs(coef, n_coef, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi):
     """Runs of angles where ``a cos + b sin + c >= 0`` for every row (a, b, c) of ``coef[:n_coef]``.
 
@@ -827,7 +836,7 @@ def circle_runs(coef, n_coef, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi):
     return n_run
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _segment_pieces(r, ei, ej, normals, offsets, directions, a, mid, lengths, g1x, g1y, g2x, g2y, phi1, phi2, tangent, seg_min, s_row, s_lo, s_hi, s_geo, cnt):
     """Segment pieces of the parallel pair (ei, ej), appended at ``cnt`` (room for two); returns the new count.
 
@@ -896,7 +905,9 @@ def stage1(i, j, normals, offsets, directions, a, mid, lengths, dir_err, g1, g2,
     """
     n = len(i)
     min_piece = tl[_MIN_PIECE]
-    cap = n + 16
+    # At most 7 runs per pair (alternating runs between 14 break points): no
+    # reallocation in the loop (only the pages used are touched).
+    cap = 7 * n + 16
     o_row = np.empty(cap, dtype=np.int64)
     o_lo = np.empty(cap)
     o_hi = np.empty(cap)
@@ -960,11 +971,6 @@ def stage1(i, j, normals, offsets, directions, a, mid, lengths, dir_err, g1, g2,
             coef[q + 2, 2] = 0.0
         nrun = circle_runs(coef, 6, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi)
         for s in range(nrun):
-            if cnt >= len(o_row):  # (rare: more runs than pairs + 16)
-                o_row = _grow(o_row, cnt)
-                o_lo = _grow(o_lo, cnt)
-                o_hi = _grow(o_hi, cnt)
-                o_geo = _grow2(o_geo, cnt)
             o_row[cnt] = r
             o_lo[cnt] = r_lo[s]
             o_hi[cnt] = r_hi[s]
@@ -1088,7 +1094,7 @@ def arc_events_free(O, H, lo, hi, cm, sm, ax, ay, bx, by, enx, eny, ec, min_piec
 
 
 @njit(**_JIT)
-def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, bp, qc, sa, sb, sd, out_lo, out_hi, n_out):
+def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec, tl, scr, out, n_out):
     """Exact intervals of [lo, hi] where the segment (O, H) is blocked by edge [a, b] (line n.x = c).
 
     The blocking status can change only at the four orientation events: a or
@@ -1097,14 +1103,14 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec
     the exact test at each piece's midpoint decides, and blocked pieces merge
     into runs (pieces shorter than ``MIN_PIECE`` carry no status and never
     split a run).  ``trig_mid``: (cos, sin) of the midpoint (arcs).
-    Appends the runs to (out_lo, out_hi) from n_out (the caller leaves room
-    for ``RUNS_PER_CALL``) and returns the new count.  ``bp``, ``qc``, ``sa``,
-    ``sb``, ``sd``: scratch (break points, root candidates, halving stack).
+    Appends the runs to ``out`` (rows: lo, hi) from column n_out (the caller
+    leaves room for ``RUNS_PER_CALL``) and returns the new count.  ``scr``:
+    the root searches' scratch (its row ``SCR_OUT`` holds the break points).
     """
     min_piece = tl[_MIN_PIECE]
-    cap = len(bp) - 1
+    cap = EVENT_CAP + 1  # one place left for hi
     nb = n_out - n_out + 1  # (run-time value: no literal specialisation of callees)
-    bp[0] = lo
+    scr[SCR_OUT, 0] = lo
     if periodic:
         # O and H on the edge's line: n . F(theta) - c, degree 1.
         h_span = 0.5 * (hi - lo)
@@ -1117,7 +1123,7 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec
             for x in (x1, x2):
                 x = lo + _pmod(x - lo, TWO_PI)
                 if x > lo and x < hi and nb < cap:
-                    bp[nb] = x
+                    scr[SCR_OUT, nb] = x
                     nb += 1
         # a or b on the beam's line: cross(H - O, q - O), degree 2.
         for qx, qy in ((ax, ay), (bx, by)):
@@ -1126,13 +1132,13 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec
                 continue
             n0 = nb
             nb = isolate_quadratic(
-                k0, kc1, ks1, kc2, ks2, lo, hi, trig_mid, min_piece, tl[_ROUNDING], bp, nb, qc, sa, sb, sd
+                k0, kc1, ks1, kc2, ks2, lo, hi, trig_mid, min_piece, tl[_ROUNDING], scr, nb, cap
             )
             # Keep only roots strictly inside (lo, hi), like every other event.
             w = n0
             for s in range(n0, min(nb, cap)):
-                if bp[s] > lo and bp[s] < hi:
-                    bp[w] = bp[s]
+                if scr[SCR_OUT, s] > lo and scr[SCR_OUT, s] < hi:
+                    scr[SCR_OUT, w] = scr[SCR_OUT, s]
                     w += 1
             nb = w
     else:
@@ -1148,15 +1154,15 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec
         )
         for x in ev:
             if math.isfinite(x) and x > lo and x < hi and nb < cap:
-                bp[nb] = x
+                scr[SCR_OUT, nb] = x
                 nb += 1
-    bp[nb] = hi
+    scr[SCR_OUT, nb] = hi
     nb += 1
-    _sort_small(bp, nb)
+    _sort_row(scr, SCR_OUT, nb)
     in_run = False
     run_lo = run_hi = 0.0
     for s in range(nb - 1):
-        l, h = bp[s], bp[s + 1]
+        l, h = scr[SCR_OUT, s], scr[SCR_OUT, s + 1]
         if not (h - l > min_piece):
             continue
         mid = 0.5 * (l + h)
@@ -1175,12 +1181,12 @@ def _blocked_runs(periodic, O, H, lo, hi, trig_mid, ax, ay, bx, by, enx, eny, ec
             run_hi = h
         elif in_run:
             in_run = False
-            out_lo[n_out] = run_lo
-            out_hi[n_out] = run_hi
+            out[0, n_out] = run_lo
+            out[1, n_out] = run_hi
             n_out += 1
     if in_run:
-        out_lo[n_out] = run_lo
-        out_hi[n_out] = run_hi
+        out[0, n_out] = run_lo
+        out[1, n_out] = run_hi
         n_out += 1
     return n_out
 
@@ -1193,31 +1199,19 @@ def blocked_runs_rows(periodic, geo, lo, hi, sk, gk, ea, eb, en, ec, tl):
     body-frame origin and hit point.  Returns (row, lo, hi) of the runs.
     """
     n = len(lo)
-    bp = np.empty(EVENT_CAP + 2)
-    qc = np.empty(EVENT_CAP)
-    sa = np.empty(2 * MAX_DEPTH + 4)
-    sb = np.empty(2 * MAX_DEPTH + 4)
-    sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
-    o_lo = np.empty(n + 16)
-    o_hi = np.empty(n + 16)
-    o_row = np.empty(n + 16, dtype=np.int64)
+    scr = np.empty((SCRATCH_ROWS, SCRATCH_WIDTH))
+    o = np.empty((2, n * RUNS_PER_CALL + 16))
+    o_row = np.empty(n * RUNS_PER_CALL + 16, dtype=np.int64)
     cnt = 0
     for r in range(n):
-        if cnt + RUNS_PER_CALL > len(o_lo):
-            o_lo = _grow(o_lo, cnt + RUNS_PER_CALL)
-            o_hi = _grow(o_hi, cnt + RUNS_PER_CALL)
         O, H = _beam_forms(periodic, geo, r, sk[0], sk[1], gk[0], gk[1])
         before = cnt
         m = 0.5 * (lo[r] + hi[r])
         tmid = (math.cos(m), math.sin(m)) if periodic else (0.0, 0.0)
-        cnt = _blocked_runs(
-            periodic, O, H, lo[r], hi[r], tmid, ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, bp, qc, sa, sb, sd, o_lo, o_hi, cnt
-        )
-        if cnt > len(o_row):
-            o_row = _grow(o_row, cnt)
+        cnt = _blocked_runs(periodic, O, H, lo[r], hi[r], tmid, ea[r, 0], ea[r, 1], eb[r, 0], eb[r, 1], en[r, 0], en[r, 1], ec[r], tl, scr, o, cnt)
         for s in range(before, cnt):
             o_row[s] = r
-    return o_row[:cnt], o_lo[:cnt], o_hi[:cnt]
+    return o_row[:cnt], o[0, :cnt].copy(), o[1, :cnt].copy()
 
 
 @njit(**_JIT)
@@ -1258,18 +1252,19 @@ def _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, o
     return 1
 
 
-@njit(**_JIT)
-def _scan_mid_ray(omx, omy, hmx, hmy, pad, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, ray_param, collinear):
+@njit(**_JIT_INLINE)
+def _scan_mid_ray(omx, omy, hmx, hmy, pad, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bgeo, bi, margin, ray_param, collinear):
     """The edges blocking the ray (O, H) at mid-piece, from the grid cells along it.
 
     Cells meeting the ray grown by ``pad`` (in x and y) are visited from the
     origin's end on, so that the usual blocker, near the origin, ends the scan
-    early.  ``bg``: the piece's box and path boxes for :func:`_classify`.
+    early.  ``bgeo[bi]``: the piece's box and path boxes for :func:`_classify`.
     Returns -2 if an edge that cannot change status blocks (the piece is
     dead), else the first status-changing edge that blocks, or -1.
     """
-    ex, ey, U0, U1, V0, V1 = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5]
-    ox0, ox1, oy0, oy1, hx0, hx1, hy0, hy1 = bg[6], bg[7], bg[8], bg[9], bg[10], bg[11], bg[12], bg[13]
+    ex, ey, U0, U1, V0, V1 = bgeo[bi, 0], bgeo[bi, 1], bgeo[bi, 2], bgeo[bi, 3], bgeo[bi, 4], bgeo[bi, 5]
+    ox0, ox1, oy0, oy1 = bgeo[bi, 6], bgeo[bi, 7], bgeo[bi, 8], bgeo[bi, 9]
+    hx0, hx1, hy0, hy1 = bgeo[bi, 10], bgeo[bi, 11], bgeo[bi, 12], bgeo[bi, 13]
     nx_, ny_ = -ey, ex
     cell = 1.0 / inv
     ylo, yhi = min(omy, hmy), max(omy, hmy)
@@ -1334,7 +1329,7 @@ def _behind_hit_line(wnx, wny, wc, clearance, ax, ay, bx, by, rounding):
 
 
 @njit(**_JIT)
-def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl):
+def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, angles, beams, ea, eb, en, ec, gx0, gy0, inv, nx, ny, start, items, margin, tl, out_cap):
     """The parts of each piece where no edge blocks any of ``beams``.
 
     Arc pieces are cut into sub-pieces no longer than ``max_span`` radians.
@@ -1364,8 +1359,12 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
     :func:`_behind_hit_line`).
 
     Returns (row, lo, hi) of the kept intervals, sorted by row then lo (parts
-    of one piece that touch, within 10 ``MIN_PIECE``, are joined), and the
-    counts of candidate rows, event rows and sub-pieces.
+    of one piece that touch, within 10 ``MIN_PIECE``, are joined), the counts
+    of candidate rows, event rows and sub-pieces, and the number of pieces
+    done: fewer than all when the kept intervals would exceed ``out_cap``
+    (the caller goes on from there with more room).  No array is ever
+    reallocated inside the loop: numba reference-counts, with atomic
+    operations, every loop-carried array that may be replaced.
     """
     m = len(lo)
     n_edges = len(ea)
@@ -1381,20 +1380,16 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
     bgeo = np.empty((len(beams), 14))
     # Per beam: the hit wall's line (n, c) and the clearance of the ray from it.
     wall = np.empty((len(beams), 4))
-    bl_lo = np.empty(64 * RUNS_PER_CALL)
-    bl_hi = np.empty(64 * RUNS_PER_CALL)
-    cv_lo = np.empty(RUNS_PER_CALL)
-    cv_hi = np.empty(RUNS_PER_CALL)
-    bp = np.empty(EVENT_CAP + 2)
-    qc = np.empty(EVENT_CAP)
-    sa = np.empty(2 * MAX_DEPTH + 4)
-    sb = np.empty(2 * MAX_DEPTH + 4)
-    sd = np.empty(2 * MAX_DEPTH + 4, dtype=np.int64)
+    # Blocked runs of one sub-piece: at most RUNS_PER_CALL per status-changing
+    # (edge, beam) row.  (Only the pages used are ever touched.)
+    bl = np.empty((2, n_edges * len(beams) * RUNS_PER_CALL + 1))
+    cv = np.empty((2, RUNS_PER_CALL))
+    scr = np.empty((SCRATCH_ROWS, SCRATCH_WIDTH))
     px = np.empty(4)
     py = np.empty(4)
-    o_row = np.empty(m + 16, dtype=np.int64)
-    o_lo = np.empty(m + 16)
-    o_hi = np.empty(m + 16)
+    o_row = np.empty(out_cap, dtype=np.int64)
+    o_lo = np.empty(out_cap)
+    o_hi = np.empty(out_cap)
     n_out = 0
     n_cand = 0
     n_event = 0
@@ -1403,6 +1398,9 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
     no_runs = len(beams) - len(beams)
     n_sub_all = 0
     for p in range(m):
+        # Where piece p starts, to undo it if its kept parts do not fit.
+        n_out0, n_cand0, n_event0, n_sub0 = n_out, n_cand, n_event, n_sub_all
+        full = False
         # Sub-pieces no longer than max_span (arcs): short pieces sweep thin
         # regions, so few edges are near them and most root searches end at
         # once.  The same expression gives a sub-piece's end and its
@@ -1448,10 +1446,9 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                 oy0, oy1 = _dot_extent(periodic, O, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
                 hx0, hx1 = _dot_extent(periodic, H, 1.0, 0.0, plo, phi_, cm, sm, ch, sh)
                 hy0, hy1 = _dot_extent(periodic, H, 0.0, 1.0, plo, phi_, cm, sm, ch, sh)
-                bg = bgeo[bi]
-                bg[0], bg[1], bg[2], bg[3], bg[4], bg[5] = ex, ey, U0, U1, V0, V1
-                bg[6], bg[7], bg[8], bg[9] = ox0, ox1, oy0, oy1
-                bg[10], bg[11], bg[12], bg[13] = hx0, hx1, hy0, hy1
+                bgeo[bi, 0], bgeo[bi, 1], bgeo[bi, 2], bgeo[bi, 3], bgeo[bi, 4], bgeo[bi, 5] = ex, ey, U0, U1, V0, V1
+                bgeo[bi, 6], bgeo[bi, 7], bgeo[bi, 8], bgeo[bi, 9] = ox0, ox1, oy0, oy1
+                bgeo[bi, 10], bgeo[bi, 11], bgeo[bi, 12], bgeo[bi, 13] = hx0, hx1, hy0, hy1
                 wall[bi, 3] = -1.0
                 own = hit_edges[p, k]
                 if own >= 0:
@@ -1476,7 +1473,7 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                 hmx, hmy = _at(periodic, H, mid, cm, sm)
                 stamp += 1
                 first_cover = _scan_mid_ray(
-                    omx, omy, hmx, hmy, 2.0 * margin, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bg, margin, tl[_RAY_PARAM], tl[_COLLINEAR]
+                    omx, omy, hmx, hmy, 2.0 * margin, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bgeo, bi, margin, tl[_RAY_PARAM], tl[_COLLINEAR]
                 )
                 if first_cover == -2:  # blocked at mid-piece by an edge that cannot change status: dead
                     alive = False
@@ -1492,11 +1489,11 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                         alive = False  # no event: blocked throughout, as at mid-piece
                         break
                     nr = _blocked_runs(
-                        periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, cv_lo, cv_hi, no_runs
+                        periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, scr, cv, no_runs
                     )
                     span = phi_ - plo
                     for s in range(nr):
-                        if cv_lo[s] <= plo + tl[_COVER] * span and cv_hi[s] >= phi_ - tl[_COVER] * span:
+                        if cv[0, s] <= plo + tl[_COVER] * span and cv[1, s] >= phi_ - tl[_COVER] * span:
                             alive = False
                     if not alive:
                         break
@@ -1504,10 +1501,9 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                 continue
             # Phase B, per beam: every status-changing edge meeting the oriented box.
             for bi in range(len(beams)):
-                bg = bgeo[bi]
-                ex, ey, U0, U1, V0, V1 = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5]
-                ox0, ox1, oy0, oy1 = bg[6], bg[7], bg[8], bg[9]
-                hx0, hx1, hy0, hy1 = bg[10], bg[11], bg[12], bg[13]
+                ex, ey, U0, U1, V0, V1 = bgeo[bi, 0], bgeo[bi, 1], bgeo[bi, 2], bgeo[bi, 3], bgeo[bi, 4], bgeo[bi, 5]
+                ox0, ox1, oy0, oy1 = bgeo[bi, 6], bgeo[bi, 7], bgeo[bi, 8], bgeo[bi, 9]
+                hx0, hx1, hy0, hy1 = bgeo[bi, 10], bgeo[bi, 11], bgeo[bi, 12], bgeo[bi, 13]
                 nx_, ny_ = -ey, ex
                 # The box (grown once more, for the grid look-up only), corners in order.
                 pad = margin
@@ -1531,9 +1527,6 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                         n_dyn += 1
             # Exact blocked intervals of every status-changing edge.
             n_bl = no_runs
-            if n_dyn * RUNS_PER_CALL > len(bl_lo):
-                bl_lo = np.empty(2 * n_dyn * RUNS_PER_CALL)
-                bl_hi = np.empty(2 * n_dyn * RUNS_PER_CALL)
             for d in range(n_dyn):
                 bi = dyn_b[d]
                 e = dyn_e[d]
@@ -1547,39 +1540,38 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                     ox, oy = _at(periodic, O, mid, cm, sm)
                     hx, hy = _at(periodic, H, mid, cm, sm)
                     if segment_blocks(ox, oy, hx, hy, ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], tl[_RAY_PARAM], tl[_COLLINEAR]):
-                        bl_lo[n_bl] = plo
-                        bl_hi[n_bl] = phi_
+                        bl[0, n_bl] = plo
+                        bl[1, n_bl] = phi_
                         n_bl += 1
                     continue
                 n_bl = _blocked_runs(
-                    periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, bp, qc, sa, sb, sd, bl_lo, bl_hi, n_bl
+                    periodic, O, H, plo, phi_, (cm, sm), ea[e, 0], ea[e, 1], eb[e, 0], eb[e, 1], en[e, 0], en[e, 1], ec[e], tl, scr, bl, n_bl
                 )
             # The piece minus the union of the blocked intervals.
             w = 0
             for s in range(n_bl):
-                l, h = max(bl_lo[s], plo), min(bl_hi[s], phi_)
+                l, h = max(bl[0, s], plo), min(bl[1, s], phi_)
                 if h > l:
-                    bl_lo[w] = l
-                    bl_hi[w] = h
+                    bl[0, w] = l
+                    bl[1, w] = h
                     w += 1
             n_bl = w
-            _sort_pairs(bl_lo, bl_hi, n_bl)
+            _sort_pairs(bl, n_bl)
             cur = plo
             s = 0
             while True:
                 if s < n_bl:
-                    end = bl_lo[s]
+                    end = bl[0, s]
                 else:
                     end = phi_
                 if end - cur > min_piece:
                     if n_out > 0 and o_row[n_out - 1] == p and cur - o_hi[n_out - 1] <= 10 * min_piece:
                         # Touches the part kept before it (the previous sub-piece's end): one interval.
                         o_hi[n_out - 1] = max(o_hi[n_out - 1], end)
+                    elif n_out >= out_cap:
+                        full = True
+                        break
                     else:
-                        if n_out >= len(o_row):
-                            o_row = _grow(o_row, n_out)
-                            o_lo = _grow(o_lo, n_out)
-                            o_hi = _grow(o_hi, n_out)
                         o_row[n_out] = p
                         o_lo[n_out] = cur
                         o_hi[n_out] = end
@@ -1587,33 +1579,38 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                 if s >= n_bl:
                     break
                 # One union run: intervals whose lo does not exceed the running max of hi.
-                run_hi = bl_hi[s]
+                run_hi = bl[1, s]
                 s += 1
-                while s < n_bl and not (bl_lo[s] > run_hi):
-                    run_hi = max(run_hi, bl_hi[s])
+                while s < n_bl and not (bl[0, s] > run_hi):
+                    run_hi = max(run_hi, bl[1, s])
                     s += 1
                 cur = max(run_hi, end)
-    return o_row[:n_out], o_lo[:n_out], o_hi[:n_out], n_cand, n_event, n_sub_all
+            if full:
+                break
+        if full:
+            n_out, n_cand, n_event, n_sub_all = n_out0, n_cand0, n_event0, n_sub0
+            return o_row[:n_out], o_lo[:n_out], o_hi[:n_out], n_cand, n_event, n_sub_all, p
+    return o_row[:n_out], o_lo[:n_out], o_hi[:n_out], n_cand, n_event, n_sub_all, m
 
 
 @njit(**_JIT)
-def _sort_pairs(lo, hi, n):
-    """Sort (lo, hi) pairs by lo in place (Shell sort: rows hold few intervals,
-    and numba compiles its generic sorts slowly)."""
+def _sort_pairs(x, n):
+    """Sort the first n columns of x (rows: lo, hi) by lo in place (Shell sort:
+    pieces hold few intervals, and numba compiles its generic sorts slowly)."""
     gap = 1
     while gap < n // 3:
         gap = 3 * gap + 1
     while gap >= 1:
         for s in range(gap, n):
-            v = lo[s]
-            vh = hi[s]
+            v = x[0, s]
+            vh = x[1, s]
             t = s
-            while t >= gap and lo[t - gap] > v:
-                lo[t] = lo[t - gap]
-                hi[t] = hi[t - gap]
+            while t >= gap and x[0, t - gap] > v:
+                x[0, t] = x[0, t - gap]
+                x[1, t] = x[1, t - gap]
                 t -= gap
-            lo[t] = v
-            hi[t] = vh
+            x[0, t] = v
+            x[1, t] = vh
         gap //= 3
 
 
