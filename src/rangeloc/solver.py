@@ -35,7 +35,6 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Sequence
 
 import numpy as np
-import shapely
 
 from . import tolerance as tol
 from .errors import InputError
@@ -437,11 +436,16 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
                 hi_c = min(lo + ISOLATE_CHUNK, len(cont))
                 # A margin keeps boxes of straight hit paths (zero width) from degenerating.
                 margin = 1e-9 * max(ws.scale, 1.0)
-                pc, e = kernels.hit_path_edges(
-                    bool(cont.periodic), geo[lo:hi_c], lo_all[lo:hi_c], hi_all[lo:hi_c], float(g_body[k, 0]), float(g_body[k, 1]),
-                    margin, ws.a, ws.b, *grid.args,
-                )
-                pc = pc + lo
+
+                def run(a, b, lo=lo):
+                    return kernels.hit_path_edges(
+                        bool(cont.periodic), geo[lo + a : lo + b], lo_all[lo + a : lo + b], hi_all[lo + a : lo + b],
+                        float(g_body[k, 0]), float(g_body[k, 1]), margin, ws.a, ws.b, *grid.args,
+                    )
+
+                parts = _in_chunks(hi_c - lo, run)
+                pc = np.concatenate([q[0] + a + lo for a, q in parts])
+                e = np.concatenate([q[1] for _, q in parts])
                 # Walls known only to their rounding: beam k's wall against the base walls' directions.
                 slack = ws.direction_error[e] + ws.direction_error[cont.edges[pc, base[0]]] + ws.direction_error[cont.edges[pc, base[1]]]
                 roots, ident = cont.line_crossings(pc, k, ws.normals[e], ws.offsets[e], slack)
@@ -520,51 +524,36 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     d = np.asarray(query.readings)
     edges_all = np.full((n_all, K), -1, dtype=np.int64)
     alive = np.arange(n_all)
+    grid = kernels.edge_grid(ws)
+    pad = tol.BOX_MARGIN * max(ws.scale, 1.0)
     for k in order if order is not None else range(K):
         if len(alive) == 0:
             break
         poses = poses_all[alive]
-        n = len(poses)
         c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        ok = np.ones(n, dtype=bool)
-        o = poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]])
-        dirs = np.column_stack([np.cos(poses[:, 2] + ang[k]), np.sin(poses[:, 2] + ang[k])])
-        ok &= ws.contains(o)
-        # Only edges near the expected ray can be hit first: query boxes of the ray to a bit past d_k.
-        far = o + dirs * (d[k] * (1 + 1e-6) + 1e-9 * ws.scale)
-        lo, hi = np.minimum(o, far), np.maximum(o, far)
-        pi, ei = ws.edge_tree.query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
-        dist = np.full(n, np.inf)
-        first = np.full(n, -1, dtype=np.int64)
-        if len(pi):
-            t = _ray_edge_param(o[pi], dirs[pi], ws.a[ei], ws.b[ei])
-            srt = np.lexsort((t, pi))
-            pi_s, t_s, e_s = pi[srt], t[srt], ei[srt]
-            head = np.concatenate([[True], pi_s[1:] != pi_s[:-1]])
-            dist[pi_s[head]] = t_s[head]
-            first[pi_s[head]] = e_s[head]
+        o = np.ascontiguousarray(poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]]))
+        dirs = np.ascontiguousarray(np.column_stack([np.cos(poses[:, 2] + ang[k]), np.sin(poses[:, 2] + ang[k])]))
+        # Only walls along the expected ray, to a bit past d_k, can be hit first.
+        reach = np.full(len(o), d[k] * (1 + 1e-6) + 1e-9 * ws.scale)
+
+        def run(lo, hi):
+            return kernels.ray_first_hits(o[lo:hi], dirs[lo:hi], reach[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, *grid.args)
+
+        parts = _in_chunks(len(o), run)
+        dist = np.concatenate([p[0] for _, p in parts])
+        first = np.concatenate([p[1] for _, p in parts])
         # Rounding of far-away coordinates moves the hit by ulps / sin(incidence) along the ray.
         safe = np.maximum(first, 0)
         sin_inc = np.abs(trig.cross2(dirs, ws.directions[safe]))
         floor = tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o).max(axis=1) / np.maximum(sin_inc, 1e-6)
-        ok &= np.abs(dist - d[k]) <= tol.READING_REL * d[k] + floor
+        ok = np.abs(dist - d[k]) <= tol.READING_REL * d[k] + floor
+        # The origin must be in free space (checked on the few that read right).
+        ok[ok] &= ws.contains(o[ok])
         edges_all[alive, k] = first
         alive = alive[ok]
     ok_all = np.zeros(n_all, dtype=bool)
     ok_all[alive] = True
     return ok_all, edges_all
-
-
-def _ray_edge_param(o, d, a, b) -> np.ndarray:
-    """Distance along rays (o, d) to segments [a, b] row by row; inf where missed."""
-    e = b - a
-    den = trig.cross2(d, e)
-    w = a - o
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = trig.cross2(w, e) / den
-        u = trig.cross2(w, d) / den
-    hit = (den != 0) & (t > 0) & (u >= -tol.RAY_PARAM) & (u <= 1 + tol.RAY_PARAM)
-    return np.where(hit, t, np.inf)
 
 
 def _dedupe_poses(P: np.ndarray, E: np.ndarray, scale: float):

@@ -1615,6 +1615,68 @@ def _sort_pairs(x, n):
 
 
 # ----------------------------------------------------------------------
+# three or more readings: ray casting of candidate poses
+@njit(**_JIT)
+def ray_first_hits(o, d, reach, pad, ray_param, a, b, gx0, gy0, inv, nx, ny, start, items):
+    """Nearest wall along each ray (o[r], unit d[r]) up to ``reach[r]``: (distance, edge), (inf, -1) if none.
+
+    A wall is hit at distance t > 0 where the ray's line crosses its segment
+    (within ``ray_param`` of its length at the ends).  Only the grid cells
+    along the ray to ``reach`` (grown by ``pad``) are looked at: a wall that
+    the ray meets there is listed in the cell of the meeting point.
+    """
+    n = len(o)
+    dist = np.full(n, np.inf)
+    first = np.full(n, -1, dtype=np.int64)
+    seen = np.full(len(a), -1, dtype=np.int64)
+    cell = 1.0 / inv
+    for r in range(n):
+        ox, oy = o[r, 0], o[r, 1]
+        dx, dy = d[r, 0], d[r, 1]
+        fx, fy = ox + dx * reach[r], oy + dy * reach[r]
+        ylo, yhi = min(oy, fy), max(oy, fy)
+        iy0 = _cell(ylo - pad, gy0, inv, ny)
+        iy1 = _cell(yhi + pad, gy0, inv, ny)
+        flat = oy == fy
+        slope = 0.0 if flat else (fx - ox) / (fy - oy)
+        best = np.inf
+        best_e = -1
+        for iy in range(iy0, iy1 + 1):
+            # The part of the ray within this row of cells (grown by pad), its x extent.
+            yb0 = max(ylo, (-np.inf if iy == 0 else gy0 + iy * cell) - pad)
+            yb1 = min(yhi, (np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell) + pad)
+            if yb0 > yb1:
+                continue
+            if flat:
+                xa, xb = ox, fx
+            else:
+                xa = ox + (yb0 - oy) * slope
+                xb = ox + (yb1 - oy) * slope
+            ix0 = _cell(min(xa, xb) - pad, gx0, inv, nx)
+            ix1 = _cell(max(xa, xb) + pad, gx0, inv, nx)
+            for ix in range(ix0, ix1 + 1):
+                c = iy * nx + ix
+                for s in range(start[c], start[c + 1]):
+                    e = items[s]
+                    if seen[e] == r:
+                        continue
+                    seen[e] = r
+                    ex, ey = b[e, 0] - a[e, 0], b[e, 1] - a[e, 1]
+                    den = dx * ey - dy * ex
+                    if den == 0:
+                        continue
+                    wx, wy = a[e, 0] - ox, a[e, 1] - oy
+                    t = (wx * ey - wy * ex) / den
+                    u = (wx * dy - wy * dx) / den
+                    if t > 0 and u >= -ray_param and u <= 1 + ray_param and t < best:
+                        best = t
+                        best_e = e
+        dist[r] = best
+        first[r] = best_e
+    return dist, first
+
+
+# ----------------------------------------------------------------------
 # three or more readings: edges near the hit paths
 @njit(**_JIT)
 def hit_path_edges(periodic, geo, lo, hi, gx, gy, margin, a, b, gx0, gy0, inv, nx, ny, start, items):
