@@ -358,6 +358,36 @@ def test_kernels_resume_when_their_output_is_full(office, monkeypatch):
     assert np.array_equal(got_kept.lo, want_kept.lo) and np.array_equal(got_kept.hi, want_kept.hi)
 
 
+def test_ray_first_hits_matches_casting_against_every_edge(office):
+    from rangeloc.hazmat.raycast import first_hits
+
+    rng = np.random.default_rng(12)
+    n = 4000
+    x0, y0, x1, y1 = office.bounds
+    o = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+    ang = rng.uniform(0, TWO_PI, n)
+    d = np.column_stack([np.cos(ang), np.sin(ang)])
+    # Some rays aimed exactly at vertices.
+    v = office.a[rng.integers(0, office.n_edges, n // 10)]
+    w = v - o[: n // 10]
+    d[: n // 10] = w / np.hypot(*w.T)[:, None]
+    want_d, want_e = first_hits(o, d, office.a, office.b)
+    reach = np.full(n, 2.0 * office.scale)
+    grid = K.edge_grid(office)
+    got_d, got_e = K.ray_first_hits(o, d, reach, 1e-9 * office.scale, tol.RAY_PARAM, office.a, office.b, *grid.args)
+    assert np.array_equal(np.isfinite(got_d), np.isfinite(want_d))
+    fin = np.isfinite(want_d)
+    np.testing.assert_allclose(got_d[fin], want_d[fin], rtol=1e-12, atol=1e-12)
+    # The same wall, or one hit at the same distance (a shared vertex).
+    same = got_e == want_e
+    assert np.all(same[~fin]) and np.all(same[fin] | (np.abs(got_d[fin] - want_d[fin]) < 1e-12))
+    # A short reach finds only the walls within it.
+    short = np.full(n, 0.5)
+    got_d, _ = K.ray_first_hits(o, d, short, 1e-9 * office.scale, tol.RAY_PARAM, office.a, office.b, *grid.args)
+    assert np.array_equal(got_d <= 0.5, want_d <= 0.5)
+    np.testing.assert_allclose(got_d[want_d <= 0.5], want_d[want_d <= 0.5], rtol=1e-12)
+
+
 def test_candidate_pairs_drop_only_pairs_without_a_locus(office):
     for rig, readings, _ in _queries(office, 6, 32):
         query = Query(rig, tuple(readings))
