@@ -1252,6 +1252,24 @@ def _classify(Ax, Ay, Bx, By, ex, ey, nx_, ny_, U0, U1, V0, V1, ox0, ox1, oy0, o
     return 1
 
 
+@njit(**_JIT)
+def _row_cells(ox, oy, fx, fy, pad, iy, gx0, gy0, inv, nx, ny):
+    """Columns (ix0, ix1) of the cells of grid row iy that the segment (o, f), grown by pad, meets; ix0 > ix1 if none."""
+    cell = 1.0 / inv
+    ylo, yhi = min(oy, fy), max(oy, fy)
+    yb0 = max(ylo, (-np.inf if iy == 0 else gy0 + iy * cell) - pad)
+    yb1 = min(yhi, (np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell) + pad)
+    if yb0 > yb1:
+        return 1, 0
+    if oy == fy:
+        xa, xb = ox, fx
+    else:
+        slope = (fx - ox) / (fy - oy)
+        xa = ox + (yb0 - oy) * slope
+        xb = ox + (yb1 - oy) * slope
+    return _cell(min(xa, xb) - pad, gx0, inv, nx), _cell(max(xa, xb) + pad, gx0, inv, nx)
+
+
 @njit(**_JIT_INLINE)
 def _scan_mid_ray(omx, omy, hmx, hmy, pad, gx0, gy0, inv, nx, ny, start, items, seen, stamp, ea, eb, bgeo, bi, margin, ray_param, collinear):
     """The edges blocking the ray (O, H) at mid-piece, from the grid cells along it.
@@ -1266,29 +1284,14 @@ def _scan_mid_ray(omx, omy, hmx, hmy, pad, gx0, gy0, inv, nx, ny, start, items, 
     ox0, ox1, oy0, oy1 = bgeo[bi, 6], bgeo[bi, 7], bgeo[bi, 8], bgeo[bi, 9]
     hx0, hx1, hy0, hy1 = bgeo[bi, 10], bgeo[bi, 11], bgeo[bi, 12], bgeo[bi, 13]
     nx_, ny_ = -ey, ex
-    cell = 1.0 / inv
-    ylo, yhi = min(omy, hmy), max(omy, hmy)
-    iy0 = _cell(ylo - pad, gy0, inv, ny)
-    iy1 = _cell(yhi + pad, gy0, inv, ny)
+    iy0 = _cell(min(omy, hmy) - pad, gy0, inv, ny)
+    iy1 = _cell(max(omy, hmy) + pad, gy0, inv, ny)
     up = hmy >= omy
     right = hmx >= omx
-    flat = omy == hmy
-    slope = 0.0 if flat else (hmx - omx) / (hmy - omy)
     first = -1
     for r in range(iy1 - iy0 + 1):
         iy = iy0 + r if up else iy1 - r
-        # The part of the ray within this row of cells (grown by pad), its x extent.
-        yb0 = max(ylo, (-np.inf if iy == 0 else gy0 + iy * cell) - pad)
-        yb1 = min(yhi, (np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell) + pad)
-        if yb0 > yb1:
-            continue
-        if flat:
-            xa, xb = omx, hmx
-        else:
-            xa = omx + (yb0 - omy) * slope
-            xb = omx + (yb1 - omy) * slope
-        ix0 = _cell(min(xa, xb) - pad, gx0, inv, nx)
-        ix1 = _cell(max(xa, xb) + pad, gx0, inv, nx)
+        ix0, ix1 = _row_cells(omx, omy, hmx, hmy, pad, iy, gx0, gy0, inv, nx, ny)
         for q in range(ix1 - ix0 + 1):
             c = iy * nx + (ix0 + q if right else ix1 - q)
             for s in range(start[c], start[c + 1]):
@@ -1629,31 +1632,14 @@ def ray_first_hits(o, d, reach, pad, ray_param, a, b, gx0, gy0, inv, nx, ny, sta
     dist = np.full(n, np.inf)
     first = np.full(n, -1, dtype=np.int64)
     seen = np.full(len(a), -1, dtype=np.int64)
-    cell = 1.0 / inv
     for r in range(n):
         ox, oy = o[r, 0], o[r, 1]
         dx, dy = d[r, 0], d[r, 1]
         fx, fy = ox + dx * reach[r], oy + dy * reach[r]
-        ylo, yhi = min(oy, fy), max(oy, fy)
-        iy0 = _cell(ylo - pad, gy0, inv, ny)
-        iy1 = _cell(yhi + pad, gy0, inv, ny)
-        flat = oy == fy
-        slope = 0.0 if flat else (fx - ox) / (fy - oy)
         best = np.inf
         best_e = -1
-        for iy in range(iy0, iy1 + 1):
-            # The part of the ray within this row of cells (grown by pad), its x extent.
-            yb0 = max(ylo, (-np.inf if iy == 0 else gy0 + iy * cell) - pad)
-            yb1 = min(yhi, (np.inf if iy == ny - 1 else gy0 + (iy + 1) * cell) + pad)
-            if yb0 > yb1:
-                continue
-            if flat:
-                xa, xb = ox, fx
-            else:
-                xa = ox + (yb0 - oy) * slope
-                xb = ox + (yb1 - oy) * slope
-            ix0 = _cell(min(xa, xb) - pad, gx0, inv, nx)
-            ix1 = _cell(max(xa, xb) + pad, gx0, inv, nx)
+        for iy in range(_cell(min(oy, fy) - pad, gy0, inv, ny), _cell(max(oy, fy) + pad, gy0, inv, ny) + 1):
+            ix0, ix1 = _row_cells(ox, oy, fx, fy, pad, iy, gx0, gy0, inv, nx, ny)
             for ix in range(ix0, ix1 + 1):
                 c = iy * nx + ix
                 for s in range(start[c], start[c + 1]):
