@@ -4,22 +4,24 @@ Algorithm (two readings, beams k1 and k2)
 -----------------------------------------
 1. *Pairs.*  Beam k hits at ``H_k = p + R(theta) g_k`` (g_k: hit point in the
    body frame), so ``|H_2 - H_1| = D = |g_2 - g_1|`` is fixed.  Only edge pairs
-   (i, j) whose distance range contains D can carry a locus; they come from
-   the workspace's STR tree and an exact segment-distance filter.
+   (i, j) whose distance range contains D, and whose walls can face the two
+   rays, can carry a locus; they come from a uniform grid over the edges and
+   an exact segment-distance filter.
 2. *Curves.*  For a non-parallel pair, both "hit point on its wall line"
    conditions are linear in p for fixed theta: p(theta) is an ellipse.  For a
    parallel (or identical) pair they fix theta to at most two roots of
    ``a cos + b sin + c = 0`` and p slides along a line: segments.
 3. *Trim, first part.*  Both hit points within their edges and both rays
    reaching their walls from the free side: six degree-1 inequalities in
-   theta (linear in s for segments).  Their roots split the circle; the
-   midpoint of each piece decides it.
+   theta (linear in s for segments).  Each holds on one arc of the circle of
+   headings; the arcs are intersected.
 4. *Trim, second part.*  Nothing blocks either ray before its hit point.  For
    each piece and each edge near its swept region, the blocking status of that
    edge can only change at the four orientation events (degree 2 and 1 in
-   theta); midpoints decide, and the union of blocked parts is removed.  With
-   unblocked rays that reach their walls from the free side, the beam origins
-   are in free space.
+   theta); midpoints decide, and the union of blocked parts is removed.  Edges
+   behind the line of the wall a ray hits cannot block it.  With unblocked
+   rays that reach their walls from the free side, the beam origins are in
+   free space.
 
 End points are roots throughout; nothing is sampled.  Readings of three or
 more beams: see :func:`locate` and ``_isolate``.
