@@ -532,3 +532,36 @@ def segment_stage1(ws, i, j, g, phi, k1, k2):
     facing = (np.einsum("ij,ij->i", ni, e1) < 0) & (np.einsum("ij,ij->i", nj, e2) < 0)
     ok = facing & (hi - lo > tol.MIN_PIECE * max(ws.scale, 1.0))
     return dict(i=i[ok], j=j[ok], p0=p0[ok], tau=tau[ok], theta=np.mod(th[ok], TWO_PI), lo=lo[ok], hi=hi[ok])
+
+
+def split(fam, max_span: float):
+    """Sub-pieces no longer than ``max_span`` radians (arcs; segments stay whole), and each one's parent piece.
+
+    The blocking kernel cuts pieces the same way (same expressions) as it goes.
+    """
+    if not fam.periodic:
+        return fam, np.arange(len(fam.lo))
+    span = fam.hi - fam.lo
+    count = np.maximum(1, np.ceil(span / max_span - 1e-12)).astype(np.int64)
+    parent = np.repeat(np.arange(len(span)), count)
+    first = np.cumsum(count) - count
+    idx = np.arange(len(parent)) - first[parent]
+    step = span[parent] / count[parent]
+    lo = fam.lo[parent] + idx * step
+    # The same expression for a piece's end and its successor's start, so they touch exactly.
+    hi = np.where(idx == count[parent] - 1, fam.hi[parent], fam.lo[parent] + (idx + 1) * step)
+    return fam.take(parent, lo, hi), parent
+
+
+def merge_adjacent(s: IntervalSet) -> IntervalSet:
+    """Join intervals of the same group that touch (gap <= 10 ``tolerance.MIN_PIECE``)."""
+    if len(s) < 2:
+        return s
+    order = np.lexsort((s.lo, s.group))
+    g, lo, hi = s.group[order], s.lo[order], s.hi[order]
+    join = (g[1:] == g[:-1]) & (lo[1:] - hi[:-1] <= 10 * tol.MIN_PIECE)
+    start = np.concatenate([[True], ~join])
+    run = np.cumsum(start) - 1
+    out_hi = np.full(int(run[-1]) + 1, -np.inf)
+    np.maximum.at(out_hi, run, hi)
+    return IntervalSet(g[start], lo[start], out_hi)

@@ -28,7 +28,7 @@ from bench import make_rig, office_map, random_free_pose  # noqa: E402
 from rangeloc import locate, simulate, solver  # noqa: E402
 from rangeloc import tolerance as tol  # noqa: E402
 from rangeloc.hazmat import kernels as K  # noqa: E402
-from rangeloc.hazmat.intervals import IntervalSet, merge_adjacent  # noqa: E402
+from rangeloc.hazmat.intervals import IntervalSet  # noqa: E402
 from rangeloc.hazmat.trig import cross2  # noqa: E402
 from rangeloc.loci import Query  # noqa: E402
 
@@ -217,7 +217,7 @@ def test_segment_blocks_matches_numpy_including_degenerate_rows():
 # blocked runs of (piece, edge) rows
 def _rows_near(ws, fam, rng, n):
     """Random (sub-piece, edge) rows, the edges among those close to the piece."""
-    sub, _ = fam.split(solver.MAX_SPAN)
+    sub, _ = R.split(fam, solver.MAX_SPAN)
     if len(sub) == 0:
         return sub, np.zeros(0, np.int64), np.zeros(0, np.int64)
     rows = rng.integers(0, len(sub), n)
@@ -414,7 +414,7 @@ def test_candidate_pairs_drop_only_pairs_without_a_locus(office):
 # the whole blocking stage against brute force
 def _brute_force_trim(ws, fam, beams):
     """Every edge against every piece: the exact blocked runs, united and subtracted (no shortcuts)."""
-    sub, parent = fam.split(solver.MAX_SPAN)
+    sub, parent = R.split(fam, solver.MAX_SPAN)
     m = len(sub)
     rows = np.repeat(np.arange(m), ws.n_edges)
     edges = np.tile(np.arange(ws.n_edges), m)
@@ -423,7 +423,7 @@ def _brute_force_trim(ws, fam, beams):
         np.concatenate([p.group for p in parts]), np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts])
     )
     kept = R.subtract_union(np.arange(m), sub.lo, sub.hi, blocked)
-    return merge_adjacent(IntervalSet(parent[kept.group], kept.lo, kept.hi))
+    return R.merge_adjacent(IntervalSet(parent[kept.group], kept.lo, kept.hi))
 
 
 def _measure_by_group(s: IntervalSet, n: int, min_len: float = 1e-9):

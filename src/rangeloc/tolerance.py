@@ -8,9 +8,10 @@ Principles
 * Interval end points (where a locus starts or stops) are computed as roots of
   trigonometric or linear polynomials, never by sampling.  Degree-1 roots are
   in closed form (``TANGENT_RATIO`` decides a rounding-level tangency);
-  degree-2 roots come from a proven isolation (Lipschitz exclusion,
-  monotonicity, safeguarded Newton steps to rounding accuracy,
-  ``ROUNDING``), see :func:`rangeloc.hazmat.kernels.isolate_quadratic`.  A
+  degree-2 roots come from a proven isolation on the half-angle quartic
+  (exact Taylor bounds for exclusion and monotonicity, safeguarded Newton
+  steps to rounding accuracy, ``ROUNDING``), see
+  :func:`rangeloc.hazmat.kernels.isolate_quadratic`.  A
   root finder may return *extra* candidate roots (near-tangencies, intervals
   still undecided at ``MIN_PIECE``): they are harmless, because the status of
   every open sub-interval between consecutive candidates is decided by

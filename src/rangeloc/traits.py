@@ -78,19 +78,6 @@ class ArcFamily:
             trig.form_extent(self.hit_form(rows, k), lo, hi),
         )
 
-    def split(self, max_span: float) -> tuple["ArcFamily", np.ndarray]:
-        """Sub-pieces no longer than ``max_span`` radians, and each one's parent piece."""
-        span = self.hi - self.lo
-        count = np.maximum(1, np.ceil(span / max_span - 1e-12)).astype(np.int64)
-        parent = np.repeat(np.arange(len(span)), count)
-        first = np.cumsum(count) - count
-        idx = np.arange(len(parent)) - first[parent]
-        step = span[parent] / count[parent]
-        lo = self.lo[parent] + idx * step
-        # The same expression for a piece's end and its successor's start, so they touch exactly.
-        hi = np.where(idx == count[parent] - 1, self.hi[parent], self.lo[parent] + (idx + 1) * step)
-        return self.take(parent, lo, hi), parent
-
     def take(self, rows, lo: np.ndarray, hi: np.ndarray) -> "ArcFamily":
         """Pieces on the same curves as ``rows`` with new parameter ranges."""
         fam = ArcFamily(self.center[rows], self.u[rows], self.v[rows], lo, hi, self.s_body, self.g_body, self.angles)
@@ -189,10 +176,6 @@ class SegmentFamily:
         ends = np.stack([self.lo[rows], self.hi[rows]], axis=1)
         O, H = self.points(rows, k, ends)
         return (O.min(axis=1), O.max(axis=1)), (H.min(axis=1), H.max(axis=1))
-
-    def split(self, max_span: float) -> tuple["SegmentFamily", np.ndarray]:
-        # Segment pieces keep their ray direction; their swept region is a parallelogram already.
-        return self, np.arange(len(self.lo))
 
     def take(self, rows, lo: np.ndarray, hi: np.ndarray) -> "SegmentFamily":
         fam = SegmentFamily(self.p0[rows], self.tau[rows], self.theta[rows], lo, hi, self.s_body, self.g_body, self.angles)

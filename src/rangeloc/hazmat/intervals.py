@@ -86,20 +86,3 @@ def runs(bp: np.ndarray, keep: np.ndarray, rows: np.ndarray | None = None) -> In
     end = k & (~next_k | (next_r != r))
     g = np.asarray(rows)[r]
     return IntervalSet(g[start], l[start], h[end])
-
-
-def merge_adjacent(s: IntervalSet) -> IntervalSet:
-    """Join intervals of the same group that touch (gap <= ``tolerance.MIN_PIECE``).
-
-    Input sorted by group then lo (as produced per sub-piece in order).
-    """
-    if len(s) < 2:
-        return s
-    order = np.lexsort((s.lo, s.group))
-    g, lo, hi = s.group[order], s.lo[order], s.hi[order]
-    join = (g[1:] == g[:-1]) & (lo[1:] - hi[:-1] <= 10 * tol.MIN_PIECE)
-    start = np.concatenate([[True], ~join])
-    run = np.cumsum(start) - 1
-    out_hi = np.full(int(run[-1]) + 1, -np.inf)
-    np.maximum.at(out_hi, run, hi)
-    return IntervalSet(g[start], lo[start], out_hi)
