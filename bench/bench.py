@@ -82,8 +82,10 @@ def _office_layout(target_edges: int, n_obstacles: int, seed: int):
         nx, ny = -dy, dx  # inward normal (ring is CCW)
         pts.append((x0, y0))
         slots = np.linspace(0, length, per_side + 2)[1:-1]
+        # Notches narrower than their spacing, so that neighbours never overlap (big maps).
+        widest = min(1.2, 0.8 * length / (per_side + 1))
         for s in slots:
-            w = rng.uniform(0.4, 1.2)
+            w = rng.uniform(min(0.4, widest), widest)
             depth = rng.uniform(0.2, 0.6) * (1 if rng.random() < 0.5 else -1)
             a = s - w / 2
             b = s + w / 2
