@@ -49,9 +49,10 @@ TWO_PI = 2.0 * math.pi
 PI = math.pi
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
-#: Helpers with array arguments called once per item of a hot loop, from one
-#: place: inlined, so that numba does not reference-count their arguments
-#: (atomic operations) on every call.
+#: Helpers called once per item of a hot loop are inlined by numba itself:
+#: then it does not reference-count their array arguments (atomic operations)
+#: on every call, and LLVM does not leave big scalar helpers as calls that
+#: spill a dozen arguments to the stack.
 _JIT_INLINE = dict(_JIT, inline="always")
 
 # Positions in the tolerance vector.
@@ -581,12 +582,13 @@ def _box_max_dot(x0, x1, y0, y1, mx, my):
     return max(x0 * mx, x1 * mx) + max(y0 * my, y1 * my)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _box_culled(x0, x1, y0, y1, f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near):
     """Whether no edge inside the box [x0, x1] x [y0, y1] can pair with edge i = [a1, b1].
 
     All on the wrong side for beam 1's facing condition, all closer than the
-    distance threshold (thr2: its square, <= 0 for none), or all farther than
+    distance threshold (thr2: its square, <= 0 for none; the box corner
+    farthest from a point is farthest along each axis), or all farther than
     ``near`` (from the box centre, less its half diagonal).  Empty boxes (inf
     bounds) are culled.
     """
@@ -595,15 +597,13 @@ def _box_culled(x0, x1, y0, y1, f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near)
     if _box_max_dot(x0, x1, y0, y1, f1x, f1y) < pmin1:
         return True
     if thr2 > 0:
-        far = 0.0
-        for qx in (x0, x1):
-            for qy in (y0, y1):
-                far = max(far, (qx - a1x) ** 2 + (qy - a1y) ** 2, (qx - b1x) ** 2 + (qy - b1y) ** 2)
-        if far < thr2:
+        fa = max(abs(x0 - a1x), abs(x1 - a1x)) ** 2 + max(abs(y0 - a1y), abs(y1 - a1y)) ** 2
+        fb = max(abs(x0 - b1x), abs(x1 - b1x)) ** 2 + max(abs(y0 - b1y), abs(y1 - b1y)) ** 2
+        if max(fa, fb) < thr2:
             return True
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    half = 0.5 * math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
-    return near + half < math.sqrt(_point_segment_dist2(cx, cy, a1x, a1y, b1x, b1y))
+    reach = near + 0.5 * math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
+    return reach * reach < _point_segment_dist2(cx, cy, a1x, a1y, b1x, b1y)
 
 
 @njit(**_JIT)
