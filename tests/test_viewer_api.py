@@ -628,7 +628,8 @@ def test_cli_view_serves_on_a_free_port_and_stops_on_ctrl_c(square1_path):
     proc = _cli("view", str(square1_path), "--port", "0")
     try:
         url = None
-        deadline = time.monotonic() + 30
+        # Generous: on a busy machine (the other test worker compiling kernels) start-up is slow.
+        deadline = time.monotonic() + 120
         while time.monotonic() < deadline and url is None:
             line = proc.stdout.readline()
             if not line:
