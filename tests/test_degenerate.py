@@ -407,6 +407,25 @@ def test_vertex_entry_sliver_far_from_origin():
     assert not problems, problems
 
 
+def test_same_wall_nearly_full_turn_far_from_origin():
+    """Both hits on one wall 1e-5 m apart (alpha = 2 pi - 0.001, readings 1 cm) at 1.2e4 m from
+    the origin: the heading of the segment locus solves a cos + b sin + c = 0 with a, b ~ 1e-5,
+    so c must not be the difference of two line offsets of ~1e4 m (its rounding, 2e-12, moved
+    the heading by 2e-7 rad).  Found by a randomized run of the property tests."""
+    ring = [
+        (-11374.47584944, -4112.52481426), (-11374.4634533, -4112.51276457), (-11374.46409336, -4112.5032937),
+        (-11374.47280635, -4112.46104482), (-11374.4867696, -4112.4708282), (-11374.50891182, -4112.47624172),
+        (-11374.51916099, -4112.48791717), (-11374.52276171, -4112.51033405), (-11374.53092977, -4112.53653034),
+        (-11374.4948737, -4112.53296062),
+    ]
+    ws = Workspace([[ring]])
+    rig = Rig.rotating(6.282185307179586)
+    pose = (-11374.510887831331, -4112.497375831862, 2.671704710665662)
+    d = simulate(ws, rig, pose)
+    res = locate(ws, rig, d)
+    assert _on_a_locus(res, pose, 1e-7) < 1e-7
+
+
 def test_nearly_collinear_walls_far_from_origin():
     """Two adjacent walls at 1e-4 rad, far from the origin: their ellipse's center is their common
     vertex, but solving for it from line offsets of ~1e4 m divided by sin(1e-4) loses ~1e-8 m."""

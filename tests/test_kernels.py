@@ -321,7 +321,9 @@ def test_segment_stage1_matches_numpy(office):
         np.testing.assert_allclose(ours["hi"], ref["hi"], rtol=0, atol=1e-12)
         np.testing.assert_allclose(ours["geo"][:, 0:2], ref["p0"], rtol=0, atol=1e-12)
         np.testing.assert_allclose(ours["geo"][:, 2:4], ref["tau"], rtol=0, atol=1e-15)
-        np.testing.assert_allclose(ours["geo"][:, 4], ref["theta"], rtol=0, atol=1e-14)
+        # (The kernel forms the heading equation's constant from small differences, the
+        # former numpy code from two line offsets: they agree to rounding of the offsets.)
+        np.testing.assert_allclose(ours["geo"][:, 4], ref["theta"], rtol=0, atol=1e-12)
         checked += len(ours["lo"])
     assert checked > 10
 

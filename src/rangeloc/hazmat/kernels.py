@@ -851,7 +851,11 @@ def _segment_pieces(r, ei, ej, normals, offsets, directions, a, mid, lengths, g1
     n1x, n1y, n2x, n2y = normals[ei, 0], normals[ei, 1], normals[ej, 0], normals[ej, 1]
     wx, wy = g2x - g1x, g2y - g1y
     mjx, mjy = mid[ej, 0], mid[ej, 1]
-    x1, x2 = linear_roots(n1x * wx + n1y * wy, -n1x * wy + n1y * wx, offsets[ei] - (n1x * mjx + n1y * mjy), tangent)
+    # c = n_i . (a_i - m_j), not offsets[i] - n_i . m_j: for identical or collinear walls far
+    # from (0, 0) the difference of two large offsets is all rounding, and with hit points
+    # close together (small w) that rounding would move the heading by 1e-7 rad and more.
+    c = n1x * (a[ei, 0] - mjx) + n1y * (a[ei, 1] - mjy)
+    x1, x2 = linear_roots(n1x * wx + n1y * wy, -n1x * wy + n1y * wx, c, tangent)
     if math.isnan(x1):
         return cnt
     # A tangent root comes back twice: keep one copy.
@@ -945,7 +949,8 @@ def stage1(i, j, normals, offsets, directions, a, mid, lengths, dir_err, g1, g2,
         # large, and nearly parallel walls would multiply their rounding by 1 / det.
         rx, ry = a[ei, 0], a[ei, 1]
         c1, c2 = 0.0, n2x * (a[ej, 0] - rx) + n2y * (a[ej, 1] - ry)
-        cx, cy = rx + (n2y * c1 - n1y * c2) / det, ry + (-n2x * c1 + n1x * c2) / det
+        dcx, dcy = (n2y * c1 - n1y * c2) / det, (-n2x * c1 + n1x * c2) / det
+        cx, cy = rx + dcx, ry + dcy
         r1, r2 = -(n1x * g1x + n1y * g1y), -(n2x * g2x + n2y * g2y)
         ux, uy = (n2y * r1 - n1y * r2) / det, (-n2x * r1 + n1x * r2) / det
         r1, r2 = -(n1x * -g1y + n1y * g1x), -(n2x * -g2y + n2y * g2x)
@@ -961,7 +966,9 @@ def stage1(i, j, normals, offsets, directions, a, mid, lengths, dir_err, g1, g2,
             dx, dy = directions[edge, 0], directions[edge, 1]
             ta = h1x * dx + h1y * dy
             tb = h2x * dx + h2y * dy
-            tc = (cx * dx + cy * dy) - (dx * a[edge, 0] + dy * a[edge, 1])
+            # Along the edge from its first vertex: (c - a_edge) . d, with c - a_edge from
+            # small differences (not two dot products of ~1e4 m far from the origin).
+            tc = dx * ((rx - a[edge, 0]) + dcx) + dy * ((ry - a[edge, 1]) + dcy)
             q = 3 * side
             coef[q, 0], coef[q, 1], coef[q, 2] = ta, tb, tc
             coef[q + 1, 0], coef[q + 1, 1], coef[q + 1, 2] = -ta, -tb, -tc + lengths[edge]
