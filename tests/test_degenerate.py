@@ -407,6 +407,34 @@ def test_vertex_entry_sliver_far_from_origin():
     assert not problems, problems
 
 
+def test_slivers_that_do_not_reproduce_the_readings_are_dropped():
+    """A two-sensor rig in a room with a hole at 8.3e3 m from the origin: rounding left an arc
+    locus 1.5e-13 rad long on a pair of walls (10, 0) whose poses do not reproduce the readings
+    (beam 1 meets a nearer wall).  Loci shorter than tol.SLIVER are verified by ray casting.
+    Found by a randomized run of the property tests."""
+    shell = [
+        (8288.117276817726, -0.33086464836382706), (8286.457296832385, -1.3675586595525717),
+        (8286.0342855145, -1.1990734101582199), (8285.570927520208, -0.7438986119682338),
+        (8285.386788265132, -0.28757023340007304), (8285.480468330104, 0.5750057762900884),
+        (8286.474440482352, 1.3712026044301042), (8286.881614769745, 1.3944371882661621),
+        (8288.006219124813, 0.6318942537033654),
+    ]
+    hole = [
+        (8286.361801215091, 0.35798678465714456), (8286.262401678678, 0.2716999450308401),
+        (8285.96476898437, 0.5042952176918668), (8286.083366788702, 0.6637302318400904),
+        (8286.38893746988, 0.5119866878269734),
+    ]
+    ws = Workspace([[shell, hole]])
+    rig = Rig.two_sensor(math.pi, (-0.26200380803274714, 0.026107426897896024))
+    pose = (8287.557768305147, 0.4907397499661972, 1.5839861767861307)
+    d = simulate(ws, rig, pose)
+    res = locate(ws, rig, d)
+    assert _on_a_locus(res, pose, 1e-7) < 1e-7
+    E = Edges.of(ws)
+    problems = [p for L in res.loci for p in check_locus_valid(E, rig, d, L)]
+    assert not problems, problems
+
+
 def test_same_wall_nearly_full_turn_far_from_origin():
     """Both hits on one wall 1e-5 m apart (alpha = 2 pi - 0.001, readings 1 cm) at 1.2e4 m from
     the origin: the heading of the segment locus solves a cos + b sin + c = 0 with a, b ~ 1e-5,

@@ -187,20 +187,23 @@ def _two_beam_loci(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     beams = list(base)
     blocks = []
     if len(arcs):
-        blocks.append(_arc_loci(arcs, _free_origins(ws, arcs, _trim_blocked(ws, arcs, beams, stats, "arc"), beams), query))
+        blocks.append(_arc_loci(arcs, _verify_slivers(ws, query, arcs, _trim_blocked(ws, arcs, beams, stats, "arc")), query))
     if len(segs):
-        blocks.append(_segment_loci(segs, _free_origins(ws, segs, _trim_blocked(ws, segs, beams, stats, "segment"), beams), query))
+        blocks.append(_segment_loci(segs, _verify_slivers(ws, query, segs, _trim_blocked(ws, segs, beams, stats, "segment")), query))
     return blocks
 
 
-def _free_origins(ws: Workspace, fam, kept: IntervalSet, beams: Sequence[int]) -> IntervalSet:
-    """Drop kept slivers with a beam origin outside free space at mid-piece.
+def _verify_slivers(ws: Workspace, query: Query, fam, kept: IntervalSet) -> IntervalSet:
+    """Drop kept slivers whose pose at mid-piece does not reproduce the readings.
 
-    Unblocked rays reaching their walls from the free side start in free space,
-    except when a ray enters exactly through the vertex it hits: a single
-    (invalid) pose, which rounding widens into a sliver (seen up to ~1e-10,
-    radians or metres).  Only pieces shorter than ``tol.SLIVER`` (metres
-    relative to the workspace scale for segments) are checked.
+    A locus shorter than ``tol.SLIVER`` (radians, or metres relative to the
+    workspace scale for segments) is where rounding can leave a pose that is
+    not one: a ray entering exactly through the vertex it hits (a single
+    invalid pose, which rounding widens into a sliver up to ~1e-10 long, its
+    origin outside the map), or nearly parallel walls whose ellipse is
+    ill-conditioned over 1e-13 rad.  Such pieces are checked as isolated poses
+    are: beam origins in free space and every reading reproduced by ray
+    casting (:func:`_verify_poses`).  Longer pieces need no check.
     """
     if len(kept) == 0:
         return kept
@@ -208,11 +211,9 @@ def _free_origins(ws: Workspace, fam, kept: IntervalSet, beams: Sequence[int]) -
     short = np.flatnonzero(kept.hi - kept.lo < limit)
     if len(short) == 0:
         return kept
-    mid = 0.5 * (kept.lo[short] + kept.hi[short])
+    poses = fam.pose(kept.group[short], 0.5 * (kept.lo[short] + kept.hi[short]))
     ok = np.ones(len(kept), dtype=bool)
-    for k in beams:
-        O, _ = fam.points(kept.group[short], k, mid[:, None])
-        ok[short] &= ws.contains(O[:, 0])
+    ok[short] = _verify_poses(ws, query, poses)[0]
     return kept.take(ok)
 
 

@@ -75,11 +75,13 @@ COLLINEAR = 1e-12
 ROUNDING = 4e-16
 
 #: Kept pieces shorter than this (radians, or metres relative to the
-#: workspace scale) are checked for beam origins in free space: a ray that
-#: enters exactly through the vertex it hits is a single invalid pose, which
-#: rounding widens into a sliver (seen up to ~1e-10).  Longer pieces need no
-#: check: unblocked rays that reach their walls from the free side start in
-#: free space.
+#: workspace scale) are verified like isolated poses (origins in free space,
+#: readings reproduced by ray casting, at mid-piece): rounding can leave a
+#: sliver that is not a locus -- a ray entering exactly through the vertex it
+#: hits (a single invalid pose, widened to ~1e-10), or an ill-conditioned
+#: ellipse over 1e-13 rad far from the origin.  Longer pieces need no check:
+#: unblocked rays that reach their walls from the free side start in free
+#: space and read what they should.
 SLIVER = 1e-7
 
 #: A piece is dead when a single blocker's exactly computed blocked run covers
