@@ -28,7 +28,7 @@ def bundled_map(name: str):
 
 def run(args: argparse.Namespace) -> int:
     from ..rig import Rig
-    from ..solver import locate, simulate
+    from ..solver import locate
     from .common import loci_table
 
     workspace = bundled_map("square5.geojson")

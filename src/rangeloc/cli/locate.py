@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 
 from .common import add_rig_arguments, load_map, loci_table, numbers, readings_from_args, rig_from_args

@@ -343,18 +343,6 @@ def _sort_row(x, row, n):
 
 
 @njit(**_JIT)
-def _sort_small(x, n):
-    """Insertion sort of x[:n] in place (rows hold a dozen values)."""
-    for s in range(1, n):
-        v = x[s]
-        t = s - 1
-        while t >= 0 and x[t] > v:
-            x[t + 1] = x[t]
-            t -= 1
-        x[t + 1] = v
-
-
-@njit(**_JIT)
 def segment_blocks(ox, oy, hx, hy, q1x, q1y, q2x, q2y, ray_param, collinear):
     """Whether the open segment (o, h) meets the closed segment [q1, q2].
 

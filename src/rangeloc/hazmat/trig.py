@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import tolerance as tol
-
 TWO_PI = 2.0 * np.pi
 
 
@@ -80,7 +78,6 @@ def form_extent(form: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
     Returns (mins, maxs), each (n, 2).  Extremes of each coordinate are at the
     interval ends or where its derivative vanishes (two angles per axis).
     """
-    n = len(form)
     cand = [lo, hi]
     for axis in range(2):
         phi = np.arctan2(form[:, 2, axis], form[:, 1, axis])
