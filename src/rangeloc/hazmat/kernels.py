@@ -1378,6 +1378,12 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
     bgeo = np.empty((len(beams), 14))
     # Per beam: the hit wall's line (n, c) and the clearance of the ray from it.
     wall = np.empty((len(beams), 4))
+    # Per beam, fixed: the ray's length and the cos and sin of its body-frame angle.
+    ray = np.empty((len(beams), 3))
+    for bi in range(len(beams)):
+        k = beams[bi]
+        ray[bi, 0] = math.sqrt((g_body[k, 0] - s_body[k, 0]) ** 2 + (g_body[k, 1] - s_body[k, 1]) ** 2)
+        ray[bi, 1], ray[bi, 2] = math.cos(angles[k]), math.sin(angles[k])
     # Blocked runs of one sub-piece: at most RUNS_PER_CALL per status-changing
     # (edge, beam) row.  (Only the pages used are ever touched.)
     bl = np.empty((2, n_edges * len(beams) * RUNS_PER_CALL + 1))
@@ -1453,13 +1459,13 @@ def trim_blocked(periodic, geo, lo, hi, hit_edges, max_span, s_body, g_body, ang
                     wnx, wny = en[own, 0], en[own, 1]
                     if periodic:
                         # n . e(theta), e the beam's direction at heading theta.
-                        ca, sa_ = math.cos(angles[k]), math.sin(angles[k])
+                        ca, sa_ = ray[bi, 1], ray[bi, 2]
                         a_, b_ = wnx * ca + wny * sa_, wny * ca - wnx * sa_
                         _, inc = _sin_range(a_ * cm + b_ * sm, b_ * cm - a_ * sm, ch, sh)
                     else:
                         inc = wnx * ex + wny * ey
                     wall[bi, 0], wall[bi, 1], wall[bi, 2] = wnx, wny, ec[own]
-                    length = math.sqrt((g_body[k, 0] - s_body[k, 0]) ** 2 + (g_body[k, 1] - s_body[k, 1]) ** 2)
+                    length = ray[bi, 0]
                     # The origin's height above the line must dwarf what segment_blocks
                     # calls "on a wall" (ray_param of the length or END_ULPS ulps of the
                     # coordinates); then the ray's point at parameter 1 - RAY_PARAM is at
