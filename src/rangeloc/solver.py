@@ -81,6 +81,22 @@ def _in_chunks(n: int, fn: Callable[[int, int], object], min_chunk: int = MIN_CH
     return [(lo, f.result()) for lo, f in futures]
 
 
+def _until_done(lo: int, hi: int, cap: int, call: Callable[[int, int, int], tuple[object, int]]) -> list[tuple[int, object]]:
+    """Rows [lo, hi) through a kernel with fixed-size output: [(start, result), ...].
+
+    ``call(start, hi, cap)`` runs the kernel on rows [start, hi) with room for
+    ``cap`` outputs and returns (result, next row); a kernel whose output is
+    full stops early, and the next call has twice the room.
+    """
+    out = []
+    while lo < hi:
+        result, nxt = call(lo, hi, cap)
+        out.append((lo, result))
+        lo = nxt
+        cap *= 2
+    return out
+
+
 def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
     """Every pose of ``rig`` in ``workspace`` that explains ``readings``.
 
@@ -260,18 +276,16 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
     slack = 1e-9 * max(D, 1.0)
     face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
-    def run(lo, hi):
-        # The kernel stops early when its output would overflow: go on from there with twice the room.
-        out, cap = [], 16 * (hi - lo) + 64
-        while lo < hi:
-            i, j, lo = kernels.candidate_pairs(
-                ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, lo, hi, cap
-            )
-            out.append((i, j))
-            cap *= 2
-        return out
+    def call(start, hi, cap):
+        i, j, nxt = kernels.candidate_pairs(
+            ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, start, hi, cap
+        )
+        return (i, j), nxt
 
-    parts = [ij for _, chunk in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS) for ij in chunk]
+    def run(lo, hi):
+        return _until_done(lo, hi, 16 * (hi - lo) + 64, call)
+
+    parts = [ij for _, chunk in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS) for _, ij in chunk]
     if not parts:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
@@ -352,19 +366,16 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     grid = kernels.edge_grid(ws)
     margin = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
+    def call(start, hi, cap):
+        r = kernels.trim_blocked(
+            bool(fam.periodic), geo[start:hi], lo_all[start:hi], hi_all[start:hi], hit_edges[start:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
+            ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL, cap,
+        )
+        return r, start + r[6]
+
     def run(lo, hi):
-        # The kernel stops early when its output would overflow: go on from
-        # there with twice the room (kept parts are usually fewer than pieces).
-        out, cap = [], 2 * (hi - lo) + 64
-        while lo < hi:
-            r = kernels.trim_blocked(
-                bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
-                ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL, cap,
-            )
-            out.append((lo, r))
-            lo += r[6]
-            cap *= 2
-        return out
+        # Kept parts are usually fewer than pieces.
+        return _until_done(lo, hi, 2 * (hi - lo) + 64, call)
 
     parts = [(start, r) for _, chunk in _in_chunks(m, run) for start, r in chunk]
     if not parts:
