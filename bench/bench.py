@@ -144,6 +144,16 @@ def random_free_pose(ws: Workspace, rng) -> tuple[float, float, float]:
             return float(p[0]), float(p[1]), float(rng.uniform(0, 2 * np.pi))
 
 
+def simulated_pose(ws: Workspace, rig: Rig, rng) -> tuple[tuple[float, float, float], np.ndarray]:
+    """A random pose (uniform in free space, random heading) with every beam origin free, and its readings."""
+    while True:
+        pose = random_free_pose(ws, rng)
+        try:
+            return pose, simulate(ws, rig, pose)
+        except ValueError:
+            continue  # a second sensor origin outside free space
+
+
 def make_rig(kind: str, rng) -> Rig:
     if kind == "rotating":
         return Rig.rotating(rng.uniform(0.2, 2 * np.pi - 0.2))
@@ -159,13 +169,7 @@ def run_queries(ws: Workspace, kind: str, n: int, seed: int):
     times, counts = [], []
     for _ in range(n):
         rig = make_rig(kind, rng)
-        while True:
-            pose = random_free_pose(ws, rng)
-            try:
-                readings = simulate(ws, rig, pose)
-                break
-            except ValueError:
-                continue  # a second sensor origin outside free space
+        _, readings = simulated_pose(ws, rig, rng)
         t0 = time.perf_counter()
         res = locate(ws, rig, readings)
         times.append(time.perf_counter() - t0)

@@ -45,6 +45,17 @@ def _on_a_locus(res, pose, tol=1e-9):
     return distance_to_loci(res.loci, np.array([pose], dtype=float), theta_slack=tol, theta_tol=tol)[0]
 
 
+def _locate_checked(ws, rig, pose, tol=1e-7):
+    """Locate from the readings of ``pose``: it lies on a locus (within tol m and rad), and every
+    locus, sampled, reproduces the readings.  Returns the result."""
+    d = simulate(ws, rig, pose)
+    res = locate(ws, rig, d)
+    assert _on_a_locus(res, pose, tol) < tol
+    problems = [p for L in res.loci for p in check_locus_valid(Edges.of(ws), rig, d, L)]
+    assert not problems, problems
+    return res
+
+
 def _ang(a, b):
     return abs((a - b + math.pi) % TWO_PI - math.pi)
 
@@ -399,12 +410,7 @@ def test_vertex_entry_sliver_far_from_origin():
     ws = Workspace([[_rot([(0, 0), (1, 0), (1, 1), (0, 1)], 0.7, (8000.0, 0.0))]])
     rig = Rig.two_sensor(-0.6, (0.2, 0.1))
     pose = (8000.184722593135, 0.245051504147052, 0.07635881026393702)
-    d = simulate(ws, rig, pose)
-    res = locate(ws, rig, d)
-    assert _on_a_locus(res, pose, 1e-7) < 1e-7
-    E = Edges.of(ws)
-    problems = [p for L in res.loci for p in check_locus_valid(E, rig, d, L)]
-    assert not problems, problems
+    _locate_checked(ws, rig, pose)
 
 
 def test_slivers_that_do_not_reproduce_the_readings_are_dropped():
@@ -427,12 +433,7 @@ def test_slivers_that_do_not_reproduce_the_readings_are_dropped():
     ws = Workspace([[shell, hole]])
     rig = Rig.two_sensor(math.pi, (-0.26200380803274714, 0.026107426897896024))
     pose = (8287.557768305147, 0.4907397499661972, 1.5839861767861307)
-    d = simulate(ws, rig, pose)
-    res = locate(ws, rig, d)
-    assert _on_a_locus(res, pose, 1e-7) < 1e-7
-    E = Edges.of(ws)
-    problems = [p for L in res.loci for p in check_locus_valid(E, rig, d, L)]
-    assert not problems, problems
+    _locate_checked(ws, rig, pose)
 
 
 def test_same_wall_nearly_full_turn_far_from_origin():
@@ -449,9 +450,7 @@ def test_same_wall_nearly_full_turn_far_from_origin():
     ws = Workspace([[ring]])
     rig = Rig.rotating(6.282185307179586)
     pose = (-11374.510887831331, -4112.497375831862, 2.671704710665662)
-    d = simulate(ws, rig, pose)
-    res = locate(ws, rig, d)
-    assert _on_a_locus(res, pose, 1e-7) < 1e-7
+    _locate_checked(ws, rig, pose)
 
 
 def test_nearly_collinear_walls_far_from_origin():
@@ -462,12 +461,7 @@ def test_nearly_collinear_walls_far_from_origin():
     rig = Rig.rotating(0.2)
     p = _rot([(1.0, 0.05)], 0.3, (9000.0, -8000.0))[0]
     pose = (p[0], p[1], (0.3 - math.pi / 2 - 0.1) % TWO_PI)
-    d = simulate(ws, rig, pose)
-    res = locate(ws, rig, d)
-    assert _on_a_locus(res, pose, 1e-7) < 1e-7
-    E = Edges.of(ws)
-    problems = [p for L in res.loci for p in check_locus_valid(E, rig, d, L)]
-    assert not problems, problems
+    _locate_checked(ws, rig, pose)
 
 
 # ----------------------------------------------------------------------
@@ -506,9 +500,5 @@ def test_collinear_vertex_rotated_far_from_origin():
     rig = Rig.rotating(0.2)
     p = _rot([(0.5, 0.3)], 0.3, (1.0e4, 1.0e4))[0]
     pose = (p[0], p[1], (0.3 - math.pi / 2 - 0.1) % TWO_PI)  # beams straddle the collinear vertex
-    d = simulate(ws, rig, pose)
-    res = locate(ws, rig, d)
-    assert _on_a_locus(res, pose, 1e-7) < 1e-7
-    E = Edges.of(ws)
-    assert not [p_ for L in res.loci for p_ in check_locus_valid(E, rig, d, L)]
+    res = _locate_checked(ws, rig, pose)
     assert any(L.kind == "segment" and set(L.edges) == {0, 1} for L in res.loci)

@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
 import kernel_reference as R  # noqa: E402
-from bench import make_rig, office_map, random_free_pose  # noqa: E402
+from bench import make_rig, office_map, simulated_pose  # noqa: E402
 
 from rangeloc import locate, simulate, solver  # noqa: E402
 from rangeloc import tolerance as tol  # noqa: E402
@@ -47,13 +47,7 @@ def _queries(ws, n, seed, kinds=("rotating", "two-sensor")):
     out = []
     for q in range(n):
         rig = make_rig(kinds[q % len(kinds)], rng)
-        while True:
-            pose = random_free_pose(ws, rng)
-            try:
-                readings = simulate(ws, rig, pose)
-                break
-            except ValueError:
-                continue
+        pose, readings = simulated_pose(ws, rig, rng)
         out.append((rig, readings, pose))
     return out
 
