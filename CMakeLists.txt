@@ -21,6 +21,7 @@ set(RANGELOC_SANITIZE "" CACHE STRING "comma-separated -fsanitize= list for a de
 set(HAZMAT ${CMAKE_CURRENT_SOURCE_DIR}/src/rangeloc/hazmat)
 nanobind_add_module(_core NB_STATIC
   ${HAZMAT}/_core.cpp
+  ${HAZMAT}/areas.cpp
   ${HAZMAT}/raycast.cpp
   ${HAZMAT}/records.cpp
 )

@@ -124,6 +124,37 @@ def test_locate_square1_matches_library(client, square1):
     assert len(r.json()["loci"]) > 0
 
 
+def test_single_reading_gives_the_library_areas(client5, square5):
+    """d1 alone (or one beam) is a single reading: its areas, as the library gives them."""
+    expected = locate(square5, Rig.single(), [1.5])
+    for body in ({"d1": 1.5}, {"beams": [{"angle_deg": 0}], "readings": [1.5]}):
+        r = post(client5, "/api/locate", body)
+        assert r.status_code == 200, r.text
+        same = r.json()
+        assert [l["kind"] for l in same["loci"]] == ["area"] * len(expected.loci) and len(expected.loci) > 0
+        assert same["loci"] == expected.to_json()["loci"]
+
+
+def test_simulate_without_a_second_beam_reads_one_beam(client5, square5):
+    r = post(client5, "/api/simulate", {"pose": [0.0, -1.5, 30.0]})
+    assert r.status_code == 200, r.text
+    assert r.json()["readings"] == pytest.approx(list(simulate(square5, Rig.single(), (0.0, -1.5, math.radians(30.0)))))
+
+
+def test_headings_endpoint_rays_read_d1(client5, square5):
+    r = post(client5, "/api/headings", {"position": [0.0, -1.5], "d1": 1.0})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["format"] == "rangeloc-headings/1" and len(out["headings"]) == 4
+    for (lo, hi), hit in zip(out["headings"], out["hits"]):
+        assert lo == hi
+        assert simulate(square5, Rig.single(), (0.0, -1.5, lo))[0] == pytest.approx(1.0, abs=1e-9)
+        assert math.hypot(hit[0], hit[1] + 1.5) == pytest.approx(1.0, abs=1e-9)
+    assert "not in free space" in assert_json_error(post(client5, "/api/headings", {"position": [0.0, 0.0], "d1": 1.0}), 422)
+    assert_json_error(post(client5, "/api/headings", {"position": [0.0, -1.5], "d1": -1.0}), 422)
+    assert_json_error(post(client5, "/api/headings", {"position": [0.0], "d1": 1.0}), 422)
+
+
 def test_locate_two_sensor_rig(client5, square5):
     body = {"d1": 0.8, "alpha": 75, "d2": 1.1, "t": [0.05, -0.1]}
     r = post(client5, "/api/locate", body)
@@ -359,7 +390,9 @@ LOCATE_BAD = {
     "beam two angles": {"beams": [{"angle_deg": 0}, {"angle_deg": 9, "angle": 0.1}], "readings": [1, 1]},
     "beam origin short": {"beams": [{"angle_deg": 0}, {"origin": [0], "angle_deg": 9}], "readings": [1, 1]},
     "beams not a list": {"beams": {"angle_deg": 0}, "readings": [1]},
-    "one beam": {"beams": [{"angle_deg": 0}], "readings": [1]},
+    "one beam two readings": {"beams": [{"angle_deg": 0}], "readings": [1, 2]},
+    "t without alpha": {"d1": 1, "t": [0.1, 0.0]},
+    "d3 without alpha": {"d1": 1, "d3": 1},
     "beam 1 off the origin": {"beams": [{"origin": [0.1, 0], "angle_deg": 0}, {"angle_deg": 90}], "readings": [1, 1]},
     "beam 1 turned": {"beams": [{"angle_deg": 10}, {"angle_deg": 90}], "readings": [1, 1]},
     "too many beams": {"beams": [{"angle_deg": 0}] + [{"angle_deg": k} for k in range(1, 17)], "readings": [1.0] * 17},
@@ -419,7 +452,7 @@ SIMULATE_BAD = {
     "string pose": {"alpha": 90, "pose": ["0", 0, 0]},
     "pose outside": {"alpha": 90, "pose": [5, 5, 0]},
     "pose on a wall": {"alpha": 90, "pose": [2, 0, 0]},
-    "no rig": {"pose": [0, 0, 0]},
+    "t without alpha": {"t": [0.1, 0.0], "pose": [0, 0, 0]},
     "readings given": {"alpha": 90, "pose": [0, 0, 0], "d1": 1},
     "huge heading": {"alpha": 90, "pose": [0, 0, 1e9]},
     "too many beams": {"beams": [{"angle_deg": k} for k in range(17)], "pose": [0, 0, 0]},

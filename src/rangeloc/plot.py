@@ -215,6 +215,8 @@ def query_label(query: Query) -> str:
     rig, d = query.rig, query.readings
     angles = rig.angles
     parts = [f"d{idx(1)} = {_num(d[0])} m"]
+    if query.noise is not None:
+        parts[0] += f" ± {_num(query.noise.bound(d[0]))} m"
     K = len(d)
     for k in range(1, K):
         deg = math.degrees(angles[k])
@@ -231,6 +233,10 @@ def query_label(query: Query) -> str:
 
 
 def _loci_summary(result: Result) -> str:
+    areas = [l for l in result.loci if getattr(l, "kind", None) == "area"]
+    if areas:
+        total = sum(a.area for a in areas)
+        return f"{len(areas)} area{'' if len(areas) == 1 else 's'}, {_num(total)} m² of possible positions"
     n_arc = sum(1 for l in result.loci if isinstance(l, EllipticArc))
     n_seg = sum(1 for l in result.loci if isinstance(l, Segment))
     n_pt = sum(1 for l in result.loci if isinstance(l, IsolatedPose))
@@ -521,6 +527,9 @@ def draw_result(
     from matplotlib.collections import LineCollection
 
     out = draw_workspace(ax, workspace, show_vertices=show_vertices)
+    areas = [l for l in result.loci if getattr(l, "kind", None) == "area"]
+    if areas:
+        out["areas"] = _draw_areas(ax, areas)
     curves: list[tuple] = []
     points = []
     for l in result.loci:
@@ -594,6 +603,27 @@ def draw_result(
     return out
 
 
+def _draw_areas(ax: "Axes", areas: Sequence[Locus]):
+    """Fill the areas of a single reading (translucent) and outline their rings (the polygons, within tolerance)."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    verts, codes = [], []
+    for a in areas:
+        for ring in a.rings:
+            v, c = _ring_path_codes(np.asarray(ring, dtype=float)[:-1])
+            verts.append(v)
+            codes.append(c)
+    path = MplPath(np.vstack(verts), np.concatenate(codes))
+    patch = PathPatch(
+        path, facecolor=COLORS["locus"], alpha=0.45, edgecolor="none", zorder=_Z["free"] + 0.2, label="possible positions", gid="areas",
+    )
+    ax.add_patch(patch)
+    outline = PathPatch(path, facecolor="none", edgecolor=COLORS["locus"], linewidth=0.9, zorder=_Z["wall"] + 0.1, gid="area-outlines")
+    ax.add_patch(outline)
+    return patch
+
+
 def _draw_truth(ax: "Axes", workspace: "Workspace", query: Query, pose: Sequence[float]):
     from matplotlib.collections import LineCollection
 
@@ -620,7 +650,7 @@ def _draw_truth(ax: "Axes", workspace: "Workspace", query: Query, pose: Sequence
     return mk
 
 
-_LEGEND_ORDER = [("free", "free space"), ("walls", "walls"), ("vertices", "vertices"), ("loci", "loci"),
+_LEGEND_ORDER = [("free", "free space"), ("walls", "walls"), ("vertices", "vertices"), ("areas", "possible positions"), ("loci", "loci"),
                  ("points", "isolated poses"), ("witness", "witness"), ("truth", "true pose")]
 
 
@@ -632,6 +662,7 @@ def _legend_handles(arts: dict[str, Any]) -> tuple[list, list]:
         "free": lambda: Patch(facecolor=COLORS["free"], edgecolor=COLORS["wall"], linewidth=_LW["wall"]),
         "walls": lambda: Line2D([], [], color=COLORS["wall"], lw=_LW["wall"]),
         "vertices": lambda: Line2D([], [], color=COLORS["vertex"], marker="o", ms=3.2, ls="none"),
+        "areas": lambda: Patch(facecolor=COLORS["locus"], alpha=0.45, edgecolor=COLORS["locus"], linewidth=0.9),
         "loci": lambda: Line2D([], [], color=COLORS["locus"], lw=_LW["locus"]),
         "points": lambda: Line2D([], [], marker="o", ms=6.5, mfc=COLORS["point"], mec="white", ls="none"),
         "witness": lambda: Line2D([], [], color=COLORS["witness"], lw=_LW["witness"], marker="o", ms=2.6, markevery=[0]),

@@ -63,8 +63,10 @@ class Rig:
     """A set of beams rigidly attached to the robot.
 
     Beam 1 defines the body frame, so it has origin (0, 0) and angle 0.  Use
-    :meth:`rotating` for a single sensor that turns in place, :meth:`two_sensor`
-    for two sensors read at once, or :meth:`from_beams` for any rig.
+    :meth:`single` for one reading (its answer is a two-dimensional region of
+    positions, see :mod:`rangeloc.areas`), :meth:`rotating` for a single sensor
+    that turns in place, :meth:`two_sensor` for two sensors read at once, or
+    :meth:`from_beams` for any rig.
     """
 
     beams: tuple[Beam, ...]
@@ -72,8 +74,8 @@ class Rig:
     def __post_init__(self) -> None:
         beams = tuple(self.beams)
         object.__setattr__(self, "beams", beams)
-        if len(beams) < 2:
-            raise InputError(f"a rig needs at least 2 beams, got {len(beams)}")
+        if len(beams) < 1:
+            raise InputError("a rig needs at least 1 beam, got none")
         first = beams[0]
         if first.origin != (0.0, 0.0) or _wrap(first.angle) != 0.0:
             raise InputError("beam 1 defines the body frame: its origin must be (0, 0) and its angle 0")
@@ -86,6 +88,11 @@ class Rig:
                     )
 
     # -- constructors -------------------------------------------------
+    @classmethod
+    def single(cls) -> "Rig":
+        """One beam at the body-frame origin, angle 0: a single reading at an unknown heading."""
+        return cls((Beam(),))
+
     @classmethod
     def rotating(cls, alpha: float) -> "Rig":
         """A sensor that reads, turns in place by ``alpha`` radians (CCW), reads again."""

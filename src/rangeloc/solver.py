@@ -24,7 +24,8 @@ Algorithm (two readings, beams k1 and k2)
    free space.
 
 End points are roots throughout; nothing is sampled.  Readings of three or
-more beams: see :func:`locate` and ``_isolate``.
+more beams: see :func:`locate` and ``_isolate``.  A single reading (one
+beam) has a two-dimensional answer, computed by :mod:`rangeloc.areas`.
 """
 
 from __future__ import annotations
@@ -43,7 +44,9 @@ from .errors import InputError
 from .hazmat import kernels, trig
 from .hazmat.intervals import IntervalSet
 from .hazmat.raycast import first_hits
+from .areas import single_reading_area
 from .loci import ArcBlock, LociList, LocusBlock, PointBlock, Query, Result, SegmentBlock
+from .noise import Noise
 from .rig import Rig
 from .traits import ArcFamily, SegmentFamily
 from .workspace import Workspace
@@ -97,41 +100,63 @@ def _until_done(lo: int, hi: int, cap: int, call: Callable[[int, int, int], tupl
     return out
 
 
-def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
+def locate(
+    workspace: Workspace, rig: Rig, readings: Sequence[float], noise: Noise | None = None, tolerance: float | None = None
+) -> Result:
     """Every pose of ``rig`` in ``workspace`` that explains ``readings``.
 
     Parameters
     ----------
     workspace : Workspace
     rig : Rig
-        Two or more beams (body frame, metres and radians).
+        One or more beams (body frame, metres and radians).
     readings : sequence of float
         One distance per beam, metres, finite and positive.
+    noise : Noise, optional
+        Bounds of the readings' errors (single readings only, for now).
+    tolerance : float, optional
+        A single reading's answer is a region: the largest Hausdorff
+        distance (metres) between its polygons and the exact boundary
+        (default :data:`rangeloc.tolerance.AREA_TOLERANCE`).
 
     Returns
     -------
     Result
         ``.loci`` holds :class:`~rangeloc.loci.EllipticArc` and
         :class:`~rangeloc.loci.Segment` pieces (two readings, or more readings
-        that do not isolate the pose) and :class:`~rangeloc.loci.IsolatedPose`
-        (three or more readings).  An empty list is a valid answer.
+        that do not isolate the pose), :class:`~rangeloc.loci.IsolatedPose`
+        (three or more readings) or :class:`~rangeloc.areas.Area` faces (one
+        reading).  An empty list is a valid answer.
 
     Raises
     ------
     InputError
-        Wrong number of readings, a non-positive or non-finite reading, or a
-        query whose answer is two-dimensional (every pair of beams ends at the
-        same body-frame point).
+        Wrong number of readings, a non-positive or non-finite reading, noise
+        with two or more beams, or a query of two or more beams whose answer
+        is two-dimensional (every pair of beams ends at the same body-frame
+        point).
     """
     t0 = time.perf_counter()
-    query = readings if isinstance(readings, Query) else Query(rig, tuple(readings))
+    if isinstance(readings, Query):
+        query = readings
+    else:
+        query = Query(rig, tuple(readings), noise)
     stats: dict = {}
     K = len(rig)
-    base = _base_pair(query, workspace)
-    if K == 2:
-        blocks = _two_beam_loci(workspace, query, base, stats)
+    if K == 1:
+        block, area_stats = single_reading_area(workspace, query, tolerance, run=_in_chunks)
+        stats.update(area_stats)
+        blocks: list[LocusBlock] = [block]
     else:
-        blocks = _isolate(workspace, query, base, stats)
+        if query.noise is not None:
+            raise InputError("bounded noise is answered for a single reading only (give one beam)")
+        if tolerance is not None:
+            raise InputError("a tolerance applies to a single reading's area only (give one beam)")
+        base = _base_pair(query, workspace)
+        if K == 2:
+            blocks = _two_beam_loci(workspace, query, base, stats)
+        else:
+            blocks = _isolate(workspace, query, base, stats)
     loci = LociList(blocks)
     stats["seconds"] = time.perf_counter() - t0
     stats["edges"] = workspace.n_edges

@@ -106,3 +106,39 @@ IDENTICALLY_ZERO = 1e-10
 
 #: Newton polishing of isolated three-reading poses stops at this step size.
 POSE_POLISH = 1e-15
+
+# ----------------------------------------------------------------------
+# single readings: areas (rangeloc.areas)
+
+#: Default Hausdorff distance (metres) between an area's polygons and the
+#: exact boundary curves.  The curves are sampled with chords within half of
+#: it; the other half is left for the repair of polygons whose chords cross
+#: where two exact curves run closer together than the chords' error.
+AREA_TOLERANCE = 1e-3
+
+#: End points of boundary stretches within this distance (relative to 1 plus
+#: the workspace scale) are one vertex of the arrangement; a curve ending
+#: this close to another is split there (a T-junction).  Far below any
+#: tolerance, far above the rounding of crossings refined on the exact curves.
+AREA_SNAP = 1e-9
+
+#: Newton refinement of a crossing of two curves stops when they are this
+#: close (relative to 1 plus the workspace scale).
+AREA_NEWTON = 1e-12
+
+#: Stretches shorter than this (relative to 1 plus the workspace scale) are
+#: dropped: their end points are one vertex.
+AREA_MIN_STRETCH = 1e-10
+
+#: Each face of the arrangement is decided by the exact membership predicate
+#: at one probe point, offset from a boundary stretch by at most this fraction
+#: of the tolerance (and far less than the gap tangent curves leave).
+AREA_PROBE = 1e-2
+
+#: Smallest probe offset, relative to the coordinates: above their rounding.
+AREA_PROBE_FLOOR = 1e-11
+
+#: Half-edges leaving a vertex within this angle (radians) of each other
+#: leave along the same tangent (curves touching there, like a circle and the
+#: parallel line it ends): they are ordered by curvature.
+AREA_TANGENT_ANGLE = 1e-9

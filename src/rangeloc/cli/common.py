@@ -63,22 +63,25 @@ def require(condition: bool, message: str) -> None:
 # ----------------------------------------------------------------------
 # rigs from the command line
 def add_rig_arguments(parser: argparse.ArgumentParser, readings: bool) -> None:
-    """The rig options shared by ``locate`` and ``simulate`` (degrees, metres)."""
+    """The rig options shared by ``locate`` and ``simulate`` (degrees, metres).
+
+    No second beam (no ``--alpha``, ``--rig``) is a single reading.
+    """
     g = parser.add_argument_group("rig (degrees and metres)")
-    g.add_argument("--alpha", type=number, metavar="DEG", help="turn (CCW) of beam 2 relative to beam 1")
+    g.add_argument("--alpha", type=number, metavar="DEG", help="turn (CCW) of beam 2 relative to beam 1 (none: a single reading)")
     g.add_argument("--t", type=numbers(2), metavar="TX,TY", help="beam 2's origin in beam 1's frame (two-sensor rig)")
     g.add_argument("--alpha2", type=number, metavar="DEG", help="a third beam, turned a further DEG from beam 2 (same origin as beam 2)")
     g.add_argument("--rig", metavar="RIG", help="rig file (JSON or YAML) with any number of beams, instead of --alpha/--t/--alpha2")
     if readings:
         r = parser.add_argument_group("readings (metres)")
-        r.add_argument("--d1", type=number, help="reading of beam 1")
+        r.add_argument("--d1", type=number, help="reading of beam 1 (alone: a single reading, answered by regions)")
         r.add_argument("--d2", type=number, help="reading of beam 2")
         r.add_argument("--d3", type=number, help="reading of beam 3 (with --alpha2)")
         r.add_argument("--readings", type=numbers(), metavar="D1,D2,...", help="all readings, in beam order (with --rig)")
 
 
 def rig_from_args(args: argparse.Namespace):
-    """Build the :class:`~rangeloc.rig.Rig` the options describe."""
+    """Build the :class:`~rangeloc.rig.Rig` the options describe (no second beam: :meth:`Rig.single`)."""
     import math
 
     from ..rig import Beam, Rig
@@ -88,7 +91,11 @@ def rig_from_args(args: argparse.Namespace):
             raise InputError("--rig replaces --alpha, --t and --alpha2: give one or the other")
         return Rig.load(args.rig)
     if args.alpha is None:
-        raise InputError("give the turn of beam 2 with --alpha DEG (or a rig file with --rig)")
+        more = [name for name, v in (("--t", args.t), ("--alpha2", args.alpha2), ("--d2", getattr(args, "d2", None)),
+                                     ("--d3", getattr(args, "d3", None))) if v is not None]
+        if more or getattr(args, "readings", None) is not None:
+            raise InputError("give the turn of beam 2 with --alpha DEG (or a rig file with --rig)")
+        return Rig.single()
     t = args.t if args.t is not None else (0.0, 0.0)
     if math.fmod(args.alpha, 360.0) == 0.0 and t == (0.0, 0.0):
         raise InputError(
@@ -98,6 +105,10 @@ def rig_from_args(args: argparse.Namespace):
     if args.alpha2 is not None:
         beams.append(Beam(t, math.radians(args.alpha + args.alpha2)))
     return Rig(tuple(beams))
+
+
+def _beams(n: int) -> str:
+    return f"{n} beam" + ("" if n == 1 else "s")
 
 
 def readings_from_args(args: argparse.Namespace, n_beams: int) -> tuple[float, ...]:
@@ -112,15 +123,33 @@ def readings_from_args(args: argparse.Namespace, n_beams: int) -> tuple[float, .
         if n_beams > 3:
             raise InputError(f"the rig has {n_beams} beams: give all readings with --readings D1,D2,...")
         if missing:
-            raise InputError(f"missing reading {', '.join(missing)} for a rig of {n_beams} beams")
+            raise InputError(f"missing reading {', '.join(missing)} for a rig of {_beams(n_beams)}")
         if args.d3 is not None and n_beams < 3:
             raise InputError("--d3 needs a third beam (--alpha2 DEG)")
     if len(values) != n_beams:
-        raise InputError(f"got {len(values)} readings for a rig of {n_beams} beams")
+        raise InputError(f"got {len(values)} readings for a rig of {_beams(n_beams)}")
     for k, v in enumerate(values):
         if not v > 0:
             raise InputError(f"reading d{k + 1} must be a positive distance in metres, got {v:g}")
     return tuple(values)
+
+
+def add_noise_arguments(parser: argparse.ArgumentParser) -> None:
+    """Bounded noise of the readings (metres, fraction) and the area tolerance (metres)."""
+    g = parser.add_argument_group("noise and tolerance")
+    g.add_argument("--noise", type=number, metavar="ABS", help="bound of each reading's error, metres (single readings)")
+    g.add_argument("--noise-rel", type=number, metavar="REL", help="bound of each reading's error as a fraction of it (single readings)")
+    g.add_argument("--tolerance", type=number, metavar="T",
+                   help="largest distance (metres) between an area's polygon and its exact boundary (default 0.001)")
+
+
+def noise_from_args(args: argparse.Namespace):
+    """The :class:`~rangeloc.noise.Noise` of ``--noise`` / ``--noise-rel`` (None when neither is given)."""
+    from ..noise import Noise
+
+    if args.noise is None and args.noise_rel is None:
+        return None
+    return Noise(abs=args.noise if args.noise is not None else 0.0, rel=args.noise_rel if args.noise_rel is not None else 0.0)
 
 
 def load_map(path: str):
@@ -142,8 +171,16 @@ def loci_table(result) -> str:
     """The readable table of a result: one row per locus."""
     import math
 
+    loci = list(result.loci)
+    if loci and all(l.kind == "area" for l in loci):
+        rows = []
+        for n, a in enumerate(loci):
+            x, y, th = a.pose()
+            holes = len(a.rings) - 1
+            rows.append([str(n), "area", str(a.edges[0]), f"{a.area:.6g}", str(holes), f"{math.degrees(th):.4f}", f"({x:.6f}, {y:.6f})"])
+        return format_table(rows, ["#", "kind", "edge", "area (m2)", "holes", "witness theta (deg)", "witness position (m)"])
     rows = []
-    for n, locus in enumerate(result.loci):
+    for n, locus in enumerate(loci):
         edges = ",".join(str(e) for e in locus.edges)
         if locus.kind == "arc":
             theta = f"{math.degrees(locus.theta_lo):.4f} .. {math.degrees(locus.theta_hi):.4f}"

@@ -6,7 +6,17 @@ import argparse
 import json
 import sys
 
-from .common import add_rig_arguments, load_map, loci_table, numbers, readings_from_args, rig_from_args
+from ..errors import InputError
+from .common import (
+    add_noise_arguments,
+    add_rig_arguments,
+    load_map,
+    loci_table,
+    noise_from_args,
+    numbers,
+    readings_from_args,
+    rig_from_args,
+)
 
 
 def register(sub) -> None:
@@ -14,10 +24,12 @@ def register(sub) -> None:
         "locate",
         help="find every pose consistent with the readings",
         description="Find every pose (x, y, theta) of the rig in MAP that explains the readings. "
-        "Prints a table of loci; --json writes the rangeloc-loci/1 JSON.",
+        "Prints a table of loci; --json writes the rangeloc-loci/1 JSON. A single reading (--d1 alone) "
+        "gives the regions of possible positions (areas).",
     )
     p.add_argument("map", metavar="MAP", help="map file: GeoJSON, FDML scene JSON, paper .txt, .poly, ROS .yaml")
     add_rig_arguments(p, readings=True)
+    add_noise_arguments(p)
     out = p.add_argument_group("output")
     out.add_argument("--json", metavar="PATH", help="write the rangeloc-loci/1 JSON to PATH ('-' for stdout)")
     out.add_argument("--geojson", metavar="PATH", help="write the loci as GeoJSON features")
@@ -32,14 +44,21 @@ def run(args: argparse.Namespace) -> int:
 
     rig = rig_from_args(args)
     readings = readings_from_args(args, len(rig))
+    noise = noise_from_args(args)
+    if len(rig) > 1 and (noise is not None or args.tolerance is not None):
+        given = "--noise/--noise-rel" if noise is not None else "--tolerance"
+        raise InputError(f"{given} applies to a single reading (--d1 alone) only, for now")
+    if args.tolerance is not None and not args.tolerance > 0:
+        raise InputError(f"--tolerance must be a positive distance in metres, got {args.tolerance:g}")
     workspace = load_map(args.map)
-    result = locate(workspace, rig, readings)
+    result = locate(workspace, rig, readings, noise=noise, tolerance=args.tolerance)
     # With the JSON on stdout the table goes to stderr, so stdout stays parseable.
     table_out = sys.stderr if args.json == "-" else sys.stdout
     s = result.stats
     print(
         f"{workspace.source}: {workspace.n_edges} edges; readings "
         + ", ".join(f"d{k + 1}={d:g}" for k, d in enumerate(readings))
+        + (f" ± {noise.bound(readings[0]):g} m" if noise is not None else "")
         + f"; {len(result.loci)} loci in {1000 * s['seconds']:.1f} ms",
         file=table_out,
     )

@@ -5,6 +5,7 @@
 
 namespace rangeloc {
 Tolerances TOL;
+void bind_areas(nb::module_& m);
 void bind_raycast(nb::module_& m);
 void bind_records(nb::module_& m);
 }  // namespace rangeloc
@@ -22,6 +23,7 @@ NB_MODULE(_core, m) {
         },
         "min_piece"_a, "ray_param"_a, "tangent"_a, "collinear"_a, "rounding"_a, "cover"_a, "parallel"_a, "direction_ulps"_a,
         "Set the tolerances the kernels use (from rangeloc.tolerance; called once at import).");
+    bind_areas(m);
     bind_raycast(m);
     bind_records(m);
 }

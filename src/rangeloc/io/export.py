@@ -9,7 +9,11 @@ for inspection tools that take planar coordinates):
   positions, sampled finely enough that the polyline stays within
   ``max_error`` (default 1 mm) of the exact curve;
 * a :class:`~rangeloc.loci.Segment` becomes a two-point LineString (exact);
-* an :class:`~rangeloc.loci.IsolatedPose` becomes a Point.
+* an :class:`~rangeloc.loci.IsolatedPose` becomes a Point;
+* an :class:`~rangeloc.areas.Area` (one reading) becomes a Polygon (its
+  exterior and holes, within the area's ``tolerance`` of the exact boundary),
+  with ``area`` (m^2) and ``tolerance`` (m) among its properties and its
+  witness heading as ``theta``.
 
 The heading is not a coordinate: each feature's properties give ``kind``,
 ``edges`` (workspace edge indices, beam by beam), ``theta`` (the heading
@@ -81,6 +85,12 @@ def locus_to_feature(locus: Locus, index: int | None = None, max_error: float = 
         geometry = {"type": "Point", "coordinates": _coords(locus.position)}
         lo = hi = float(locus.theta)
         length = 0.0
+    elif locus.kind == "area":
+        geometry = {"type": "Polygon", "coordinates": [np.asarray(r, dtype=float).tolist() for r in locus.rings]}
+        lo = hi = float(locus.pose()[2])
+        length = float(locus.length)
+        props["area"] = float(locus.area)
+        props["tolerance"] = float(locus.tolerance)
     else:
         # A locus kind this exporter does not know: its own samples, as drawn elsewhere.
         poses = np.asarray(locus.sample())

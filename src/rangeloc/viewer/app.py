@@ -14,6 +14,9 @@ Routes
     ``{"beams": [{"origin", "angle_deg"}], "readings"}`` -> ``rangeloc-loci/1``.
 ``POST /api/simulate``
     The same rig fields and ``"pose": [x, y, theta_deg]`` -> readings, rays.
+``POST /api/headings``
+    ``{"position": [x, y], "d1"}`` -> the headings whose first hit reads d1
+    there (``rangeloc-headings/1``: radians, degrees and each ray's hit).
 ``POST /api/local``
     ``{"d1", "alpha", "d2"[, "t"], "m2" | "wall_angle_deg"}`` -> both ellipses
     of the two-wall quartic (``rangeloc-local/1``).
@@ -51,6 +54,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.datastructures import Headers
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from ..areas import headings
 from ..errors import InputError
 from ..rig import Rig
 from ..solver import beam_rays, locate, simulate
@@ -402,6 +406,26 @@ def create_app(
         rig = _checked(req, None)
         x, y, th = req.pose
         return JSONResponse(await runner.run(_simulate, rig, (x, y, math.radians(th))))
+
+    def _headings(req: schemas.HeadingsRequest) -> dict:
+        x, y = (float(v) for v in req.position)
+        iv = headings(workspace, (x, y), req.d1)
+        th = iv[:, 0]
+        hits = np.column_stack([x + req.d1 * np.cos(th), y + req.d1 * np.sin(th)])
+        return {
+            "format": "rangeloc-headings/1",
+            "position": [x, y],
+            "reading": req.d1,
+            "headings": iv.tolist(),
+            "headings_deg": np.degrees(iv).tolist(),
+            "hits": hits.tolist(),
+        }
+
+    @app.post("/api/headings")
+    async def post_headings(req: schemas.HeadingsRequest):
+        if req.d1 > limits.reading_factor * workspace.scale:
+            raise InputError(f"reading d1 = {req.d1:.6g} m is longer than the map allows")
+        return JSONResponse(await runner.run(_headings, req), headers={"Cache-Control": "no-store"})
 
     @app.post("/api/local")
     async def post_local(req: schemas.LocalRequest):

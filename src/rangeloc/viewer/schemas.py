@@ -3,7 +3,8 @@
 The fields are the command line's: readings ``d1``, ``d2`` (``d3``) in
 metres, turn angles ``alpha`` (``alpha2``) in degrees, the second sensor's
 body-frame offset ``t`` in metres -- or a general rig as ``beams`` with one
-``readings`` entry per beam.
+``readings`` entry per beam.  ``d1`` alone (no ``alpha``) is a single
+reading, answered by areas.
 
 Validation is strict on purpose: a string ``"1"`` or ``true`` where a number
 belongs is an error, not silently coerced, and unknown fields are rejected so
@@ -74,12 +75,16 @@ class RigIn(_Strict):
             if extra:
                 raise ValueError(f"give either beams or {', '.join(extra)}, not both")
         elif self.alpha is None:
-            raise ValueError("give alpha (degrees) or beams")
+            extra = [f for f in ("t", "alpha2") if getattr(self, f) is not None]
+            if extra:
+                raise ValueError(f"give alpha (degrees) with {', '.join(extra)}, or beams")
 
     def rig(self) -> Rig:
-        """The :class:`~rangeloc.rig.Rig` these fields describe (degrees become radians)."""
+        """The :class:`~rangeloc.rig.Rig` these fields describe (degrees become radians; no alpha: one beam)."""
         if self.beams is not None:
             return Rig.from_beams([b.to_beam() for b in self.beams])
+        if self.alpha is None:
+            return Rig.single()
         alpha = math.radians(self.alpha)
         t = (0.0, 0.0) if self.t is None else (float(self.t[0]), float(self.t[1]))
         if self.alpha2 is None:
@@ -110,6 +115,13 @@ class LocateRequest(RigIn):
             return self
         if self.readings is not None:
             raise ValueError("readings go with beams; with alpha give d1 and d2 (and d3 with alpha2)")
+        if self.alpha is None:  # a single reading
+            if self.d1 is None:
+                raise ValueError("missing d1")
+            extra = [f for f in ("d2", "d3") if getattr(self, f) is not None]
+            if extra:
+                raise ValueError(f"give alpha (degrees) with {' and '.join(extra)}; d1 alone is a single reading")
+            return self
         missing = [f for f in ("d1", "d2") if getattr(self, f) is None]
         if missing:
             raise ValueError(f"missing {' and '.join(missing)}")
@@ -121,6 +133,8 @@ class LocateRequest(RigIn):
         """The readings in beam order, metres."""
         if self.readings is not None:
             return [float(r) for r in self.readings]
+        if self.d2 is None:
+            return [float(self.d1)]
         out = [float(self.d1), float(self.d2)]
         if self.d3 is not None:
             out.append(float(self.d3))
@@ -138,6 +152,13 @@ class SimulateRequest(RigIn):
         if abs(self.pose[2]) > MAX_ANGLE_DEG:
             raise ValueError(f"pose heading must be at most {MAX_ANGLE_DEG:g} degrees in magnitude")
         return self
+
+
+class HeadingsRequest(_Strict):
+    """Body of ``POST /api/headings``: a position ``[x, y]`` (m) and a single reading ``d1`` (m)."""
+
+    position: Vec2
+    d1: Reading
 
 
 class LocalRequest(_Strict):

@@ -23,7 +23,7 @@
     map: null,
     colors: null,
     mode: 'map',
-    params: { d1: 1, alpha: 90, d2: 1, tx: 0, ty: 0, third: false, alpha2: 90, d3: 1, beta: 60 },
+    params: { d1: 1, alpha: 90, d2: 1, tx: 0, ty: 0, second: true, third: false, alpha2: 90, d3: 1, beta: 60 },
     view: { k: 1, cx: 0, cy: 0, W: 800, H: 600 },
     result: null, // last rangeloc-loci/1 answer drawn
     resultBody: null, // the request that produced it
@@ -149,6 +149,7 @@
       const s = param === undefined ? 0.5 : param;
       return [L.start[0] + s * (L.end[0] - L.start[0]), L.start[1] + s * (L.end[1] - L.start[1]), L.theta];
     }
+    if (L.kind === 'area') return [L.witness.position[0], L.witness.position[1], L.witness.theta];
     return [L.position[0], L.position[1], L.theta];
   }
 
@@ -300,6 +301,11 @@
         if (Number.isFinite(v) && num.checkValidity()) setParam(name, v, 'num', true);
       });
     }
+    $('second').addEventListener('change', () => {
+      S.params.second = $('second').checked;
+      showSecond();
+      onRigChange();
+    });
     $('third').addEventListener('change', () => {
       S.params.third = $('third').checked;
       $('third-box').hidden = !S.params.third;
@@ -339,6 +345,7 @@
 
   function rigFields() {
     const p = S.params;
+    if (!p.second) return {}; // one beam: a single reading
     const f = { alpha: p.alpha };
     if (p.tx !== 0 || p.ty !== 0) f.t = [p.tx, p.ty];
     if (p.third) f.alpha2 = p.alpha2;
@@ -347,6 +354,7 @@
 
   function locateBody() {
     const p = S.params;
+    if (!p.second) return { d1: p.d1 };
     const b = { ...rigFields(), d1: p.d1, d2: p.d2 };
     if (p.third) b.d3 = p.d3;
     return b;
@@ -413,6 +421,7 @@
     loci.forEach((L, i) => {
       const g = el('g', { class: 'locus', 'data-index': i, 'data-kind': L.kind, 'data-edges': L.edges.join(',') }, layer);
       let d;
+      if (L.kind === 'area') { drawArea(g, L); return; }
       if (L.kind === 'arc') {
         g.dataset.thetaLo = L.theta[0]; g.dataset.thetaHi = L.theta[1];
         d = arcPathD(L.center, L.basis, L.theta[0], L.theta[1]);
@@ -444,7 +453,72 @@
 
   function setLocusEmphasis(index, on) {
     const g = $('loci-layer').querySelector(`g.locus[data-index="${index}"] .curve`);
-    if (g && g.tagName === 'path') g.setAttribute('stroke-width', on ? 4.5 : 2.5);
+    if (g && g.tagName === 'path') g.setAttribute('stroke-width', on ? (g.dataset.area ? 2.5 : 4.5) : (g.dataset.area ? 1.2 : 2.5));
+  }
+
+  // ------------------------------------------------------------ areas (one reading)
+  /** SVG path of an area's rings (exterior, holes), filled even-odd. */
+  function drawArea(g, L) {
+    const C = S.colors;
+    g.dataset.area = L.area;
+    const d = L.coordinates.map((ring) => 'M' + ring.map((p) => `${p[0]} ${p[1]}`).join('L') + 'Z').join('');
+    el('path', { d, class: 'curve hit', 'data-area': L.area, fill: C.locus, 'fill-opacity': 0.35, 'fill-rule': 'evenodd',
+      'pointer-events': 'all', ...lineAttrs(C.locus, 1.2, { fill: C.locus }) }, g);
+  }
+
+  /** Even-odd point-in-polygon over an area's rings. */
+  function inArea(L, q) {
+    let inside = false;
+    for (const ring of L.coordinates) {
+      for (let i = 0, j = ring.length - 1; i < ring.length; j = i++) {
+        const [xi, yi] = ring[i], [xj, yj] = ring[j];
+        if ((yi > q[1]) !== (yj > q[1]) && q[0] < ((xj - xi) * (q[1] - yi)) / (yj - yi) + xi) inside = !inside;
+      }
+    }
+    return inside;
+  }
+
+  /** The heading fan at the cursor: every heading whose first hit reads d1 there (POST /api/headings). */
+  let fanAt = null;
+  async function doFan() {
+    if (!fanAt || !S.result) return;
+    const { q, index } = fanAt;
+    const reading = S.result.query.beams[0].reading;
+    let res;
+    try { res = await api('/api/headings', { position: q, d1: reading }); } catch (e) { return; }
+    if (!fanAt || fanAt.index !== index) return;
+    clearWitness();
+    const layer = $('witness-layer');
+    layer.dataset.fan = res.headings.length;
+    const C = S.colors;
+    for (const hp of res.hits) {
+      el('line', { x1: q[0], y1: q[1], x2: hp[0], y2: hp[1], class: 'fan', ...lineAttrs(C.witness, 1.6) }, layer);
+    }
+    const dot = el('circle', { cx: q[0], cy: q[1], fill: '#fff', stroke: C.witness, 'stroke-width': 2.5, 'vector-effect': 'non-scaling-stroke' }, layer);
+    const f = () => dot.setAttribute('r', px(5));
+    f();
+    sized.witness.push(f);
+    const degs = res.headings_deg.map((hd) => `${fmt(hd[0], 1)}°`);
+    showInfo([['area', `#${index} · ${fmt(S.result.loci[index].area, 4)} m²`, 'kind'], ['at', ptText(q)],
+      ['headings', degs.length ? degs.join(', ') : 'none (outside the area)']]);
+  }
+  const fanRun = liveRunner(doFan, 20);
+
+  function onAreaHover(ev, index) {
+    const q = toWorld(ev.clientX, ev.clientY);
+    fanAt = { q, index };
+    fanRun();
+    showTip(ev.clientX, ev.clientY, [`area #${index} · ${fmt(S.result.loci[index].area, 4)} m²`, `at ${ptText(q)}`,
+      'green: the headings that read d₁ here']);
+  }
+
+  /** Show or hide the second (and third) reading's controls. */
+  function showSecond() {
+    const on = S.params.second;
+    for (const name of ['alpha', 'd2']) document.querySelector(`.param[data-param="${name}"]`).hidden = !on;
+    $('offset-box').hidden = !on;
+    $('third-check').hidden = !on;
+    $('third-box').hidden = !(on && S.params.third);
   }
 
   // ------------------------------------------------------------ witness
@@ -513,6 +587,11 @@
     const beams = S.result.query.beams;
     const w = witnessAt(beams, pose[0], pose[1], pose[2]);
     const rows = [['locus', `#${index} · ${L.kind}`, 'kind'], ['edges', L.edges.join(', ')]];
+    if (L.kind === 'area') {
+      rows.push(['area', `${fmt(L.area, 4)} m² · ${L.coordinates.length - 1} holes`], ['witness', `${ptText(pose)} at ${fmt(deg(pose[2]), 2)}°`],
+        ['hit', `${ptText(L.witness.hits[0])} on edge ${L.edges[0]}`]);
+      return { rows, pose, beams };
+    }
     if (L.kind === 'arc') rows.push(['θ range', thetaRange(L.theta, 2)]);
     else rows.push(['θ', `${fmt(deg(L.theta), 2)}°`]);
     if (L.kind === 'segment') rows.push(['from', ptText(L.start)], ['to', ptText(L.end)]);
@@ -561,6 +640,7 @@
   function onLocusHover(ev, g) {
     const index = +g.dataset.index;
     const L = S.result.loci[index];
+    if (L.kind === 'area') { onAreaHover(ev, index); return; }
     const q = toWorld(ev.clientX, ev.clientY);
     const param = nearestParam(L, q);
     if (hoverIndex !== index) {
@@ -576,6 +656,7 @@
   }
   function onLocusLeave() {
     hideTip();
+    fanAt = null;
     if (hoverIndex !== null && !(S.selected && S.selected.source === 'loci' && S.selected.index === hoverIndex)) {
       setLocusEmphasis(hoverIndex, false);
     }
@@ -594,7 +675,8 @@
       r.valid = true;
       if ($('follow').checked) {
         const [d1, d2, d3] = S.sim.readings;
-        S.params.d1 = d1; S.params.d2 = d2; showParam('d1'); showParam('d2');
+        S.params.d1 = d1; showParam('d1');
+        if (d2 !== undefined) { S.params.d2 = d2; showParam('d2'); }
         if (S.params.third) { S.params.d3 = d3; showParam('d3'); }
       }
       S.robotError = null;
@@ -660,6 +742,10 @@
     if (!same) return { match: false, why: 'readings changed' };
     for (let i = 0; i < S.result.loci.length; i++) {
       const L = S.result.loci[i];
+      if (L.kind === 'area') {
+        if (inArea(L, [r.x, r.y])) return { match: true, index: i };
+        continue;
+      }
       let pose = null;
       if (L.kind === 'arc') {
         let t = L.theta[0] + wrap2pi(th - L.theta[0]);
@@ -942,7 +1028,8 @@
     const features = result.loci.map((L, i) => {
       const props = { index: i, kind: L.kind, edges: L.edges, theta: L.theta, witness: L.witness };
       let geometry;
-      if (L.kind === 'arc') geometry = { type: 'LineString', coordinates: sampledArc(L, 0.5 * DEG) };
+      if (L.kind === 'area') geometry = { type: 'Polygon', coordinates: L.coordinates };
+      else if (L.kind === 'arc') geometry = { type: 'LineString', coordinates: sampledArc(L, 0.5 * DEG) };
       else if (L.kind === 'segment') geometry = { type: 'LineString', coordinates: [L.start, L.end] };
       else geometry = { type: 'Point', coordinates: L.position };
       if (L.kind === 'arc') { props.center = L.center; props.basis = L.basis; }
@@ -1043,6 +1130,7 @@
     item('', C.free, 'free space');
     item('line', C.wall, 'walls');
     item('line', C.locus, 'loci');
+    item('', C.locus, 'possible positions (one reading)');
     item('dot', C.point, 'isolated poses');
     item('line', C.witness, 'witness rays');
     item('dot', C.truth, 'true robot');
@@ -1097,7 +1185,7 @@
     state: S,
     locateBody,
     localBody,
-    idle: () => queryRun.idle() && simRun.idle() && localRun.idle() && document.body.dataset.state === 'ready',
+    idle: () => queryRun.idle() && simRun.idle() && localRun.idle() && fanRun.idle() && document.body.dataset.state === 'ready',
     setRobot(x, y, thetaDeg) { Object.assign(S.robot, { x, y, th: thetaDeg * DEG }); drawRobot(); simRun(true); },
     exports: { json: jsonText, geojson: geojsonText, svg: svgText, lociToGeoJSON,
       png: async () => { const b = await pngBlob(1); return new Promise((res) => { const r = new FileReader(); r.onload = () => res(r.result); r.readAsDataURL(b); }); } },

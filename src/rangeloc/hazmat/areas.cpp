@@ -1,0 +1,1402 @@
+// Single-reading areas: every position from which some heading's first hit
+// is at distance R (or within [R_lo, R_hi] with bounded noise).
+//
+// The stages, each a kernel called from rangeloc.hazmat.areas (see the
+// module docstring of rangeloc.areas for the geometry and the proofs):
+//
+//   area_curves     candidate boundary curves (walls, lines parallel to the
+//                   edges at distance R, grazing lines, circles of radius R
+//                   about the vertices, conchoids through occluding
+//                   vertices), each trimmed to where its feature exists;
+//   area_splits     polylines of the curves, their crossings (found on the
+//                   polylines, refined by Newton steps on the exact forms)
+//                   and T-junctions (a curve ending on another);
+//   area_arrangement the arrangement of the stretches between consecutive
+//                   splits: vertices, half-edges, face cycles, and a probe
+//                   point in each face (decided by area_member);
+//   area_boundary   the half-edges between in- and out-faces chained into
+//                   simple rings, sampled within the output tolerance;
+//   area_member     the membership predicate itself (for points);
+//   area_visibility the visibility of a point within a radius (headings).
+//
+// Membership of a point p: some boundary point q with |p - q| in
+// [R_lo, R_hi] is visible from p (the open segment pq lies in free space)
+// and is approached from the free side of its wall.
+#include <array>
+#include <tuple>
+#include <unordered_map>
+
+#include "common.hpp"
+#include "grid.hpp"
+
+namespace rangeloc {
+
+namespace {
+
+enum Kind : int64_t { LINE = 0, CIRCLE = 1, CONCHOID = 2 };
+enum Role : int64_t { WALL = 0, PARALLEL = 1, GRAZING = 2, VERTEX = 3, OCCLUSION = 4, BITANGENT = 5 };
+
+// The tolerances of the area kernels (copied from rangeloc.tolerance at
+// import by rangeloc.hazmat.areas): ray_param -- relative slack of a blocking
+// test's intersection parameters (a segment touching a wall's end point is
+// blocked: the ray stops there); tangent_angle -- half-edges leaving a vertex
+// within this angle of each other leave along the same tangent (ordered by
+// curvature); probe_floor -- smallest probe offset, relative to the
+// coordinates (above their rounding).
+struct AreaTolerances {
+    double ray_param = 1e-10;
+    double tangent_angle = 1e-9;
+    double probe_floor = 1e-11;
+};
+AreaTolerances ATOL;
+
+// ----------------------------------------------------------------------
+// the workspace
+struct Map {
+    Points a, b, n;          // edge ends, free-side unit normals
+    const int64_t* prev;     // the edge before edge k in its ring (ends at a[k])
+    int64_t m = 0;
+    GridView g;
+    double scale = 1.0;      // bounding-box diagonal (metres)
+
+    double dirx(int64_t e) const { return b.x(e) - a.x(e); }
+    double diry(int64_t e) const { return b.y(e) - a.y(e); }
+    double len(int64_t e) const { return std::hypot(dirx(e), diry(e)); }
+    double offset(int64_t e) const { return n.x(e) * a.x(e) + n.y(e) * a.y(e); }
+};
+
+// Per-thread scratch: a stamp per edge (each edge looked at once per query).
+struct Scratch {
+    std::vector<int64_t> seen;
+    int64_t stamp = 0;
+    std::vector<int64_t> list;
+    explicit Scratch(int64_t m) : seen(static_cast<size_t>(m), -1) {}
+    int64_t next_stamp() { return ++stamp; }
+};
+
+// The vertex at the start of edge k: its edges, free cone and kind.
+struct Vertex {
+    double x, y;
+    int64_t e_in, e_out;     // edge ending here, edge starting here
+    double c0, width;        // free cone: ccw from angle c0 over width (radians)
+    double nin_x, nin_y, nout_x, nout_y;
+    int kind;                // +1 reflex (free cone wider than pi), -1 convex, 0 straight
+};
+
+Vertex vertex_of(const Map& M, int64_t k) {
+    Vertex v;
+    v.x = M.a.x(k);
+    v.y = M.a.y(k);
+    v.e_in = M.prev[k];
+    v.e_out = k;
+    double l_in = M.len(v.e_in), l_out = M.len(k);
+    double t1x = -M.dirx(v.e_in) / l_in, t1y = -M.diry(v.e_in) / l_in;  // toward the previous vertex
+    double t2x = M.dirx(k) / l_out, t2y = M.diry(k) / l_out;            // toward the next vertex
+    v.nin_x = M.n.x(v.e_in);
+    v.nin_y = M.n.y(v.e_in);
+    v.nout_x = M.n.x(k);
+    v.nout_y = M.n.y(k);
+    double a1 = std::atan2(t1y, t1x), a2 = std::atan2(t2y, t2x);
+    // The free side of the outgoing edge is on its normal's side: the free
+    // cone turns from t2 toward n_out, on to t1.
+    if (cross(t2x, t2y, v.nout_x, v.nout_y) > 0) {
+        v.c0 = a2;
+        v.width = pmod(a1 - a2, TWO_PI);
+    } else {
+        v.c0 = a1;
+        v.width = pmod(a2 - a1, TWO_PI);
+    }
+    if (v.width == 0.0) v.width = TWO_PI;  // a spike: the free cone is everything but one direction
+    double turn = v.nin_x * t2x + v.nin_y * t2y;  // > 0: the next edge goes into the free side
+    v.kind = turn > 0 ? -1 : (turn < 0 ? 1 : 0);
+    return v;
+}
+
+// Whether the direction (x, y) from vertex v points into its free cone (open).
+bool in_free_cone(const Vertex& v, double x, double y) {
+    double s1 = x * v.nin_x + y * v.nin_y, s2 = x * v.nout_x + y * v.nout_y;
+    if (v.kind < 0) return s1 > 0 && s2 > 0;
+    if (v.kind > 0) return s1 > 0 || s2 > 0;
+    return s1 > 0;
+}
+
+// ----------------------------------------------------------------------
+// queries on the edge grid
+
+// Edges meeting the closed annulus rin <= |x - p| <= rout (each once), into S.list.
+void edges_near(const Map& M, double px, double py, double rin, double rout, Scratch& S) {
+    S.list.clear();
+    int64_t stamp = S.next_stamp();
+    const GridView& g = M.g;
+    double size = 1.0 / g.inv;
+    int64_t iy0 = g.row(py - rout), iy1 = g.row(py + rout);
+    int64_t ix0 = g.col(px - rout), ix1 = g.col(px + rout);
+    double rin2 = rin * rin, rout2 = rout * rout;
+    for (int64_t iy = iy0; iy <= iy1; ++iy) {
+        double cy0 = g.y0 + iy * size, cy1 = cy0 + size;
+        if (iy == 0) cy0 = -INF;
+        if (iy == g.ny - 1) cy1 = INF;
+        double dy = py < cy0 ? cy0 - py : (py > cy1 ? py - cy1 : 0.0);
+        if (dy > rout) continue;
+        for (int64_t ix = ix0; ix <= ix1; ++ix) {
+            double cx0 = g.x0 + ix * size, cx1 = cx0 + size;
+            if (ix == 0) cx0 = -INF;
+            if (ix == g.nx - 1) cx1 = INF;
+            double dx = px < cx0 ? cx0 - px : (px > cx1 ? px - cx1 : 0.0);
+            if (dx * dx + dy * dy > rout2) continue;
+            // farthest point of the cell (a cell wholly inside the inner disc holds
+            // only edges that reach out of it, and those are listed elsewhere too)
+            int64_t c = iy * g.nx + ix;
+            for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                int64_t e = g.items[s];
+                if (S.seen[e] == stamp) continue;
+                S.seen[e] = stamp;
+                double ax = M.a.x(e) - px, ay = M.a.y(e) - py, bx = M.b.x(e) - px, by = M.b.y(e) - py;
+                double far2 = std::max(ax * ax + ay * ay, bx * bx + by * by);
+                if (far2 < rin2) continue;
+                double ex = bx - ax, ey = by - ay;
+                double L2 = ex * ex + ey * ey;
+                double t = L2 > 0 ? std::clamp(-(ax * ex + ay * ey) / L2, 0.0, 1.0) : 0.0;
+                double nx = ax + t * ex, ny = ay + t * ey;
+                if (nx * nx + ny * ny > rout2) continue;
+                S.list.push_back(e);
+            }
+        }
+    }
+}
+
+// Whether an edge other than skip1/skip2 meets the segment p + t (q - p),
+// t in (tlo, thi), inclusively at the edges' end points.
+bool blocked(const Map& M, double px, double py, double qx, double qy, double tlo, double thi, int64_t skip1, int64_t skip2,
+             Scratch& S) {
+    const GridView& g = M.g;
+    int64_t stamp = S.next_stamp();
+    double dx = qx - px, dy = qy - py;
+    double pad = 1e-9 * (1.0 + M.scale);
+    int64_t iy1 = g.row(std::max(py, qy) + pad);
+    for (int64_t iy = g.row(std::min(py, qy) - pad); iy <= iy1; ++iy) {
+        auto [ix0, ix1] = g.row_cells(px, py, qx, qy, pad, iy);
+        for (int64_t ix = ix0; ix <= ix1; ++ix) {
+            int64_t c = iy * g.nx + ix;
+            for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                int64_t e = g.items[s];
+                if (e == skip1 || e == skip2 || S.seen[e] == stamp) continue;
+                S.seen[e] = stamp;
+                double ex = M.b.x(e) - M.a.x(e), ey = M.b.y(e) - M.a.y(e);
+                double den = dx * ey - dy * ex;
+                if (den == 0) continue;
+                double wx = M.a.x(e) - px, wy = M.a.y(e) - py;
+                double t = (wx * ey - wy * ex) / den;
+                double u = (wx * dy - wy * dx) / den;
+                if (t > tlo && t < thi && u >= -ATOL.ray_param && u <= 1 + ATOL.ray_param) return true;
+            }
+        }
+    }
+    return false;
+}
+
+struct Hit {
+    double t = INF;
+    int64_t e = -1;
+};
+
+// First wall along o + t d (d unit), t in (tmin, reach], other than skip1/skip2.
+Hit first_hit(const Map& M, double ox, double oy, double dx, double dy, double tmin, double reach, int64_t skip1, int64_t skip2,
+              Scratch& S) {
+    const GridView& g = M.g;
+    int64_t stamp = S.next_stamp();
+    double fx = ox + dx * reach, fy = oy + dy * reach;
+    double pad = 1e-9 * (1.0 + M.scale);
+    Hit best;
+    int64_t iy1 = g.row(std::max(oy, fy) + pad);
+    for (int64_t iy = g.row(std::min(oy, fy) - pad); iy <= iy1; ++iy) {
+        auto [ix0, ix1] = g.row_cells(ox, oy, fx, fy, pad, iy);
+        for (int64_t ix = ix0; ix <= ix1; ++ix) {
+            int64_t c = iy * g.nx + ix;
+            for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                int64_t e = g.items[s];
+                if (e == skip1 || e == skip2 || S.seen[e] == stamp) continue;
+                S.seen[e] = stamp;
+                double ex = M.b.x(e) - M.a.x(e), ey = M.b.y(e) - M.a.y(e);
+                double den = dx * ey - dy * ex;
+                if (den == 0) continue;
+                double wx = M.a.x(e) - ox, wy = M.a.y(e) - oy;
+                double t = (wx * ey - wy * ex) / den;
+                double u = (wx * dy - wy * dx) / den;
+                if (t > tmin && t <= reach && u >= -ATOL.ray_param && u <= 1 + ATOL.ray_param && t < best.t) {
+                    best.t = t;
+                    best.e = e;
+                }
+            }
+        }
+    }
+    return best;
+}
+
+// Points of edge e at distance R from p: parameters s in [0, L] along the unit direction (up to two).
+int circle_edge(const Map& M, int64_t e, double px, double py, double R, double* s_out) {
+    double L = M.len(e);
+    double dx = M.dirx(e) / L, dy = M.diry(e) / L;
+    double wx = M.a.x(e) - px, wy = M.a.y(e) - py;
+    double bq = dx * wx + dy * wy;
+    double cq = (wx * wx + wy * wy) - R * R;
+    double disc = bq * bq - cq;
+    if (disc < 0) return 0;
+    double sq = std::sqrt(disc);
+    // stable roots of s^2 + 2 bq s + cq = 0
+    double q = bq >= 0 ? -(bq + sq) : -(bq - sq);
+    double r1 = q, r2 = q != 0 ? cq / q : -bq;
+    if (r1 > r2) std::swap(r1, r2);
+    int k = 0;
+    if (r1 >= 0 && r1 <= L) s_out[k++] = r1;
+    if (r2 >= 0 && r2 <= L && (k == 0 || r2 != r1)) s_out[k++] = r2;
+    return k;
+}
+
+// ----------------------------------------------------------------------
+// membership of a point
+struct Member {
+    bool in = false;
+    double qx = NaN, qy = NaN;  // a visible boundary point at a distance in [R_lo, R_hi]
+    int64_t edge = -1;
+};
+
+Member member(const Map& M, const int64_t* nxt, double px, double py, double r_lo, double r_hi, Scratch& S) {
+    Member out;
+    edges_near(M, px, py, r_lo, r_hi, S);
+    std::vector<int64_t> near(S.list);  // the blocking tests reuse the scratch list
+    double radii[2] = {r_lo, r_hi};
+    int n_radii = r_hi > r_lo ? 2 : 1;
+    for (int64_t e : near) {
+        double side = M.n.x(e) * (px - M.a.x(e)) + M.n.y(e) * (py - M.a.y(e));
+        if (!(side > 0)) continue;  // walls are hit from their free side only
+        double L = M.len(e);
+        double dx = M.dirx(e) / L, dy = M.diry(e) / L;
+        for (int k = 0; k < n_radii; ++k) {
+            double s[2];
+            int ns = circle_edge(M, e, px, py, radii[k], s);
+            for (int j = 0; j < ns; ++j) {
+                double qx = M.a.x(e) + s[j] * dx, qy = M.a.y(e) + s[j] * dy;
+                if (!blocked(M, px, py, qx, qy, 0.0, 1.0 - ATOL.ray_param, e, e, S)) {
+                    out.in = true;
+                    out.qx = qx;
+                    out.qy = qy;
+                    out.edge = e;
+                    return out;
+                }
+            }
+        }
+    }
+    if (n_radii == 1) return out;
+    // Noise: a visible piece of wall wholly inside the open annulus ends at a
+    // visible vertex or at the shadow point behind an occluding vertex.
+    for (int64_t e : near) {
+        Vertex v = vertex_of(M, e);
+        double wx = v.x - px, wy = v.y - py;
+        double d = std::hypot(wx, wy);
+        if (!(d < r_hi) || d == 0) continue;
+        if (!in_free_cone(v, -wx, -wy)) continue;  // p must face the vertex from free space
+        if (blocked(M, px, py, v.x, v.y, 0.0, 1.0 - ATOL.ray_param, v.e_in, v.e_out, S)) continue;
+        if (d > r_lo) {
+            out.in = true;
+            out.qx = v.x;
+            out.qy = v.y;
+            out.edge = e;
+            return out;
+        }
+        if (v.kind > 0 && in_free_cone(v, wx, wy)) {  // the ray grazes v and goes on
+            Hit h = first_hit(M, v.x, v.y, wx / d, wy / d, 0.0, r_hi - d, v.e_in, v.e_out, S);
+            if (h.e >= 0 && d + h.t > r_lo) {
+                out.in = true;
+                out.qx = v.x + wx / d * h.t;
+                out.qy = v.y + wy / d * h.t;
+                out.edge = h.e;
+                return out;
+            }
+        }
+    }
+    (void)nxt;
+    return out;
+}
+
+// ----------------------------------------------------------------------
+// visibility of a point within a radius
+struct Piece {
+    double a0, a1;  // angles, a0 < a1
+    int64_t e;      // first wall along every ray of (a0, a1) within the radius, -1: none
+};
+
+// The visibility of o within radius R over the directions c0 + [0, width],
+// ignoring edges skip1 and skip2 (a vertex's own edges): pieces of constant
+// first wall (or none within R), in increasing angle.
+void visibility(const Map& M, double ox, double oy, double R, double c0, double width, int64_t skip1, int64_t skip2, Scratch& S,
+                std::vector<Piece>& out) {
+    out.clear();
+    edges_near(M, ox, oy, 0.0, R, S);
+    struct Span {
+        double s, t;
+        int64_t e;
+    };
+    std::vector<Span> spans;
+    std::vector<double> ev;
+    ev.push_back(0.0);
+    ev.push_back(width);
+    auto rel = [&](double x, double y) { return pmod(std::atan2(y - oy, x - ox) - c0, TWO_PI); };
+    for (int64_t e : S.list) {
+        if (e == skip1 || e == skip2) continue;
+        double ax = M.a.x(e), ay = M.a.y(e), bx = M.b.x(e), by = M.b.y(e);
+        double cr = cross(ax - ox, ay - oy, bx - ox, by - oy);
+        if (cr == 0) continue;  // seen edge-on
+        double ta = rel(ax, ay), tb = rel(bx, by);
+        double s = cr > 0 ? ta : tb, t = cr > 0 ? tb : ta;  // ccw from s to t
+        if (t < s) {
+            spans.push_back({s, TWO_PI, e});
+            spans.push_back({0.0, t, e});
+        } else {
+            spans.push_back({s, t, e});
+        }
+        ev.push_back(ta);
+        ev.push_back(tb);
+        double sc[2];
+        int ns = circle_edge(M, e, ox, oy, R, sc);
+        double L = M.len(e);
+        for (int j = 0; j < ns; ++j) ev.push_back(rel(ax + sc[j] * M.dirx(e) / L, ay + sc[j] * M.diry(e) / L));
+    }
+    std::sort(ev.begin(), ev.end());
+    std::sort(spans.begin(), spans.end(), [](const Span& p, const Span& q) { return p.s < q.s; });
+    std::vector<Span> active;
+    size_t next_span = 0;
+    for (size_t i = 0; i + 1 < ev.size(); ++i) {
+        double lo = ev[i], hi = ev[i + 1];
+        if (lo >= width) break;
+        hi = std::min(hi, width);
+        if (!(hi > lo)) continue;
+        double mid = 0.5 * (lo + hi);
+        while (next_span < spans.size() && spans[next_span].s <= mid) active.push_back(spans[next_span++]);
+        double best = INF;
+        int64_t be = -1;
+        double dx = std::cos(c0 + mid), dy = std::sin(c0 + mid);
+        size_t keep = 0;
+        for (size_t k = 0; k < active.size(); ++k) {
+            const Span& sp = active[k];
+            if (sp.t < mid) continue;  // ended: dropped
+            active[keep++] = sp;
+            int64_t e = sp.e;
+            double ex = M.b.x(e) - M.a.x(e), ey = M.b.y(e) - M.a.y(e);
+            double den = dx * ey - dy * ex;
+            if (den == 0) continue;
+            double wx = M.a.x(e) - ox, wy = M.a.y(e) - oy;
+            double t = (wx * ey - wy * ex) / den;
+            if (t > 0 && t < best) {
+                best = t;
+                be = e;
+            }
+        }
+        active.resize(keep);
+        int64_t e = best <= R ? be : -1;
+        double a0 = c0 + lo, a1 = c0 + hi;
+        if (!out.empty() && out.back().e == e && out.back().a1 == a0) out.back().a1 = a1;
+        else out.push_back({a0, a1, e});
+    }
+}
+
+// Distance from point (ox, oy) along the direction at angle phi to the line of edge e (INF if parallel or behind).
+double line_distance(const Map& M, int64_t e, double ox, double oy, double phi) {
+    double den = M.n.x(e) * std::cos(phi) + M.n.y(e) * std::sin(phi);
+    double k = M.offset(e) - (M.n.x(e) * ox + M.n.y(e) * oy);
+    double t = k / den;
+    return t > 0 ? t : INF;
+}
+
+// ----------------------------------------------------------------------
+// curves
+struct Curve {
+    int64_t kind, role, edge, vertex;
+    double ox, oy, dx, dy, r, nx, ny, c, t0, t1;
+};
+
+constexpr int CURVE_F = 10;  // doubles per curve: ox oy dx dy r nx ny c t0 t1
+constexpr int CURVE_I = 4;   // ints per curve: kind role edge vertex
+
+struct Point2 {
+    double x, y;
+};
+
+// Position and derivative of curve C at parameter t.
+inline void eval(const Curve& C, double t, double& x, double& y, double& dx, double& dy) {
+    switch (C.kind) {
+        case LINE:
+            x = C.ox + t * C.dx;
+            y = C.oy + t * C.dy;
+            dx = C.dx;
+            dy = C.dy;
+            return;
+        case CIRCLE: {
+            double ct = std::cos(t), st = std::sin(t);
+            x = C.ox + C.r * ct;
+            y = C.oy + C.r * st;
+            dx = -C.r * st;
+            dy = C.r * ct;
+            return;
+        }
+        default: {
+            double cw = std::cos(t), sw = std::sin(t);
+            double den = C.nx * cw + C.ny * sw;
+            double k = C.c - (C.nx * C.ox + C.ny * C.oy);
+            double T = k / den;
+            double Tp = -k * (C.ny * cw - C.nx * sw) / (den * den);
+            double f = T - C.r;
+            x = C.ox + f * cw;
+            y = C.oy + f * sw;
+            dx = Tp * cw - f * sw;
+            dy = Tp * sw + f * cw;
+            return;
+        }
+    }
+}
+
+inline Point2 at(const Curve& C, double t) {
+    double x, y, dx, dy;
+    eval(C, t, x, y, dx, dy);
+    return {x, y};
+}
+
+// A bound of |p''| over [t0, t1] (metres per radian^2, or 0 for lines).
+double curvature_bound(const Curve& C, double t0, double t1) {
+    if (C.kind == LINE) return 0.0;
+    if (C.kind == CIRCLE) return C.r;
+    // T = h sec(alpha), alpha = t - psi, -n = (cos psi, sin psi), h = distance of the pole to the base line.
+    double psi = std::atan2(-C.ny, -C.nx);
+    double h = (C.nx * C.ox + C.ny * C.oy) - C.c;
+    double a0 = std::remainder(t0 - psi, TWO_PI), a1 = std::remainder(t1 - psi, TWO_PI);
+    double amax = std::max(std::fabs(a0), std::fabs(a1));
+    if (a0 < 0 && a1 > 0) amax = std::max(amax, 0.0);
+    double cmin = std::cos(std::min(amax, 0.5 * PI));
+    if (!(cmin > 1e-300)) return INF;
+    double S = 1.0 / cmin, Tn = std::sqrt(std::max(S * S - 1.0, 0.0));
+    return std::fabs(h) * S * (2.0 * S * S - 1.0) + 2.0 * std::fabs(h) * S * Tn + std::max(C.r, std::fabs(h) * S);
+}
+
+// Parameters in [t0, t1] (both included, increasing) whose chords stay within tol of the curve.
+void sample_params(const Curve& C, double t0, double t1, double tol, std::vector<double>& out) {
+    out.clear();
+    if (C.kind == LINE || !(t1 > t0)) {
+        out.push_back(t0);
+        if (t1 != t0) out.push_back(t1);
+        return;
+    }
+    if (C.kind == CIRCLE) {
+        double h = std::sqrt(8.0 * tol / C.r);
+        int64_t n = std::max<int64_t>(1, static_cast<int64_t>(std::ceil((t1 - t0) / h)));
+        n = std::min<int64_t>(n, 1 << 20);
+        for (int64_t k = 0; k <= n; ++k) out.push_back(k == n ? t1 : t0 + (t1 - t0) * static_cast<double>(k) / n);
+        return;
+    }
+    // Conchoids: halve until the bound of each stretch allows its chord.
+    std::vector<std::pair<double, double>> stack{{t0, t1}};
+    out.push_back(t0);
+    while (!stack.empty()) {
+        auto [a, b] = stack.back();
+        stack.pop_back();
+        double M = curvature_bound(C, a, b);
+        double h = b - a;
+        if (M * h * h / 8.0 <= tol || h <= 1e-12 * (1.0 + std::fabs(a))) {
+            out.push_back(b);
+            continue;
+        }
+        double m = 0.5 * (a + b);
+        stack.push_back({m, b});
+        stack.push_back({a, m});
+    }
+}
+
+// ----------------------------------------------------------------------
+// stage 1: candidate curves
+struct CurveSink {
+    std::vector<Curve> curves;
+    std::vector<std::pair<int64_t, double>> splits;  // (curve, parameter): known junctions
+    double min_len;
+    void add_split(double t) {
+        const Curve& C = curves.back();
+        if (t > C.t0 && t < C.t1) splits.push_back({static_cast<int64_t>(curves.size()) - 1, t});
+    }
+};
+
+Curve line_curve(int64_t role, int64_t edge, int64_t vertex, double ox, double oy, double dx, double dy, double t0, double t1) {
+    return Curve{LINE, role, edge, vertex, ox, oy, dx, dy, 0.0, 0.0, 0.0, 0.0, t0, t1};
+}
+
+// Walls, parallel lines and grazing lines of edge e; circles and conchoids of the vertex at its start.
+void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, double r_hi, Scratch& S, CurveSink& out,
+                    std::vector<Piece>& vis) {
+    double L = M.len(e);
+    double tx = M.dirx(e) / L, ty = M.diry(e) / L;
+    double nx = M.n.x(e), ny = M.n.y(e);
+    double ax = M.a.x(e), ay = M.a.y(e), bx = M.b.x(e), by = M.b.y(e);
+    // the wall itself
+    out.curves.push_back(line_curve(WALL, e, -1, ax, ay, tx, ty, 0.0, L));
+    out.curves.back().nx = bx;  // a wall's end vertex, exactly (o + L d is only within rounding of it)
+    out.curves.back().ny = by;
+
+    // Parallel line at r_hi: the feet q + R n whose perpendicular is free.
+    {
+        double R = r_hi;
+        std::vector<std::pair<double, double>> blocked_runs;
+        // cells over the rectangle's bounding box
+        double xs[4] = {ax, bx, ax + R * nx, bx + R * nx}, ys[4] = {ay, by, ay + R * ny, by + R * ny};
+        double x0 = *std::min_element(xs, xs + 4), x1 = *std::max_element(xs, xs + 4);
+        double y0 = *std::min_element(ys, ys + 4), y1 = *std::max_element(ys, ys + 4);
+        const GridView& g = M.g;
+        int64_t stamp = S.next_stamp();
+        double mu_eps = 1e-12 * (R + L);
+        for (int64_t iy = g.row(y0); iy <= g.row(y1); ++iy)
+            for (int64_t ix = g.col(x0); ix <= g.col(x1); ++ix) {
+                int64_t c = iy * g.nx + ix;
+                for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                    int64_t f = g.items[s];
+                    if (f == e || S.seen[f] == stamp) continue;
+                    S.seen[f] = stamp;
+                    // f in the rectangle's frame (lambda along e, mu along n), clipped to [0, L] x [0, R]
+                    double l0 = (M.a.x(f) - ax) * tx + (M.a.y(f) - ay) * ty, m0 = (M.a.x(f) - ax) * nx + (M.a.y(f) - ay) * ny;
+                    double l1 = (M.b.x(f) - ax) * tx + (M.b.y(f) - ay) * ty, m1 = (M.b.x(f) - ax) * nx + (M.b.y(f) - ay) * ny;
+                    double u0 = 0.0, u1 = 1.0;
+                    auto clip = [&](double p, double q) {  // keep p + q u >= 0
+                        if (q == 0) return p >= 0;
+                        double r = -p / q;
+                        if (q > 0) u0 = std::max(u0, r);
+                        else u1 = std::min(u1, r);
+                        return u0 <= u1;
+                    };
+                    double dl = l1 - l0, dm = m1 - m0;
+                    if (!clip(l0, dl) || !clip(L - l0, -dl) || !clip(m0, dm) || !clip(R - m0, -dm)) continue;
+                    double mu_a = m0 + u0 * dm, mu_b = m0 + u1 * dm;
+                    if (std::max(mu_a, mu_b) <= mu_eps) continue;  // touches the foot line only
+                    double la = l0 + u0 * dl, lb = l0 + u1 * dl;
+                    blocked_runs.push_back({std::min(la, lb), std::max(la, lb)});
+                }
+            }
+        std::sort(blocked_runs.begin(), blocked_runs.end());
+        double at_l = 0.0;
+        auto emit = [&](double lo, double hi) {
+            if (hi - lo <= out.min_len) return;
+            out.curves.push_back(line_curve(PARALLEL, e, -1, ax + R * nx, ay + R * ny, tx, ty, lo, hi));
+        };
+        for (auto& [lo, hi] : blocked_runs) {
+            if (lo > at_l) emit(at_l, std::min(lo, L));
+            at_l = std::max(at_l, hi);
+        }
+        if (at_l < L) emit(at_l, L);
+    }
+
+    // Grazing lines: the extension of e beyond an end where the wall turns away.
+    for (int end = 0; end < 2; ++end) {
+        int64_t other = end == 0 ? nxt[e] : M.prev[e];
+        double ox = end == 0 ? bx : ax, oy = end == 0 ? by : ay;
+        double dx = end == 0 ? tx : -tx, dy = end == 0 ? ty : -ty;
+        double lo_o = M.len(other);
+        // direction of the other edge away from the shared vertex
+        double odx = (end == 0 ? M.dirx(other) : -M.dirx(other)) / lo_o, ody = (end == 0 ? M.diry(other) : -M.diry(other)) / lo_o;
+        if (!(nx * odx + ny * ody < 0)) continue;  // the other wall turns into free space (or goes straight on)
+        double mu0 = std::max(0.0, r_lo - L), mu1 = r_hi;
+        Hit h = first_hit(M, ox, oy, dx, dy, 0.0, mu1, e, other, S);
+        if (h.e >= 0) mu1 = std::min(mu1, h.t);
+        if (mu1 - mu0 <= out.min_len) continue;
+        out.curves.push_back(line_curve(GRAZING, e, end == 0 ? nxt[e] : e, ox, oy, dx, dy, mu0, mu1));
+    }
+
+    // The vertex at the start of e: circles and (occluding vertices) conchoids.
+    Vertex v = vertex_of(M, e);
+    double radii[2] = {r_lo, r_hi};
+    int n_radii = r_hi > r_lo ? 2 : 1;
+    for (int k = 0; k < n_radii; ++k) {
+        double R = radii[k];
+        if (!(R > 0)) continue;  // noise wider than the reading: no inner circle
+        visibility(M, v.x, v.y, R, v.c0, v.width, v.e_in, v.e_out, S, vis);
+        // circles: directions with no wall within R (the vertex seen from distance R)
+        size_t first = out.curves.size();
+        if (v.kind != 0) {
+            double n_in = std::atan2(v.nin_y, v.nin_x), n_out = std::atan2(v.nout_y, v.nout_x);
+            for (const Piece& p : vis) {
+                if (p.e >= 0 || p.a1 - p.a0 <= 1e-15) continue;
+                if (!out.curves.empty()) {
+                    Curve& last = out.curves.back();
+                    if (last.kind == CIRCLE && last.vertex == e && last.r == R && last.t1 == p.a0) {
+                        last.t1 = p.a1;
+                        continue;
+                    }
+                }
+                out.curves.push_back(Curve{CIRCLE, VERTEX, -1, e, v.x, v.y, 0.0, 0.0, R, 0.0, 0.0, 0.0, p.a0, p.a1});
+            }
+            // junctions with the parallel lines of the vertex's edges (tangent there)
+            for (size_t c = first; c < out.curves.size(); ++c) {
+                Curve& C = out.curves[c];
+                if (C.kind != CIRCLE) continue;
+                for (double ang : {n_in, n_out}) {
+                    double t = C.t0 + pmod(ang - C.t0, TWO_PI);
+                    if (t > C.t0 && t < C.t1) out.splits.push_back({static_cast<int64_t>(c), t});
+                }
+            }
+        }
+        if (v.kind <= 0) continue;
+        first = out.curves.size();
+        // conchoids: the ray from p grazes v and hits wall f at distance T < R from v; |p - v| = R - T
+        double W = v.width - PI;
+        double cones[2][2] = {{v.c0, v.c0 + W}, {v.c0 + PI, v.c0 + PI + W}};
+        for (auto& cone : cones) {
+            for (const Piece& p : vis) {
+                if (p.e < 0) continue;
+                double f0 = std::max(p.a0, cone[0]), f1 = std::min(p.a1, cone[1]);
+                if (!(f1 > f0)) continue;
+                // backward pieces (directions + pi) split the range
+                double back_shift = cone[0] == v.c0 ? PI : -PI;
+                std::vector<std::array<double, 3>> parts;  // lo, hi, backward edge
+                for (const Piece& q : vis) {
+                    double b0 = std::max(f0, q.a0 - back_shift), b1 = std::min(f1, q.a1 - back_shift);
+                    if (b1 > b0) parts.push_back({b0, b1, static_cast<double>(q.e)});
+                }
+                for (auto& part : parts) {
+                    double lo = part[0], hi = part[1];
+                    int64_t eb = static_cast<int64_t>(part[2]);
+                    auto F = [&](double phi) {  // > 0: the backward ray is free for R - T
+                        double T = line_distance(M, p.e, v.x, v.y, phi);
+                        double B = eb < 0 ? INF : line_distance(M, eb, v.x, v.y, phi + PI);
+                        return T + B - R;
+                    };
+                    std::vector<std::pair<double, double>> valid;
+                    if (eb < 0) {
+                        valid.push_back({lo, hi});
+                    } else {
+                        // F is convex (a sum of secants): find its minimum, then the roots on either side.
+                        double x0 = lo, x3 = hi;
+                        const double gr = 0.6180339887498949;
+                        double x1 = x3 - gr * (x3 - x0), x2 = x0 + gr * (x3 - x0);
+                        double f1v = F(x1), f2v = F(x2);
+                        for (int it = 0; it < 100 && x3 - x0 > 1e-15 * (1 + std::fabs(x0)); ++it) {
+                            if (f1v < f2v) {
+                                x3 = x2;
+                                x2 = x1;
+                                f2v = f1v;
+                                x1 = x3 - gr * (x3 - x0);
+                                f1v = F(x1);
+                            } else {
+                                x0 = x1;
+                                x1 = x2;
+                                f1v = f2v;
+                                x2 = x0 + gr * (x3 - x0);
+                                f2v = F(x2);
+                            }
+                        }
+                        double xm = 0.5 * (x0 + x3), fm = F(xm);
+                        if (fm > 0) {
+                            valid.push_back({lo, hi});
+                        } else {
+                            auto root = [&](double a, double b) {  // F(a) > 0 >= F(b) or the reverse
+                                bool pa = F(a) > 0;
+                                for (int it = 0; it < 200 && b - a > 0; ++it) {
+                                    double m = 0.5 * (a + b);
+                                    if (m <= a || m >= b) break;
+                                    if ((F(m) > 0) == pa) a = m;
+                                    else b = m;
+                                }
+                                return 0.5 * (a + b);
+                            };
+                            if (F(lo) > 0) valid.push_back({lo, root(lo, xm)});
+                            if (F(hi) > 0) valid.push_back({root(xm, hi), hi});
+                        }
+                    }
+                    for (auto& [y0, y1] : valid) {
+                        if (!(y1 > y0)) continue;
+                        Curve C{CONCHOID, OCCLUSION, p.e, e, v.x, v.y, 0.0, 0.0, R, M.n.x(p.e), M.n.y(p.e), M.offset(p.e), y0, y1};
+                        if (!out.curves.empty()) {
+                            Curve& last = out.curves.back();
+                            if (last.kind == CONCHOID && last.vertex == e && last.edge == p.e && last.r == R && last.t1 == y0) {
+                                last.t1 = y1;
+                                continue;
+                            }
+                        }
+                        out.curves.push_back(C);
+                    }
+                }
+            }
+        }
+        // junctions with the parallel lines of the conchoids' walls (tangent at normal incidence)
+        for (size_t c = first; c < out.curves.size(); ++c) {
+            Curve& C = out.curves[c];
+            if (C.kind != CONCHOID) continue;
+            double psi = std::atan2(-C.ny, -C.nx);
+            double t = C.t0 + pmod(psi - C.t0, TWO_PI);
+            if (t > C.t0 && t < C.t1) out.splits.push_back({static_cast<int64_t>(c), t});
+        }
+    }
+}
+
+// ----------------------------------------------------------------------
+// stage 2: crossings and T-junctions
+struct Chord {
+    int64_t curve;
+    double s0, s1;
+    double x0, y0, x1, y1;
+};
+
+struct Split {
+    int64_t curve;
+    double t, x, y;
+};
+
+// Newton steps on p_A(s) = p_B(u) from (s, u); true when converged (within the ranges, grown by slack).
+bool refine_crossing(const Curve& A, const Curve& B, double& s, double& u, double& x, double& y, double slack_a, double slack_b,
+                     double tol) {
+    for (int it = 0; it < 30; ++it) {
+        double xa, ya, dxa, dya, xb, yb, dxb, dyb;
+        eval(A, s, xa, ya, dxa, dya);
+        eval(B, u, xb, yb, dxb, dyb);
+        double fx = xa - xb, fy = ya - yb;
+        if (std::hypot(fx, fy) <= tol) {
+            x = 0.5 * (xa + xb);
+            y = 0.5 * (ya + yb);
+            return s >= A.t0 - slack_a && s <= A.t1 + slack_a && u >= B.t0 - slack_b && u <= B.t1 + slack_b;
+        }
+        // [dxa -dxb; dya -dyb] [ds; du] = -[fx; fy]
+        double det = dxa * (-dyb) - (-dxb) * dya;
+        if (det == 0 || !std::isfinite(det)) return false;
+        double ds = (-fx * (-dyb) - (-dxb) * (-fy)) / det;
+        double du = (dxa * (-fy) - dya * (-fx)) / det;
+        s += ds;
+        u += du;
+        if (!std::isfinite(s) || !std::isfinite(u)) return false;
+    }
+    return false;
+}
+
+// Parameter of the point of curve B nearest to (x, y), Newton from u (1-D, on (p - X) . p' = 0).
+bool project(const Curve& B, double x, double y, double& u, double lo, double hi) {
+    for (int it = 0; it < 30; ++it) {
+        double px, py, dx, dy;
+        eval(B, u, px, py, dx, dy);
+        double g = (px - x) * dx + (py - y) * dy;
+        // second derivative by a difference quotient of the derivative (only the step size depends on it)
+        double h = 1e-7 * (1.0 + std::fabs(u));
+        double px2, py2, dx2, dy2;
+        eval(B, u + h, px2, py2, dx2, dy2);
+        double g2 = (px2 - x) * dx2 + (py2 - y) * dy2;
+        double dg = (g2 - g) / h;
+        if (dg == 0 || !std::isfinite(dg)) return false;
+        double step = g / dg;
+        u -= step;
+        u = std::clamp(u, lo, hi);
+        if (std::fabs(step) <= 1e-15 * (1.0 + std::fabs(u))) return true;
+    }
+    return true;
+}
+
+}  // namespace
+
+// ----------------------------------------------------------------------
+// bindings
+namespace {
+
+using IMat = nb::ndarray<const int64_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using FMat = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+
+struct MapArgs {
+    Mat2 a, b, n;
+    IVec prev, next;
+    double gx0, gy0, inv;
+    int64_t nx, ny;
+    IVec start, items;
+    double scale;
+    Map view() const {
+        Map M;
+        M.a = Points(a);
+        M.b = Points(b);
+        M.n = Points(n);
+        M.prev = prev.data();
+        M.m = static_cast<int64_t>(a.shape(0));
+        M.g = GridView{gx0, gy0, inv, nx, ny, start.data(), items.data()};
+        M.scale = scale;
+        return M;
+    }
+};
+
+Curve curve_row(const double* f, const int64_t* k) {
+    return Curve{k[0], k[1], k[2], k[3], f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9]};
+}
+
+std::vector<Curve> curves_of(const FMat& cf, const IMat& ci) {
+    size_t n = cf.shape(0);
+    if (cf.shape(1) != CURVE_F || ci.shape(0) != n || ci.shape(1) != CURVE_I) throw nb::value_error("curves: bad table shapes");
+    std::vector<Curve> out(n);
+    for (size_t r = 0; r < n; ++r) out[r] = curve_row(cf.data() + CURVE_F * r, ci.data() + CURVE_I * r);
+    return out;
+}
+
+nb::tuple curves_to_numpy(const std::vector<Curve>& cs) {
+    std::vector<double> f(cs.size() * CURVE_F);
+    std::vector<int64_t> k(cs.size() * CURVE_I);
+    for (size_t r = 0; r < cs.size(); ++r) {
+        const Curve& C = cs[r];
+        double* fr = f.data() + CURVE_F * r;
+        fr[0] = C.ox, fr[1] = C.oy, fr[2] = C.dx, fr[3] = C.dy, fr[4] = C.r, fr[5] = C.nx, fr[6] = C.ny, fr[7] = C.c, fr[8] = C.t0, fr[9] = C.t1;
+        int64_t* kr = k.data() + CURVE_I * r;
+        kr[0] = C.kind, kr[1] = C.role, kr[2] = C.edge, kr[3] = C.vertex;
+    }
+    size_t n = cs.size();
+    return nb::make_tuple(to_numpy(std::move(f), {n, static_cast<size_t>(CURVE_F)}), to_numpy(std::move(k), {n, static_cast<size_t>(CURVE_I)}));
+}
+
+}  // namespace
+
+// Stage 1 for the edges (and the vertices at their starts) lo..hi.
+nb::tuple area_curves(const MapArgs& A, double r_lo, double r_hi, int64_t lo, int64_t hi, double min_len) {
+    Map M = A.view();
+    CurveSink sink;
+    sink.min_len = min_len;
+    {
+        nb::gil_scoped_release unlocked;
+        Scratch S(M.m);
+        std::vector<Piece> vis;
+        for (int64_t e = lo; e < hi; ++e) curves_of_edge(M, A.next.data(), e, r_lo, r_hi, S, sink, vis);
+    }
+    std::vector<int64_t> sc;
+    std::vector<double> st;
+    for (auto& [c, t] : sink.splits) {
+        sc.push_back(c);
+        st.push_back(t);
+    }
+    nb::tuple tables = curves_to_numpy(sink.curves);
+    return nb::make_tuple(tables[0], tables[1], to_numpy(std::move(sc)), to_numpy(std::move(st)));
+}
+
+// Stage 2: polylines (chords within tol of the curves), their crossings
+// (refined by Newton steps on the exact curves until within `newton`; a
+// crossing where they do not converge keeps the chords' crossing and is
+// counted as approximate) and T-junctions (an end point or known junction of
+// one curve within `snap` of another curve, found near its chords and
+// projected on the exact curve); then every curve cut at its splits into
+// stretches.  Returns the stretches (curve, t0 < t1, P0 (n, 2), P1 (n, 2))
+// and counters (crossings, approximate crossings, T-junctions).
+nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t, double tol, double snap, double newton) {
+    std::vector<Curve> cs = curves_of(cf, ci);
+    size_t nk = known_c.shape(0);
+    size_t nc = cs.size();
+    std::vector<int64_t> out_c;
+    std::vector<double> out_t0, out_t1, out_p0, out_p1;
+    int64_t n_cross = 0, n_approx = 0, n_tee = 0;
+    {
+        nb::gil_scoped_release unlocked;
+        std::vector<Split> splits;
+        // polylines
+        std::vector<Chord> chords;
+        std::vector<double> ts;
+        double xmin = INF, ymin = INF, xmax = -INF, ymax = -INF;
+        for (size_t c = 0; c < nc; ++c) {
+            sample_params(cs[c], cs[c].t0, cs[c].t1, tol, ts);
+            Point2 prev = at(cs[c], ts[0]);
+            for (size_t k = 1; k < ts.size(); ++k) {
+                Point2 q = at(cs[c], ts[k]);
+                chords.push_back({static_cast<int64_t>(c), ts[k - 1], ts[k], prev.x, prev.y, q.x, q.y});
+                xmin = std::min({xmin, prev.x, q.x});
+                xmax = std::max({xmax, prev.x, q.x});
+                ymin = std::min({ymin, prev.y, q.y});
+                ymax = std::max({ymax, prev.y, q.y});
+                prev = q;
+            }
+        }
+        // a uniform grid over the chords (about one chord per cell), as CSR: cell -> chords
+        double w = std::max(xmax - xmin, 1e-12), h = std::max(ymax - ymin, 1e-12);
+        double cell = std::sqrt(w * h / std::max<double>(1.0, static_cast<double>(chords.size())));
+        cell = std::max(cell, 1e-9 * std::max(w, h));
+        int64_t gnx = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(w / cell))));
+        int64_t gny = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(h / cell))));
+        cell = std::max(w / gnx, h / gny);
+        double inv = 1.0 / cell;
+        auto cx = [&](double x) { return std::clamp<int64_t>(static_cast<int64_t>((x - xmin) * inv), 0, gnx - 1); };
+        auto cy = [&](double y) { return std::clamp<int64_t>(static_cast<int64_t>((y - ymin) * inv), 0, gny - 1); };
+        std::vector<int64_t> cstart(static_cast<size_t>(gnx * gny + 1), 0);
+        for (const Chord& c : chords)
+            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
+                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) ++cstart[iy * gnx + ix + 1];
+        for (size_t k = 1; k < cstart.size(); ++k) cstart[k] += cstart[k - 1];
+        std::vector<int64_t> fill(cstart.begin(), cstart.end() - 1), citems(static_cast<size_t>(cstart.back()));
+        for (size_t k = 0; k < chords.size(); ++k) {
+            const Chord& c = chords[k];
+            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
+                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) citems[fill[iy * gnx + ix]++] = static_cast<int64_t>(k);
+        }
+        double ext = 1e-9;  // chords are grown by this fraction: crossings at shared chord ends are found
+        for (int64_t cellid = 0; cellid < gnx * gny; ++cellid) {
+            int64_t i0 = cstart[cellid], i1 = cstart[cellid + 1];
+            for (int64_t i = i0; i < i1; ++i) {
+                const Chord& P = chords[citems[i]];
+                const Curve& A = cs[P.curve];
+                for (int64_t j = i + 1; j < i1; ++j) {
+                    const Chord& Q = chords[citems[j]];
+                    if (P.curve == Q.curve) continue;
+                    const Curve& B = cs[Q.curve];
+                    if (A.role == WALL && B.role == WALL) continue;  // walls meet at their end points only
+                    double d1x = P.x1 - P.x0, d1y = P.y1 - P.y0, d2x = Q.x1 - Q.x0, d2y = Q.y1 - Q.y0;
+                    double den = cross(d1x, d1y, d2x, d2y);
+                    if (den == 0) continue;
+                    double wx = Q.x0 - P.x0, wy = Q.y0 - P.y0;
+                    double al = cross(wx, wy, d2x, d2y) / den, be = cross(wx, wy, d1x, d1y) / den;
+                    if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
+                    double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
+                    if (cy(iy) * gnx + cx(ix) != cellid) continue;  // counted in its own cell only
+                    double s = P.s0 + al * (P.s1 - P.s0), u = Q.s0 + be * (Q.s1 - Q.s0);
+                    double x = ix, y = iy;
+                    double slack_a = 4 * std::fabs(P.s1 - P.s0) + 1e-12, slack_b = 4 * std::fabs(Q.s1 - Q.s0) + 1e-12;
+                    double s_try = s, u_try = u;
+                    if (refine_crossing(A, B, s_try, u_try, x, y, slack_a, slack_b, newton) && std::fabs(s_try - s) <= slack_a &&
+                        std::fabs(u_try - u) <= slack_b) {
+                        s = s_try;
+                        u = u_try;
+                    } else {
+                        x = ix;
+                        y = iy;
+                        ++n_approx;
+                    }
+                    ++n_cross;
+                    splits.push_back({P.curve, s, x, y});
+                    splits.push_back({Q.curve, u, x, y});
+                }
+            }
+        }
+        // T-junctions: end points (walls' too: a curve lying along a wall must end
+        // where the wall does) and known junctions of a curve lying on another curve
+        std::vector<Split> specials;
+        for (size_t c = 0; c < nc; ++c)
+            for (double t : {cs[c].t0, cs[c].t1}) {
+                Point2 p = at(cs[c], t);
+                specials.push_back({static_cast<int64_t>(c), t, p.x, p.y});
+            }
+        for (size_t k = 0; k < nk; ++k) {
+            int64_t c = known_c.data()[k];
+            double t = known_t.data()[k];
+            Point2 p = at(cs[c], t);
+            specials.push_back({c, t, p.x, p.y});
+            splits.push_back({c, t, p.x, p.y});
+        }
+        double near = tol * 1.5 + snap;
+        for (const Split& X : specials) {
+            if (X.x + near < xmin || X.x - near > xmax || X.y + near < ymin || X.y - near > ymax) continue;
+            for (int64_t iy = cy(X.y - near); iy <= cy(X.y + near); ++iy)
+                for (int64_t ix = cx(X.x - near); ix <= cx(X.x + near); ++ix) {
+                    int64_t cellid = iy * gnx + ix;
+                    for (int64_t it = cstart[cellid]; it < cstart[cellid + 1]; ++it) {
+                        const Chord& Q = chords[citems[it]];
+                        if (Q.curve == X.curve) continue;
+                        // distance from X to the chord
+                        double dx = Q.x1 - Q.x0, dy = Q.y1 - Q.y0;
+                        double L2 = dx * dx + dy * dy;
+                        double f = L2 > 0 ? std::clamp(((X.x - Q.x0) * dx + (X.y - Q.y0) * dy) / L2, 0.0, 1.0) : 0.0;
+                        double ex = Q.x0 + f * dx - X.x, ey = Q.y0 + f * dy - X.y;
+                        if (ex * ex + ey * ey > near * near) continue;
+                        const Curve& B = cs[Q.curve];
+                        double u = Q.s0 + f * (Q.s1 - Q.s0);
+                        double lo = std::max(std::min(Q.s0, Q.s1) - std::fabs(Q.s1 - Q.s0), B.t0);
+                        double hi = std::min(std::max(Q.s0, Q.s1) + std::fabs(Q.s1 - Q.s0), B.t1);
+                        if (!(hi >= lo)) continue;
+                        u = std::clamp(u, lo, hi);
+                        project(B, X.x, X.y, u, lo, hi);
+                        Point2 p = at(B, u);
+                        if (std::hypot(p.x - X.x, p.y - X.y) <= snap && u > B.t0 && u < B.t1) {
+                            splits.push_back({Q.curve, u, X.x, X.y});
+                            ++n_tee;
+                        }
+                    }
+                }
+        }
+        // stretches: each curve's end points and its splits inside its range, in order
+        std::vector<int64_t> sstart(nc + 1, 0);
+        for (const Split& s : splits)
+            if (s.t > cs[s.curve].t0 && s.t < cs[s.curve].t1) ++sstart[s.curve + 1];
+        for (size_t c = 0; c < nc; ++c) sstart[c + 1] += sstart[c] + 2;
+        std::vector<Split> bycurve(static_cast<size_t>(sstart[nc]));
+        std::vector<int64_t> pos(sstart.begin(), sstart.end() - 1);
+        for (size_t c = 0; c < nc; ++c) {
+            const Curve& C = cs[c];
+            Point2 p0 = at(C, C.t0), p1 = at(C, C.t1);
+            if (C.role == WALL) p1 = {C.nx, C.ny};  // walls end exactly at their vertex (kept in nx, ny)
+            bycurve[pos[c]++] = {static_cast<int64_t>(c), C.t0, p0.x, p0.y};
+            bycurve[pos[c]++] = {static_cast<int64_t>(c), C.t1, p1.x, p1.y};
+        }
+        for (const Split& s : splits)
+            if (s.t > cs[s.curve].t0 && s.t < cs[s.curve].t1) bycurve[pos[s.curve]++] = s;
+        for (size_t c = 0; c < nc; ++c) {
+            auto b0 = bycurve.begin() + sstart[c], b1 = bycurve.begin() + sstart[c + 1];
+            // the end points come first and win ties (stable)
+            std::stable_sort(b0, b1, [](const Split& p, const Split& q) { return p.t < q.t; });
+            for (auto it = b0; it + 1 < b1; ++it) {
+                if (!((it + 1)->t > it->t)) continue;
+                out_c.push_back(static_cast<int64_t>(c));
+                out_t0.push_back(it->t);
+                out_t1.push_back((it + 1)->t);
+                out_p0.push_back(it->x);
+                out_p0.push_back(it->y);
+                out_p1.push_back((it + 1)->x);
+                out_p1.push_back((it + 1)->y);
+            }
+        }
+    }
+    size_t n = out_c.size();
+    std::vector<int64_t> counters{n_cross, n_approx, n_tee};
+    return nb::make_tuple(to_numpy(std::move(out_c)), to_numpy(std::move(out_t0)), to_numpy(std::move(out_t1)),
+                          to_numpy(std::move(out_p0), {n, 2}), to_numpy(std::move(out_p1), {n, 2}), to_numpy(std::move(counters)));
+}
+
+// Stage 3a: the arrangement of the stretches.
+//
+// Stretch k runs along curve pc[k] over parameters [t0[k], t1[k]] from point
+// P0[k] to P1[k]; end points within `snap` of each other are one vertex.
+// Each stretch gives two half-edges (forward 2k, backward 2k + 1); around
+// each vertex they are sorted by departure angle (ties -- curves touching
+// there -- by signed curvature), which defines the face cycles (the face on
+// the left of each half-edge).  Every cycle gets a probe point just left of
+// its longest half-edge, at most offset_max from it and well inside the gap
+// that tangent curves leave (they part like s^2 / (2 r) over a distance s).
+//
+// Returns (origin vertex of each half-edge (-1: dropped), its coordinates
+// (2n, 2), next half-edge, cycle of each half-edge, probe points (cycles, 2),
+// number of vertices).
+nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt1, Mat2 P0m, Mat2 P1m, double snap, double min_len,
+                           double r_min, double offset_max, double scale) {
+    std::vector<Curve> cs = curves_of(cf, ci);
+    size_t n = pc.shape(0);
+    size_t nh = 2 * n;
+    std::vector<int64_t> origin(nh, -1), next(nh, -1), cycle(nh, -1);
+    std::vector<double> oxy(2 * nh, NaN), probes;
+    int64_t n_vertices = 0;
+    {
+        nb::gil_scoped_release unlocked;
+        Points P0(P0m), P1(P1m);
+        const int64_t* curve = pc.data();
+        const double* T0 = pt0.data();
+        const double* T1 = pt1.data();
+        // vertices: union-find over the 2n end points, paired by a sweep in x
+        auto px = [&](size_t k) { return k < n ? P0.x(k) : P1.x(k - n); };
+        auto py = [&](size_t k) { return k < n ? P0.y(k) : P1.y(k - n); };
+        std::vector<int64_t> parent(nh);
+        for (size_t k = 0; k < nh; ++k) parent[k] = static_cast<int64_t>(k);
+        auto find = [&](int64_t k) {
+            while (parent[k] != k) {
+                parent[k] = parent[parent[k]];
+                k = parent[k];
+            }
+            return k;
+        };
+        {
+            std::vector<int64_t> byx(nh);
+            for (size_t k = 0; k < nh; ++k) byx[k] = static_cast<int64_t>(k);
+            std::sort(byx.begin(), byx.end(), [&](int64_t p, int64_t q) { return px(p) < px(q); });
+            for (size_t i = 0; i < nh; ++i) {
+                int64_t a = byx[i];
+                for (size_t j = i + 1; j < nh && px(byx[j]) - px(a) <= snap; ++j) {
+                    int64_t b = byx[j];
+                    if (std::fabs(py(b) - py(a)) <= snap && std::hypot(px(b) - px(a), py(b) - py(a)) <= snap) {
+                        int64_t ra = find(a), rb = find(b);
+                        if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
+                    }
+                }
+            }
+        }
+        // half-edges: h = 2k runs t0 -> t1 (from end point k), h = 2k + 1 runs t1 -> t0 (from end point n + k)
+        std::vector<char> live(n, 0);
+        for (size_t k = 0; k < n; ++k) {
+            const Curve& C = cs[curve[k]];
+            Point2 m = at(C, 0.5 * (T0[k] + T1[k]));
+            double span = std::hypot(m.x - P0.x(k), m.y - P0.y(k)) + std::hypot(m.x - P1.x(k), m.y - P1.y(k));
+            live[k] = span > min_len && T1[k] > T0[k];
+        }
+        std::vector<double> angle(nh, 0.0);
+        std::vector<int64_t> vstart(nh + 1, 0);
+        for (size_t k = 0; k < n; ++k) {
+            if (!live[k]) continue;
+            const Curve& C = cs[curve[k]];
+            for (int d = 0; d < 2; ++d) {
+                size_t h = 2 * k + d;
+                int64_t root = find(static_cast<int64_t>(d == 0 ? k : n + k));
+                origin[h] = root;
+                oxy[2 * h] = px(static_cast<size_t>(root));
+                oxy[2 * h + 1] = py(static_cast<size_t>(root));
+                double x, y, dx, dy;
+                eval(C, d == 0 ? T0[k] : T1[k], x, y, dx, dy);
+                angle[h] = d == 0 ? pmod(std::atan2(dy, dx), TWO_PI) : pmod(std::atan2(-dy, -dx), TWO_PI);
+                ++vstart[static_cast<size_t>(root) + 1];
+            }
+        }
+        for (size_t v = 0; v < nh; ++v) vstart[v + 1] += vstart[v];
+        std::vector<int64_t> around(static_cast<size_t>(vstart[nh])), vfill(vstart.begin(), vstart.end() - 1);
+        for (size_t h = 0; h < nh; ++h)
+            if (origin[h] >= 0) around[vfill[static_cast<size_t>(origin[h])]++] = static_cast<int64_t>(h);
+        // signed curvature of a half-edge at its start, from a central difference of
+        // the derivative: it only orders curves that leave a vertex along one tangent
+        auto curvature = [&](int64_t h) {
+            size_t k = static_cast<size_t>(h) / 2;
+            const Curve& C = cs[curve[k]];
+            double t = h % 2 == 0 ? T0[k] : T1[k];
+            double sgn = h % 2 == 0 ? 1.0 : -1.0;
+            double x, y, dx, dy, x1, y1, dx1, dy1, x2, y2, dx2, dy2;
+            eval(C, t, x, y, dx, dy);
+            double e = 1e-6 * (1.0 + std::fabs(t));
+            eval(C, t + e, x1, y1, dx1, dy1);
+            eval(C, t - e, x2, y2, dx2, dy2);
+            double ddx = (dx1 - dx2) / (2 * e), ddy = (dy1 - dy2) / (2 * e);
+            double sp = std::hypot(dx, dy);
+            return sp > 0 ? sgn * cross(dx, dy, ddx, ddy) / (sp * sp * sp) : 0.0;
+        };
+        std::vector<int64_t> slot(nh, -1);
+        std::vector<double> curv;
+        for (size_t v = 0; v < nh; ++v) {
+            auto L0 = around.begin() + vstart[v], L1 = around.begin() + vstart[v + 1];
+            size_t deg = static_cast<size_t>(L1 - L0);
+            if (deg == 0) continue;
+            ++n_vertices;
+            // Counter-clockwise by departure angle; departures within the tangent
+            // angle of each other leave along the same tangent, and the one turning
+            // left (larger signed curvature) lies counter-clockwise.  Grouping
+            // starts after a real gap, so that a group never straddles the angle cut.
+            std::sort(L0, L1, [&](int64_t p, int64_t q) { return angle[p] < angle[q]; });
+            size_t first = 0;
+            for (size_t i = 0; i < deg; ++i) {
+                double gap = i == 0 ? angle[L0[0]] + TWO_PI - angle[L0[deg - 1]] : angle[L0[i]] - angle[L0[i - 1]];
+                if (gap > ATOL.tangent_angle) {
+                    first = i;
+                    break;
+                }
+            }
+            std::rotate(L0, L0 + static_cast<int64_t>(first), L1);
+            for (size_t i = 0; i < deg;) {
+                size_t j = i + 1;
+                while (j < deg && pmod(angle[L0[j]] - angle[L0[j - 1]], TWO_PI) <= ATOL.tangent_angle) ++j;
+                if (j - i > 1) {
+                    auto g0 = L0 + static_cast<int64_t>(i), g1 = L0 + static_cast<int64_t>(j);
+                    std::vector<std::pair<double, int64_t>> grp;
+                    for (auto it = g0; it != g1; ++it) grp.push_back({curvature(*it), *it});
+                    std::sort(grp.begin(), grp.end(), [](const auto& p, const auto& q) { return p.first < q.first; });
+                    // Coincident stretches (a parallel line lying on a wall): any order
+                    // will do as long as it is mirrored at their other end, which the
+                    // key (stretch for forward, minus stretch for backward) gives.
+                    auto key = [](int64_t h) { return h % 2 == 0 ? h / 2 : -(h / 2) - 1; };
+                    for (size_t a = 0; a < grp.size();) {
+                        size_t b = a + 1;
+                        while (b < grp.size() && std::fabs(grp[b].first - grp[b - 1].first) <= 1e-9 * (std::fabs(grp[b].first) + std::fabs(grp[b - 1].first)) + 1e-12) ++b;
+                        std::sort(grp.begin() + static_cast<int64_t>(a), grp.begin() + static_cast<int64_t>(b), [&](const auto& p, const auto& q) { return key(p.second) < key(q.second); });
+                        a = b;
+                    }
+                    for (size_t q = 0; q < grp.size(); ++q) g0[static_cast<int64_t>(q)] = grp[q].second;
+                }
+                i = j;
+            }
+            for (size_t i = 0; i < deg; ++i) slot[L0[i]] = static_cast<int64_t>(i);
+        }
+        // next(h): at h's end, the half-edge just clockwise of h's twin
+        for (size_t h = 0; h < nh; ++h) {
+            if (origin[h] < 0) continue;
+            size_t tw = h ^ 1;
+            size_t v = static_cast<size_t>(origin[tw]);
+            int64_t deg = vstart[v + 1] - vstart[v];
+            next[h] = around[vstart[v] + (slot[tw] + deg - 1) % deg];
+        }
+        // cycles, each with a probe point left of its longest half-edge
+        double kappa = 1.0 / std::max(r_min, 1e-300);
+        for (size_t h0 = 0; h0 < nh; ++h0) {
+            if (origin[h0] < 0 || cycle[h0] >= 0) continue;
+            int64_t id = static_cast<int64_t>(probes.size() / 2);
+            int64_t best = -1;
+            double best_len = -1;
+            size_t h = h0;
+            for (size_t guard = 0; guard <= nh && cycle[h] < 0; ++guard) {
+                cycle[h] = id;
+                size_t k = h / 2;
+                const Curve& C = cs[curve[k]];
+                Point2 m = at(C, 0.5 * (T0[k] + T1[k]));
+                double len = std::hypot(m.x - P0.x(k), m.y - P0.y(k)) + std::hypot(m.x - P1.x(k), m.y - P1.y(k));
+                if (len > best_len) {
+                    best_len = len;
+                    best = static_cast<int64_t>(h);
+                }
+                h = static_cast<size_t>(next[h]);
+            }
+            size_t k = static_cast<size_t>(best) / 2;
+            const Curve& C = cs[curve[k]];
+            double x, y, dx, dy;
+            eval(C, 0.5 * (T0[k] + T1[k]), x, y, dx, dy);
+            double sgn = best % 2 == 0 ? 1.0 : -1.0;
+            double sp = std::hypot(dx, dy);
+            double floor = ATOL.probe_floor * (std::fabs(x) + std::fabs(y) + scale);
+            double eta = std::max(floor, std::min({offset_max, 0.05 * best_len, 0.01 * best_len * best_len * kappa}));
+            probes.push_back(sp > 0 ? x - sgn * dy / sp * eta : x);
+            probes.push_back(sp > 0 ? y + sgn * dx / sp * eta : y);
+        }
+    }
+    size_t ncyc = probes.size() / 2;
+    return nb::make_tuple(to_numpy(std::move(origin)), to_numpy(std::move(oxy), {nh, 2}), to_numpy(std::move(next)), to_numpy(std::move(cycle)),
+                          to_numpy(std::move(probes), {ncyc, 2}), n_vertices);
+}
+
+// Stage 3b: the region's boundary.  Half-edges with an in-cycle on their
+// left and an out-cycle on their right, chained about their end vertices
+// through in-faces, into closed walks; a walk that comes back to a vertex it
+// has left before is cut there into simple loops (a region pinched at a
+// point: two lobes, or a hole touching its exterior).  Loops have the region
+// on their left: exteriors counter-clockwise, holes clockwise; sampled within
+// tol.  Returns (coordinates (n, 2), ring starts, ring stretches, their
+// directions (+1: increasing parameter), stretch starts per ring, the cycle
+// on the region's side of each ring's first half-edge).
+nb::tuple area_boundary(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt1, IVec origin_v, Mat2 origin_xy, IVec next_v, IVec cycle_v,
+                        nb::ndarray<const bool, nb::ndim<1>, nb::c_contig, nb::device::cpu> cyc_in_v, double tol) {
+    std::vector<Curve> cs = curves_of(cf, ci);
+    size_t n = pc.shape(0), nh = 2 * n;
+    if (origin_v.shape(0) != nh || next_v.shape(0) != nh || cycle_v.shape(0) != nh || origin_xy.shape(0) != nh)
+        throw nb::value_error("area_boundary: inconsistent array lengths");
+    std::vector<double> coords;
+    std::vector<int64_t> ring_start{0}, ring_edges, ring_dirs, edge_start{0}, ring_cycle;
+    {
+        nb::gil_scoped_release unlocked;
+        const int64_t* curve = pc.data();
+        const double* T0 = pt0.data();
+        const double* T1 = pt1.data();
+        const int64_t* origin = origin_v.data();
+        const int64_t* next = next_v.data();
+        const int64_t* cycle = cycle_v.data();
+        const bool* cyc_in = cyc_in_v.data();
+        Points O(origin_xy);
+        auto boundary = [&](size_t h) { return origin[h] >= 0 && cyc_in[cycle[h]] && !cyc_in[cycle[h ^ 1]]; };
+        std::vector<char> used(nh, 0);
+        std::vector<double> ts;
+        auto emit = [&](const int64_t* hs, size_t count) {
+            size_t before = coords.size();
+            for (size_t j = 0; j < count; ++j) {
+                size_t h = static_cast<size_t>(hs[j]);
+                size_t k = h / 2;
+                const Curve& C = cs[curve[k]];
+                ring_edges.push_back(static_cast<int64_t>(k));
+                ring_dirs.push_back(h % 2 == 0 ? 1 : -1);
+                sample_params(C, T0[k], T1[k], tol, ts);
+                if (h % 2 == 1) std::reverse(ts.begin(), ts.end());
+                coords.push_back(O.x(h));
+                coords.push_back(O.y(h));
+                for (size_t q = 1; q + 1 < ts.size(); ++q) {
+                    Point2 p = at(C, ts[q]);
+                    coords.push_back(p.x);
+                    coords.push_back(p.y);
+                }
+            }
+            coords.push_back(coords[before]);
+            coords.push_back(coords[before + 1]);
+            ring_start.push_back(static_cast<int64_t>(coords.size() / 2));
+            edge_start.push_back(static_cast<int64_t>(ring_edges.size()));
+            ring_cycle.push_back(cycle[hs[0]]);
+        };
+        std::vector<int64_t> stack;
+        std::unordered_map<int64_t, size_t> on_path;  // vertex -> position in the stack of the half-edge leaving it
+        for (size_t h0 = 0; h0 < nh; ++h0) {
+            if (used[h0] || !boundary(h0)) continue;
+            stack.clear();
+            on_path.clear();
+            size_t h = h0;
+            for (size_t guard = 0; guard <= nh; ++guard) {
+                used[h] = 1;
+                int64_t o = origin[h];
+                auto it = on_path.find(o);
+                if (it != on_path.end()) {
+                    size_t j = it->second;
+                    emit(stack.data() + j, stack.size() - j);
+                    for (size_t q = j; q < stack.size(); ++q) on_path.erase(origin[stack[q]]);
+                    stack.resize(j);
+                }
+                on_path[o] = stack.size();
+                stack.push_back(static_cast<int64_t>(h));
+                // the next boundary half-edge: turn about the end vertex through in-faces
+                size_t nb_ = static_cast<size_t>(next[h]);
+                for (size_t g2 = 0; g2 <= nh && !boundary(nb_); ++g2) nb_ = static_cast<size_t>(next[nb_ ^ 1]);
+                h = nb_;
+                if (h == h0 || used[h]) break;
+            }
+            if (!stack.empty()) emit(stack.data(), stack.size());
+        }
+    }
+    size_t npts = coords.size() / 2;
+    return nb::make_tuple(to_numpy(std::move(coords), {npts, 2}), to_numpy(std::move(ring_start)), to_numpy(std::move(ring_edges)),
+                          to_numpy(std::move(ring_dirs)), to_numpy(std::move(edge_start)), to_numpy(std::move(ring_cycle)));
+}
+
+void bind_areas(nb::module_& m) {
+    using namespace nb::literals;
+    nb::class_<MapArgs>(m, "AreaMap")
+        .def(
+            "__init__",
+            [](MapArgs* self, Mat2 a, Mat2 b, Mat2 n, IVec prev, IVec next, double gx0, double gy0, double inv, int64_t nx, int64_t ny,
+               IVec start, IVec items, double scale) {
+                if (b.shape(0) != a.shape(0) || n.shape(0) != a.shape(0) || prev.shape(0) != a.shape(0) || next.shape(0) != a.shape(0))
+                    throw nb::value_error("AreaMap: inconsistent array lengths");
+                new (self) MapArgs{a, b, n, prev, next, gx0, gy0, inv, nx, ny, start, items, scale};
+            },
+            "a"_a, "b"_a, "n"_a, "prev"_a, "next"_a, "gx0"_a, "gy0"_a, "inv"_a, "nx"_a, "ny"_a, "start"_a, "items"_a, "scale"_a,
+            "A workspace as the area kernels read it (edge ends, free normals, ring neighbours, edge grid).");
+    m.def("area_curves", &area_curves, "map"_a, "r_lo"_a, "r_hi"_a, "lo"_a, "hi"_a, "min_len"_a,
+          "Candidate boundary curves of the edges lo..hi and the vertices at their starts: (float table, int table, split curve, split t).");
+    m.def("area_splits", &area_splits, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "tol"_a, "snap"_a, "newton"_a,
+          "The curves cut at their crossings and T-junctions: stretches (curve, t0, t1, p0, p1) and counters.");
+    m.def("area_arrangement", &area_arrangement, "cf"_a, "ci"_a, "curve"_a, "t0"_a, "t1"_a, "p0"_a, "p1"_a, "snap"_a, "min_len"_a, "r_min"_a,
+          "offset_max"_a, "scale"_a,
+          "The stretches' arrangement: (origin vertex per half-edge, its coordinates, next half-edge, cycle, probe point per cycle, "
+          "vertex count).");
+    m.def("area_boundary", &area_boundary, "cf"_a, "ci"_a, "curve"_a, "t0"_a, "t1"_a, "origin"_a, "origin_xy"_a, "next"_a, "cycle"_a,
+          "cycle_in"_a, "tol"_a,
+          "The region's boundary as simple rings: (coordinates, ring starts, ring stretches, directions, stretch starts, cycle per ring).");
+    m.def(
+        "area_configure",
+        [](double ray_param, double tangent_angle, double probe_floor) {
+            ATOL = AreaTolerances{ray_param, tangent_angle, probe_floor};
+        },
+        "ray_param"_a, "tangent_angle"_a, "probe_floor"_a, "Set the area kernels' tolerances (from rangeloc.tolerance; called at import).");
+    m.def(
+        "area_member",
+        [](const MapArgs& A, Mat2 points, double r_lo, double r_hi) {
+            Map M = A.view();
+            size_t n = points.shape(0);
+            std::vector<int64_t> in(n, 0), edge(n, -1);
+            std::vector<double> hit(2 * n, NaN);
+            {
+                nb::gil_scoped_release unlocked;
+                Scratch S(M.m);
+                Points P(points);
+                for (size_t k = 0; k < n; ++k) {
+                    Member r = member(M, A.next.data(), P.x(k), P.y(k), r_lo, r_hi, S);
+                    in[k] = r.in;
+                    edge[k] = r.edge;
+                    hit[2 * k] = r.qx;
+                    hit[2 * k + 1] = r.qy;
+                }
+            }
+            return nb::make_tuple(to_numpy(std::move(in)), to_numpy(std::move(hit), {n, 2}), to_numpy(std::move(edge)));
+        },
+        "map"_a, "points"_a, "r_lo"_a, "r_hi"_a,
+        "Whether a wall point at a distance in [r_lo, r_hi] is visible from each point: (in, hit point, hit edge).");
+    m.def(
+        "area_visibility",
+        [](const MapArgs& A, double x, double y, double R) {
+            Map M = A.view();
+            std::vector<Piece> pieces;
+            {
+                nb::gil_scoped_release unlocked;
+                Scratch S(M.m);
+                visibility(M, x, y, R, 0.0, TWO_PI, -1, -1, S, pieces);
+            }
+            std::vector<double> ang;
+            std::vector<int64_t> edge;
+            for (const Piece& p : pieces) {
+                ang.push_back(p.a0);
+                ang.push_back(p.a1);
+                edge.push_back(p.e);
+            }
+            size_t n = pieces.size();
+            return nb::make_tuple(to_numpy(std::move(ang), {n, 2}), to_numpy(std::move(edge)));
+        },
+        "map"_a, "x"_a, "y"_a, "radius"_a,
+        "Visibility of a point within a radius: angular pieces [a0, a1] (radians, increasing from 0 to 2 pi) and the wall hit "
+        "first along them (-1: no wall within the radius).");
+}
+
+}  // namespace rangeloc
