@@ -173,13 +173,14 @@ def single_reading_area(
     stats["curves"] = int(len(cf))
     lap("curves")
     # 2. crossings and T-junctions: the curves cut into stretches
-    curve, t0, t1, p0, p1, counters = kernels.splits(cf, ci, known_c, known_t, chord, snap, tol.AREA_NEWTON * scale)
+    curve, t0, t1, p0, p1, lines, line_t, line_starts, counters = kernels.splits(cf, ci, known_c, known_t, chord, snap, tol.AREA_NEWTON * scale)
     stats["crossings"], stats["approximate_crossings"], stats["t_junctions"] = (int(c) for c in counters)
     stats["stretches"] = int(len(curve))
     lap("splits")
     # 3. the arrangement of the stretches, its faces decided by the membership predicate
     origin, origin_xy, nxt, cycle, probes, n_vertices = kernels.arrangement(
-        cf, ci, curve, t0, t1, p0, p1, snap, tol.AREA_MIN_STRETCH * scale, r_lo if r_lo > 0 else r_hi, tol.AREA_PROBE * tol_out, ws.scale
+        cf, ci, curve, t0, t1, p0, p1, lines, line_t, line_starts, snap, tol.AREA_MIN_STRETCH * scale, r_lo if r_lo > 0 else r_hi,
+        tol.AREA_PROBE * tol_out, ws.scale, chord
     )
     stats["vertices"] = int(n_vertices)
     stats["faces"] = int(len(probes))
@@ -191,7 +192,7 @@ def single_reading_area(
     stats["faces_in"] = int(cycle_in.sum())
     lap("classify")
     coords, ring_start, ring_curve, ring_dir, curve_start, ring_cycle = kernels.boundary(
-        cf, ci, curve, t0, t1, origin, origin_xy, nxt, cycle, cycle_in, chord
+        cf, ci, curve, lines, line_starts, origin, origin_xy, nxt, cycle, cycle_in
     )
     lap("boundary")
     block = _assemble(ws, query, tol_out, (r_lo, r_hi), cf, ci, curve, t0, t1, coords, ring_start, ring_curve, ring_dir, curve_start,
@@ -199,6 +200,7 @@ def single_reading_area(
                       cycle_edge[ring_cycle] if len(ring_cycle) else np.zeros(0, dtype=np.int64), stats)
     lap("polygons")
     stats["areas"] = len(block)
+    stats["unverified_witnesses"] = int(getattr(block, "unverified_witnesses", 0))
     stats["area_seconds"] = time.perf_counter() - t_all
     return block, stats
 
@@ -455,6 +457,24 @@ def _round_trip_ok(ws: Workspace, poses: np.ndarray, hits: np.ndarray, bounds: t
     return ok & ws.contains(poses[:, :2])
 
 
+def _witness_by_headings(ws: Workspace, p: np.ndarray, bounds: tuple[float, float]):
+    """A witness at p from its heading intervals: (pose, hit, edge), or None if p reads nothing."""
+    try:
+        iv = headings(ws, (float(p[0]), float(p[1])), 0.5 * (bounds[0] + bounds[1]),
+                      None if bounds[0] == bounds[1] else Noise(abs=0.5 * (bounds[1] - bounds[0])))
+    except InputError:
+        return None
+    if len(iv) == 0:
+        return None
+    k = int(np.argmax(iv[:, 1] - iv[:, 0]))
+    th = float(np.mod(0.5 * (iv[k, 0] + iv[k, 1]), TWO_PI))
+    d = np.array([[math.cos(th), math.sin(th)]])
+    dist, e = first_hits(np.asarray(p, dtype=float)[None], d, ws.a, ws.b)
+    if not np.isfinite(dist[0]):
+        return None
+    return np.array([p[0], p[1], th]), np.asarray(p, dtype=float) + dist[0] * d[0], int(e[0])
+
+
 class AreaBlock(LocusBlock):
     """Areas of a single reading, columnar.
 
@@ -524,8 +544,15 @@ class AreaBlock(LocusBlock):
         theta = np.mod(np.arctan2(hit[:, 1] - pos[:, 1], hit[:, 0] - pos[:, 0]), TWO_PI)
         poses = np.column_stack([pos, theta])
         ok = _round_trip_ok(ws, poses, hit, bounds)
-        # a face whose witness does not survive the round trip is a sliver of rounding: dropped
-        keep = np.flatnonzero(ok)
+        # A hit at the end of a visible stretch (a vertex, a shadow point: noise) may
+        # not survive the round trip by rounding: aim at the middle of the widest
+        # heading interval there instead.
+        for f in np.flatnonzero(~ok):
+            retry = _witness_by_headings(ws, pos[f], bounds)
+            if retry is not None:
+                poses[f], hit[f], edge[f] = retry
+        stats_unverified = int((~_round_trip_ok(ws, poses, hit, bounds)).sum()) if (~ok).any() else 0
+        keep = np.arange(len(polys))
         # exact boundary pieces per face
         cface, cring, crow, cdir = [], [], [], []
         for f, ids in enumerate(ring_ids):
@@ -549,6 +576,7 @@ class AreaBlock(LocusBlock):
             cid, cface, cring = cid[first], cface[first], cring[first]
         block = cls(query, tol_out, np.concatenate(coords), ring_start, face_ring_start, area, poses, hit, edge, cface, cring, ci[cid, 0],
                     ci[cid, 1], ci[cid, 2], ci[cid, 3], cf[cid, :8], rng)
+        block.unverified_witnesses = stats_unverified
         return block if len(keep) == len(polys) else block.take(keep)
 
     @classmethod

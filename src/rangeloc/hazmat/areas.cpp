@@ -289,7 +289,10 @@ Member member(const Map& M, const int64_t* nxt, double px, double py, double r_l
     }
     if (n_radii == 1) return out;
     // Noise: a visible piece of wall wholly inside the open annulus ends at a
-    // visible vertex or at the shadow point behind an occluding vertex.
+    // visible vertex or at the shadow point behind an occluding vertex (which
+    // may be nearer than r_lo: every vertex of the disc is looked at).
+    edges_near(M, px, py, 0.0, r_hi, S);
+    near = S.list;
     for (int64_t e : near) {
         Vertex v = vertex_of(M, e);
         double wx = v.x - px, wy = v.y - py;
@@ -606,6 +609,39 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
 
     // The vertex at the start of e: circles and (occluding vertices) conchoids.
     Vertex v = vertex_of(M, e);
+
+    // Noise only -- bitangents: the ray from p grazes v and then another occluding
+    // vertex u; the stretch of wall seen between them (ending at u, or the slit
+    // beyond u) vanishes as p crosses that line, which bounds the region when the
+    // vanishing point is at a distance within [r_lo, r_hi] and nothing else is.
+    if (r_hi > r_lo && v.kind > 0) {
+        edges_near(M, v.x, v.y, 0.0, r_hi, S);
+        std::vector<int64_t> near(S.list);
+        for (int64_t g : near) {
+            if (g == v.e_in || g == v.e_out || g == nxt[v.e_out]) continue;  // v itself and its neighbours
+            Vertex u = vertex_of(M, g);
+            if (u.kind <= 0) continue;
+            double wx = u.x - v.x, wy = u.y - v.y;
+            double rho = std::hypot(wx, wy);
+            if (!(rho > 0) || rho >= r_hi) continue;
+            double dx = wx / rho, dy = wy / rho;
+            // the line grazes both: the ray goes on past v and past u, both ways free locally
+            if (!in_free_cone(v, dx, dy) || !in_free_cone(v, -dx, -dy) || !in_free_cone(u, dx, dy) || !in_free_cone(u, -dx, -dy)) continue;
+            if (blocked(M, v.x, v.y, u.x, u.y, ATOL.ray_param, 1.0 - ATOL.ray_param, v.e_in, v.e_out, S)) continue;
+            // (blocked by u's own edges only at u itself, which the open interval excludes)
+            Hit back = first_hit(M, v.x, v.y, -dx, -dy, 0.0, r_hi, v.e_in, v.e_out, S);
+            double mu_max = back.e >= 0 ? back.t : r_hi;
+            double ends[2] = {rho, INF};
+            Hit beyond = first_hit(M, u.x, u.y, dx, dy, 0.0, r_hi - rho, u.e_in, u.e_out, S);
+            if (beyond.e >= 0) ends[1] = rho + beyond.t;
+            for (double reach : ends) {
+                if (!(reach < r_hi)) continue;
+                double mu0 = std::max(0.0, r_lo - reach), mu1 = std::min(mu_max, r_hi - reach);
+                if (mu1 - mu0 <= out.min_len) continue;
+                out.curves.push_back(line_curve(BITANGENT, -1, e, v.x, v.y, -dx, -dy, mu0, mu1));
+            }
+        }
+    }
     double radii[2] = {r_lo, r_hi};
     int n_radii = r_hi > r_lo ? 2 : 1;
     for (int k = 0; k < n_radii; ++k) {
@@ -734,13 +770,18 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
 // stage 2: crossings and T-junctions
 struct Chord {
     int64_t curve;
+    int64_t index;  // position in its curve's polyline: chord k joins samples k and k + 1
     double s0, s1;
     double x0, y0, x1, y1;
 };
 
+// A split of a curve: its parameter t (a root on the exact curve where one
+// was found), the vertex point (x, y), and its place on the curve's polyline
+// (chord index + fraction along it), which orders the splits.
 struct Split {
     int64_t curve;
     double t, x, y;
+    double pos;
 };
 
 // Newton steps on p_A(s) = p_B(u) from (s, u); true when converged (within the ranges, grown by slack).
@@ -867,125 +908,125 @@ nb::tuple area_curves(const MapArgs& A, double r_lo, double r_hi, int64_t lo, in
     return nb::make_tuple(tables[0], tables[1], to_numpy(std::move(sc)), to_numpy(std::move(st)));
 }
 
-// Stage 2: polylines (chords within tol of the curves), their crossings
-// (refined by Newton steps on the exact curves until within `newton`; a
-// crossing where they do not converge keeps the chords' crossing and is
-// counted as approximate) and T-junctions (an end point or known junction of
-// one curve within `snap` of another curve, found near its chords and
-// projected on the exact curve); then every curve cut at its splits into
-// stretches.  Returns the stretches (curve, t0 < t1, P0 (n, 2), P1 (n, 2))
-// and counters (crossings, approximate crossings, T-junctions).
+// A uniform grid over chords (about one chord per cell), as CSR: cell -> chords.
+struct ChordGrid {
+    double xmin = 0, ymin = 0, inv = 1;
+    int64_t nx = 1, ny = 1;
+    std::vector<int64_t> start, items;
+    int64_t cx(double x) const { return std::clamp<int64_t>(static_cast<int64_t>((x - xmin) * inv), 0, nx - 1); }
+    int64_t cy(double y) const { return std::clamp<int64_t>(static_cast<int64_t>((y - ymin) * inv), 0, ny - 1); }
+    void build(const std::vector<Chord>& chords) {
+        double xmax = -INF, ymax = -INF;
+        xmin = INF;
+        ymin = INF;
+        for (const Chord& c : chords) {
+            xmin = std::min({xmin, c.x0, c.x1});
+            ymin = std::min({ymin, c.y0, c.y1});
+            xmax = std::max({xmax, c.x0, c.x1});
+            ymax = std::max({ymax, c.y0, c.y1});
+        }
+        if (chords.empty()) xmin = ymin = xmax = ymax = 0;
+        double w = std::max(xmax - xmin, 1e-12), h = std::max(ymax - ymin, 1e-12);
+        double cell = std::sqrt(w * h / std::max<double>(1.0, static_cast<double>(chords.size())));
+        cell = std::max(cell, 1e-9 * std::max(w, h));
+        nx = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(w / cell))));
+        ny = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(h / cell))));
+        inv = 1.0 / std::max(w / nx, h / ny);
+        start.assign(static_cast<size_t>(nx * ny + 1), 0);
+        for (const Chord& c : chords)
+            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
+                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) ++start[iy * nx + ix + 1];
+        for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+        std::vector<int64_t> fill(start.begin(), start.end() - 1);
+        items.assign(static_cast<size_t>(start.back()), 0);
+        for (size_t k = 0; k < chords.size(); ++k) {
+            const Chord& c = chords[k];
+            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
+                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) items[fill[iy * nx + ix]++] = static_cast<int64_t>(k);
+        }
+    }
+};
+
+// Polylines of all curves (CSR samples) and their chords.
+struct Polylines {
+    std::vector<int64_t> start{0};
+    std::vector<double> t, x, y;
+    std::vector<Chord> chords;
+    void build(const std::vector<Curve>& cs, const std::vector<std::vector<double>>& extra, double tol) {
+        std::vector<double> ts;
+        for (size_t c = 0; c < cs.size(); ++c) {
+            sample_params(cs[c], cs[c].t0, cs[c].t1, tol, ts);
+            if (!extra[c].empty()) {  // junctions become polyline vertices: the polyline passes through them
+                ts.insert(ts.end(), extra[c].begin(), extra[c].end());
+                std::sort(ts.begin(), ts.end());
+                ts.erase(std::unique(ts.begin(), ts.end()), ts.end());
+            }
+            size_t base = t.size();
+            for (size_t k = 0; k < ts.size(); ++k) {
+                Point2 q = at(cs[c], ts[k]);
+                if (cs[c].role == WALL && k + 1 == ts.size()) q = {cs[c].nx, cs[c].ny};  // walls end exactly at their vertex
+                t.push_back(ts[k]);
+                x.push_back(q.x);
+                y.push_back(q.y);
+                if (k > 0) chords.push_back({static_cast<int64_t>(c), static_cast<int64_t>(k - 1), ts[k - 1], ts[k], x[base + k - 1], y[base + k - 1], q.x, q.y});
+            }
+            start.push_back(static_cast<int64_t>(t.size()));
+        }
+    }
+};
+
+// Stage 2: polylines (chords within tol of the curves), their T-junctions and
+// crossings, and the curves cut into stretches.
+//
+// The topology comes from the polylines: every crossing of two chords of
+// different curves is a vertex, placed at the chords' crossing point, and
+// every junction of a curve ending on another (a T-junction: an end point or
+// known junction within `snap` of another curve, found near its chords and
+// projected on the exact curve) is made a vertex of that curve's polyline
+// before the crossings are looked for; so the stretches' polylines meet only
+// at vertices (a planar straight-line arrangement, whatever the exact curves
+// do within the chords' error).  Its parameters come from the exact curves:
+// Newton steps from the chords' crossing on the exact forms, kept when they
+// converge (to `newton`) within the two chords, else the chords' parameters
+// (counted as approximate: curves nearly tangent there, or not crossing at
+// all within the error).  Returns the stretches (curve, t0 <= t1, P0 (n, 2),
+// P1 (n, 2)), their polylines (points (m, 2), the parameter of each point --
+// interior points lie exactly on the curve --, starts (n + 1)), and counters
+// (crossings, approximate crossings, T-junctions).
 nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t, double tol, double snap, double newton) {
     std::vector<Curve> cs = curves_of(cf, ci);
     size_t nk = known_c.shape(0);
     size_t nc = cs.size();
-    std::vector<int64_t> out_c;
-    std::vector<double> out_t0, out_t1, out_p0, out_p1;
+    std::vector<int64_t> out_c, line_start{0};
+    std::vector<double> out_t0, out_t1, out_p0, out_p1, line_xy, line_t;
     int64_t n_cross = 0, n_approx = 0, n_tee = 0;
     {
         nb::gil_scoped_release unlocked;
-        std::vector<Split> splits;
-        // polylines
-        std::vector<Chord> chords;
-        std::vector<double> ts;
-        double xmin = INF, ymin = INF, xmax = -INF, ymax = -INF;
-        for (size_t c = 0; c < nc; ++c) {
-            sample_params(cs[c], cs[c].t0, cs[c].t1, tol, ts);
-            Point2 prev = at(cs[c], ts[0]);
-            for (size_t k = 1; k < ts.size(); ++k) {
-                Point2 q = at(cs[c], ts[k]);
-                chords.push_back({static_cast<int64_t>(c), ts[k - 1], ts[k], prev.x, prev.y, q.x, q.y});
-                xmin = std::min({xmin, prev.x, q.x});
-                xmax = std::max({xmax, prev.x, q.x});
-                ymin = std::min({ymin, prev.y, q.y});
-                ymax = std::max({ymax, prev.y, q.y});
-                prev = q;
-            }
-        }
-        // a uniform grid over the chords (about one chord per cell), as CSR: cell -> chords
-        double w = std::max(xmax - xmin, 1e-12), h = std::max(ymax - ymin, 1e-12);
-        double cell = std::sqrt(w * h / std::max<double>(1.0, static_cast<double>(chords.size())));
-        cell = std::max(cell, 1e-9 * std::max(w, h));
-        int64_t gnx = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(w / cell))));
-        int64_t gny = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(h / cell))));
-        cell = std::max(w / gnx, h / gny);
-        double inv = 1.0 / cell;
-        auto cx = [&](double x) { return std::clamp<int64_t>(static_cast<int64_t>((x - xmin) * inv), 0, gnx - 1); };
-        auto cy = [&](double y) { return std::clamp<int64_t>(static_cast<int64_t>((y - ymin) * inv), 0, gny - 1); };
-        std::vector<int64_t> cstart(static_cast<size_t>(gnx * gny + 1), 0);
-        for (const Chord& c : chords)
-            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
-                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) ++cstart[iy * gnx + ix + 1];
-        for (size_t k = 1; k < cstart.size(); ++k) cstart[k] += cstart[k - 1];
-        std::vector<int64_t> fill(cstart.begin(), cstart.end() - 1), citems(static_cast<size_t>(cstart.back()));
-        for (size_t k = 0; k < chords.size(); ++k) {
-            const Chord& c = chords[k];
-            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
-                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) citems[fill[iy * gnx + ix]++] = static_cast<int64_t>(k);
-        }
-        double ext = 1e-9;  // chords are grown by this fraction: crossings at shared chord ends are found
-        for (int64_t cellid = 0; cellid < gnx * gny; ++cellid) {
-            int64_t i0 = cstart[cellid], i1 = cstart[cellid + 1];
-            for (int64_t i = i0; i < i1; ++i) {
-                const Chord& P = chords[citems[i]];
-                const Curve& A = cs[P.curve];
-                for (int64_t j = i + 1; j < i1; ++j) {
-                    const Chord& Q = chords[citems[j]];
-                    if (P.curve == Q.curve) continue;
-                    const Curve& B = cs[Q.curve];
-                    if (A.role == WALL && B.role == WALL) continue;  // walls meet at their end points only
-                    double d1x = P.x1 - P.x0, d1y = P.y1 - P.y0, d2x = Q.x1 - Q.x0, d2y = Q.y1 - Q.y0;
-                    double den = cross(d1x, d1y, d2x, d2y);
-                    if (den == 0) continue;
-                    double wx = Q.x0 - P.x0, wy = Q.y0 - P.y0;
-                    double al = cross(wx, wy, d2x, d2y) / den, be = cross(wx, wy, d1x, d1y) / den;
-                    if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
-                    double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
-                    if (cy(iy) * gnx + cx(ix) != cellid) continue;  // counted in its own cell only
-                    double s = P.s0 + al * (P.s1 - P.s0), u = Q.s0 + be * (Q.s1 - Q.s0);
-                    double x = ix, y = iy;
-                    double slack_a = 4 * std::fabs(P.s1 - P.s0) + 1e-12, slack_b = 4 * std::fabs(Q.s1 - Q.s0) + 1e-12;
-                    double s_try = s, u_try = u;
-                    if (refine_crossing(A, B, s_try, u_try, x, y, slack_a, slack_b, newton) && std::fabs(s_try - s) <= slack_a &&
-                        std::fabs(u_try - u) <= slack_b) {
-                        s = s_try;
-                        u = u_try;
-                    } else {
-                        x = ix;
-                        y = iy;
-                        ++n_approx;
-                    }
-                    ++n_cross;
-                    splits.push_back({P.curve, s, x, y});
-                    splits.push_back({Q.curve, u, x, y});
-                }
-            }
-        }
-        // T-junctions: end points (walls' too: a curve lying along a wall must end
-        // where the wall does) and known junctions of a curve lying on another curve
+        // pass 1: polylines through the known junctions, and the T-junctions on them
+        std::vector<std::vector<double>> extra(nc);
+        for (size_t k = 0; k < nk; ++k) extra[known_c.data()[k]].push_back(known_t.data()[k]);
+        Polylines L;
+        L.build(cs, extra, tol);
+        ChordGrid G;
+        G.build(L.chords);
         std::vector<Split> specials;
-        for (size_t c = 0; c < nc; ++c)
-            for (double t : {cs[c].t0, cs[c].t1}) {
-                Point2 p = at(cs[c], t);
-                specials.push_back({static_cast<int64_t>(c), t, p.x, p.y});
-            }
+        for (size_t c = 0; c < nc; ++c) {
+            specials.push_back({static_cast<int64_t>(c), cs[c].t0, L.x[L.start[c]], L.y[L.start[c]], 0.0});
+            specials.push_back({static_cast<int64_t>(c), cs[c].t1, L.x[L.start[c + 1] - 1], L.y[L.start[c + 1] - 1], 0.0});
+        }
         for (size_t k = 0; k < nk; ++k) {
             int64_t c = known_c.data()[k];
-            double t = known_t.data()[k];
-            Point2 p = at(cs[c], t);
-            specials.push_back({c, t, p.x, p.y});
-            splits.push_back({c, t, p.x, p.y});
+            Point2 p = at(cs[c], known_t.data()[k]);
+            specials.push_back({c, known_t.data()[k], p.x, p.y, 0.0});
         }
         double near = tol * 1.5 + snap;
         for (const Split& X : specials) {
-            if (X.x + near < xmin || X.x - near > xmax || X.y + near < ymin || X.y - near > ymax) continue;
-            for (int64_t iy = cy(X.y - near); iy <= cy(X.y + near); ++iy)
-                for (int64_t ix = cx(X.x - near); ix <= cx(X.x + near); ++ix) {
-                    int64_t cellid = iy * gnx + ix;
-                    for (int64_t it = cstart[cellid]; it < cstart[cellid + 1]; ++it) {
-                        const Chord& Q = chords[citems[it]];
+            for (int64_t iy = G.cy(X.y - near); iy <= G.cy(X.y + near); ++iy)
+                for (int64_t ix = G.cx(X.x - near); ix <= G.cx(X.x + near); ++ix) {
+                    int64_t cellid = iy * G.nx + ix;
+                    for (int64_t it = G.start[cellid]; it < G.start[cellid + 1]; ++it) {
+                        const Chord& Q = L.chords[G.items[it]];
                         if (Q.curve == X.curve) continue;
-                        // distance from X to the chord
                         double dx = Q.x1 - Q.x0, dy = Q.y1 - Q.y0;
                         double L2 = dx * dx + dy * dy;
                         double f = L2 > 0 ? std::clamp(((X.x - Q.x0) * dx + (X.y - Q.y0) * dy) / L2, 0.0, 1.0) : 0.0;
@@ -1000,48 +1041,123 @@ nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t,
                         project(B, X.x, X.y, u, lo, hi);
                         Point2 p = at(B, u);
                         if (std::hypot(p.x - X.x, p.y - X.y) <= snap && u > B.t0 && u < B.t1) {
-                            splits.push_back({Q.curve, u, X.x, X.y});
+                            extra[Q.curve].push_back(u);
                             ++n_tee;
                         }
                     }
                 }
         }
-        // stretches: each curve's end points and its splits inside its range, in order
-        std::vector<int64_t> sstart(nc + 1, 0);
-        for (const Split& s : splits)
-            if (s.t > cs[s.curve].t0 && s.t < cs[s.curve].t1) ++sstart[s.curve + 1];
-        for (size_t c = 0; c < nc; ++c) sstart[c + 1] += sstart[c] + 2;
-        std::vector<Split> bycurve(static_cast<size_t>(sstart[nc]));
-        std::vector<int64_t> pos(sstart.begin(), sstart.end() - 1);
-        for (size_t c = 0; c < nc; ++c) {
-            const Curve& C = cs[c];
-            Point2 p0 = at(C, C.t0), p1 = at(C, C.t1);
-            if (C.role == WALL) p1 = {C.nx, C.ny};  // walls end exactly at their vertex (kept in nx, ny)
-            bycurve[pos[c]++] = {static_cast<int64_t>(c), C.t0, p0.x, p0.y};
-            bycurve[pos[c]++] = {static_cast<int64_t>(c), C.t1, p1.x, p1.y};
+        // pass 2: the final polylines (through every junction) and their crossings
+        L = Polylines();
+        L.build(cs, extra, tol);
+        G.build(L.chords);
+        std::vector<Split> splits;
+        double ext = 1e-9;  // chords are grown by this fraction: crossings at shared chord ends are found
+        for (int64_t cellid = 0; cellid < G.nx * G.ny; ++cellid) {
+            int64_t i0 = G.start[cellid], i1 = G.start[cellid + 1];
+            for (int64_t i = i0; i < i1; ++i) {
+                const Chord& P = L.chords[G.items[i]];
+                const Curve& A = cs[P.curve];
+                for (int64_t j = i + 1; j < i1; ++j) {
+                    const Chord& Q = L.chords[G.items[j]];
+                    if (P.curve == Q.curve) continue;
+                    const Curve& B = cs[Q.curve];
+                    if (A.role == WALL && B.role == WALL) continue;  // walls meet at their end points only
+                    double d1x = P.x1 - P.x0, d1y = P.y1 - P.y0, d2x = Q.x1 - Q.x0, d2y = Q.y1 - Q.y0;
+                    double den = cross(d1x, d1y, d2x, d2y);
+                    if (den == 0) continue;
+                    double wx = Q.x0 - P.x0, wy = Q.y0 - P.y0;
+                    double al = cross(wx, wy, d2x, d2y) / den, be = cross(wx, wy, d1x, d1y) / den;
+                    if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
+                    double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
+                    if (G.cy(iy) * G.nx + G.cx(ix) != cellid) continue;  // counted in its own cell only
+                    al = std::clamp(al, 0.0, 1.0);
+                    be = std::clamp(be, 0.0, 1.0);
+                    double s = P.s0 + al * (P.s1 - P.s0), u = Q.s0 + be * (Q.s1 - Q.s0);
+                    double s_try = s, u_try = u, xr, yr;
+                    // The root is kept if it lies within the two chords (grown by a tenth):
+                    // a root farther off belongs to other chords (the twin of a nearly
+                    // double root), and would not describe this vertex.
+                    double wa = 0.1 * std::fabs(P.s1 - P.s0) + 1e-15, wb = 0.1 * std::fabs(Q.s1 - Q.s0) + 1e-15;
+                    bool ok = refine_crossing(A, B, s_try, u_try, xr, yr, wa, wb, newton) &&
+                              s_try >= std::min(P.s0, P.s1) - wa && s_try <= std::max(P.s0, P.s1) + wa &&
+                              u_try >= std::min(Q.s0, Q.s1) - wb && u_try <= std::max(Q.s0, Q.s1) + wb;
+                    if (ok) {
+                        s = s_try;
+                        u = u_try;
+                    } else {
+                        ++n_approx;
+                    }
+                    ++n_cross;
+                    splits.push_back({P.curve, s, ix, iy, static_cast<double>(P.index) + al});
+                    splits.push_back({Q.curve, u, ix, iy, static_cast<double>(Q.index) + be});
+                }
+            }
         }
-        for (const Split& s : splits)
-            if (s.t > cs[s.curve].t0 && s.t < cs[s.curve].t1) bycurve[pos[s.curve]++] = s;
+        // junctions are polyline vertices: split there too
         for (size_t c = 0; c < nc; ++c) {
-            auto b0 = bycurve.begin() + sstart[c], b1 = bycurve.begin() + sstart[c + 1];
+            if (extra[c].empty()) continue;
+            const double* p = L.t.data() + L.start[c];
+            int64_t m = L.start[c + 1] - L.start[c];
+            for (double u : extra[c]) {
+                int64_t k = static_cast<int64_t>(std::lower_bound(p, p + m, u) - p);
+                if (k <= 0 || k >= m - 1) continue;
+                splits.push_back({static_cast<int64_t>(c), p[k], L.x[L.start[c] + k], L.y[L.start[c] + k], static_cast<double>(k)});
+            }
+        }
+        // stretches: each curve's end points and its splits, in order along its polyline
+        std::vector<int64_t> bstart(nc + 1, 0);
+        for (const Split& q : splits) ++bstart[q.curve + 1];
+        for (size_t c = 0; c < nc; ++c) bstart[c + 1] += bstart[c] + 2;
+        std::vector<Split> bycurve(static_cast<size_t>(bstart[nc]));
+        std::vector<int64_t> bpos(bstart.begin(), bstart.end() - 1);
+        for (size_t c = 0; c < nc; ++c) {
+            int64_t m = L.start[c + 1] - L.start[c];
+            bycurve[bpos[c]++] = {static_cast<int64_t>(c), cs[c].t0, L.x[L.start[c]], L.y[L.start[c]], 0.0};
+            bycurve[bpos[c]++] = {static_cast<int64_t>(c), cs[c].t1, L.x[L.start[c + 1] - 1], L.y[L.start[c + 1] - 1], static_cast<double>(m - 1)};
+        }
+        for (const Split& q : splits) bycurve[bpos[q.curve]++] = q;
+        for (size_t c = 0; c < nc; ++c) {
+            auto b0 = bycurve.begin() + bstart[c], b1 = bycurve.begin() + bstart[c + 1];
             // the end points come first and win ties (stable)
-            std::stable_sort(b0, b1, [](const Split& p, const Split& q) { return p.t < q.t; });
+            std::stable_sort(b0, b1, [](const Split& p, const Split& q) { return p.pos < q.pos; });
+            int64_t m = L.start[c + 1] - L.start[c];
+            double last_t = cs[c].t0;
             for (auto it = b0; it + 1 < b1; ++it) {
-                if (!((it + 1)->t > it->t)) continue;
+                const Split& A = *it;
+                const Split& B = *(it + 1);
+                if (!(B.pos > A.pos) || A.pos >= static_cast<double>(m - 1)) continue;
+                // parameters follow the polyline's order (roots of nearly tangent pairs may swap)
+                double ta = std::max(A.t, last_t), tb = std::max(B.t, ta);
+                last_t = tb;
                 out_c.push_back(static_cast<int64_t>(c));
-                out_t0.push_back(it->t);
-                out_t1.push_back((it + 1)->t);
-                out_p0.push_back(it->x);
-                out_p0.push_back(it->y);
-                out_p1.push_back((it + 1)->x);
-                out_p1.push_back((it + 1)->y);
+                out_t0.push_back(ta);
+                out_t1.push_back(tb);
+                out_p0.push_back(A.x);
+                out_p0.push_back(A.y);
+                out_p1.push_back(B.x);
+                out_p1.push_back(B.y);
+                // the stretch's polyline: its start, the curve's samples strictly between, its end
+                line_xy.push_back(A.x);
+                line_xy.push_back(A.y);
+                line_t.push_back(ta);
+                for (int64_t k = static_cast<int64_t>(std::floor(A.pos)) + 1; static_cast<double>(k) < B.pos && k < m; ++k) {
+                    line_xy.push_back(L.x[L.start[c] + k]);
+                    line_xy.push_back(L.y[L.start[c] + k]);
+                    line_t.push_back(L.t[L.start[c] + k]);
+                }
+                line_xy.push_back(B.x);
+                line_xy.push_back(B.y);
+                line_t.push_back(tb);
+                line_start.push_back(static_cast<int64_t>(line_xy.size() / 2));
             }
         }
     }
-    size_t n = out_c.size();
+    size_t n = out_c.size(), npts = line_xy.size() / 2;
     std::vector<int64_t> counters{n_cross, n_approx, n_tee};
     return nb::make_tuple(to_numpy(std::move(out_c)), to_numpy(std::move(out_t0)), to_numpy(std::move(out_t1)),
-                          to_numpy(std::move(out_p0), {n, 2}), to_numpy(std::move(out_p1), {n, 2}), to_numpy(std::move(counters)));
+                          to_numpy(std::move(out_p0), {n, 2}), to_numpy(std::move(out_p1), {n, 2}), to_numpy(std::move(line_xy), {npts, 2}),
+                          to_numpy(std::move(line_t)), to_numpy(std::move(line_start)), to_numpy(std::move(counters)));
 }
 
 // Stage 3a: the arrangement of the stretches.
@@ -1049,17 +1165,17 @@ nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t,
 // Stretch k runs along curve pc[k] over parameters [t0[k], t1[k]] from point
 // P0[k] to P1[k]; end points within `snap` of each other are one vertex.
 // Each stretch gives two half-edges (forward 2k, backward 2k + 1); around
-// each vertex they are sorted by departure angle (ties -- curves touching
-// there -- by signed curvature), which defines the face cycles (the face on
-// the left of each half-edge).  Every cycle gets a probe point just left of
+// each vertex they are sorted by the departure angle of their polylines
+// (which meet only at vertices: a planar arrangement), which defines the face
+// cycles (the face on the left of each half-edge).  Every cycle gets a probe point just left of
 // its longest half-edge, at most offset_max from it and well inside the gap
 // that tangent curves leave (they part like s^2 / (2 r) over a distance s).
 //
 // Returns (origin vertex of each half-edge (-1: dropped), its coordinates
 // (2n, 2), next half-edge, cycle of each half-edge, probe points (cycles, 2),
 // number of vertices).
-nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt1, Mat2 P0m, Mat2 P1m, double snap, double min_len,
-                           double r_min, double offset_max, double scale) {
+nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt1, Mat2 P0m, Mat2 P1m, Mat2 line_m, Vec line_tv,
+                           IVec line_s, double snap, double min_len, double r_min, double offset_max, double scale, double chord) {
     std::vector<Curve> cs = curves_of(cf, ci);
     size_t n = pc.shape(0);
     size_t nh = 2 * n;
@@ -1072,6 +1188,9 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
         const int64_t* curve = pc.data();
         const double* T0 = pt0.data();
         const double* T1 = pt1.data();
+        Points LP(line_m);
+        const double* LT = line_tv.data();
+        const int64_t* LS = line_s.data();
         // vertices: union-find over the 2n end points, paired by a sweep in x
         auto px = [&](size_t k) { return k < n ? P0.x(k) : P1.x(k - n); };
         auto py = [&](size_t k) { return k < n ? P0.y(k) : P1.y(k - n); };
@@ -1100,12 +1219,20 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
             }
         }
         // half-edges: h = 2k runs t0 -> t1 (from end point k), h = 2k + 1 runs t1 -> t0 (from end point n + k)
+        // A stretch is there if its polyline is (its parameters may collapse where
+        // the roots of nearly tangent curves come out of order).  One whose two
+        // ends are one vertex is a loop only if it is long (a conchoid closing at
+        // its pole); a short one is rounding between two splits, and would tear
+        // the faces about that vertex apart.
         std::vector<char> live(n, 0);
         for (size_t k = 0; k < n; ++k) {
-            const Curve& C = cs[curve[k]];
-            Point2 m = at(C, 0.5 * (T0[k] + T1[k]));
-            double span = std::hypot(m.x - P0.x(k), m.y - P0.y(k)) + std::hypot(m.x - P1.x(k), m.y - P1.y(k));
-            live[k] = span > min_len && T1[k] > T0[k];
+            double len = 0, far = 0;
+            for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) {
+                len += std::hypot(LP.x(q + 1) - LP.x(q), LP.y(q + 1) - LP.y(q));
+                far = std::max(far, std::hypot(LP.x(q + 1) - P0.x(k), LP.y(q + 1) - P0.y(k)));
+            }
+            live[k] = len > min_len;
+            if (live[k] && find(static_cast<int64_t>(k)) == find(static_cast<int64_t>(n + k)) && far <= 4.0 * snap) live[k] = 0;
         }
         std::vector<double> angle(nh, 0.0);
         std::vector<int64_t> vstart(nh + 1, 0);
@@ -1118,9 +1245,11 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
                 origin[h] = root;
                 oxy[2 * h] = px(static_cast<size_t>(root));
                 oxy[2 * h + 1] = py(static_cast<size_t>(root));
-                double x, y, dx, dy;
-                eval(C, d == 0 ? T0[k] : T1[k], x, y, dx, dy);
-                angle[h] = d == 0 ? pmod(std::atan2(dy, dx), TWO_PI) : pmod(std::atan2(-dy, -dx), TWO_PI);
+                // departure along the stretch's polyline from the vertex point itself (the
+                // ends of the stretches meeting at a vertex are only within snap of it, and
+                // first segments may be short): the segment the rings will draw
+                int64_t a = d == 0 ? LS[k] : LS[k + 1] - 1, b = d == 0 ? a + 1 : a - 1;
+                angle[h] = pmod(std::atan2(LP.y(b) - oxy[2 * h + 1], LP.x(b) - oxy[2 * h]), TWO_PI);
                 ++vstart[static_cast<size_t>(root) + 1];
             }
         }
@@ -1128,32 +1257,15 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
         std::vector<int64_t> around(static_cast<size_t>(vstart[nh])), vfill(vstart.begin(), vstart.end() - 1);
         for (size_t h = 0; h < nh; ++h)
             if (origin[h] >= 0) around[vfill[static_cast<size_t>(origin[h])]++] = static_cast<int64_t>(h);
-        // signed curvature of a half-edge at its start, from a central difference of
-        // the derivative: it only orders curves that leave a vertex along one tangent
-        auto curvature = [&](int64_t h) {
-            size_t k = static_cast<size_t>(h) / 2;
-            const Curve& C = cs[curve[k]];
-            double t = h % 2 == 0 ? T0[k] : T1[k];
-            double sgn = h % 2 == 0 ? 1.0 : -1.0;
-            double x, y, dx, dy, x1, y1, dx1, dy1, x2, y2, dx2, dy2;
-            eval(C, t, x, y, dx, dy);
-            double e = 1e-6 * (1.0 + std::fabs(t));
-            eval(C, t + e, x1, y1, dx1, dy1);
-            eval(C, t - e, x2, y2, dx2, dy2);
-            double ddx = (dx1 - dx2) / (2 * e), ddy = (dy1 - dy2) / (2 * e);
-            double sp = std::hypot(dx, dy);
-            return sp > 0 ? sgn * cross(dx, dy, ddx, ddy) / (sp * sp * sp) : 0.0;
-        };
         std::vector<int64_t> slot(nh, -1);
-        std::vector<double> curv;
         for (size_t v = 0; v < nh; ++v) {
             auto L0 = around.begin() + vstart[v], L1 = around.begin() + vstart[v + 1];
             size_t deg = static_cast<size_t>(L1 - L0);
             if (deg == 0) continue;
             ++n_vertices;
-            // Counter-clockwise by departure angle; departures within the tangent
-            // angle of each other leave along the same tangent, and the one turning
-            // left (larger signed curvature) lies counter-clockwise.  Grouping
+            // Counter-clockwise by departure angle (of the polylines' first segments:
+            // the arrangement is that of the polylines); departures within the
+            // tangent angle of each other leave along one direction.  Grouping
             // starts after a real gap, so that a group never straddles the angle cut.
             std::sort(L0, L1, [&](int64_t p, int64_t q) { return angle[p] < angle[q]; });
             size_t first = 0;
@@ -1169,21 +1281,12 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
                 size_t j = i + 1;
                 while (j < deg && pmod(angle[L0[j]] - angle[L0[j - 1]], TWO_PI) <= ATOL.tangent_angle) ++j;
                 if (j - i > 1) {
-                    auto g0 = L0 + static_cast<int64_t>(i), g1 = L0 + static_cast<int64_t>(j);
-                    std::vector<std::pair<double, int64_t>> grp;
-                    for (auto it = g0; it != g1; ++it) grp.push_back({curvature(*it), *it});
-                    std::sort(grp.begin(), grp.end(), [](const auto& p, const auto& q) { return p.first < q.first; });
-                    // Coincident stretches (a parallel line lying on a wall): any order
-                    // will do as long as it is mirrored at their other end, which the
-                    // key (stretch for forward, minus stretch for backward) gives.
-                    auto key = [](int64_t h) { return h % 2 == 0 ? h / 2 : -(h / 2) - 1; };
-                    for (size_t a = 0; a < grp.size();) {
-                        size_t b = a + 1;
-                        while (b < grp.size() && std::fabs(grp[b].first - grp[b - 1].first) <= 1e-9 * (std::fabs(grp[b].first) + std::fabs(grp[b - 1].first)) + 1e-12) ++b;
-                        std::sort(grp.begin() + static_cast<int64_t>(a), grp.begin() + static_cast<int64_t>(b), [&](const auto& p, const auto& q) { return key(p.second) < key(q.second); });
-                        a = b;
-                    }
-                    for (size_t q = 0; q < grp.size(); ++q) g0[static_cast<int64_t>(q)] = grp[q].second;
+                    // Polylines leaving along one direction overlap (a parallel line
+                    // lying on a wall): any order will do as long as it is mirrored at
+                    // their other end, which the key (stretch for forward, minus
+                    // stretch for backward) gives.
+                    auto key = [](int64_t hh) { return hh % 2 == 0 ? hh / 2 : -(hh / 2) - 1; };
+                    std::sort(L0 + static_cast<int64_t>(i), L0 + static_cast<int64_t>(j), [&](int64_t p, int64_t q) { return key(p) < key(q); });
                 }
                 i = j;
             }
@@ -1197,31 +1300,78 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
             int64_t deg = vstart[v + 1] - vstart[v];
             next[h] = around[vstart[v] + (slot[tw] + deg - 1) % deg];
         }
-        // cycles, each with a probe point left of its longest half-edge
+        // cycles, each with a probe point left of its longest half-edge, at a point
+        // of the stretch that lies exactly on its curve: an interior sample of its
+        // polyline (lines: the middle of the segment), away from the vertices
         double kappa = 1.0 / std::max(r_min, 1e-300);
+        auto polylen = [&](size_t k) {
+            double len = 0;
+            for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) len += std::hypot(LP.x(q + 1) - LP.x(q), LP.y(q + 1) - LP.y(q));
+            return len;
+        };
+        auto exact_site = [&](size_t k) {
+            if (cs[curve[k]].kind == LINE || LS[k + 1] - LS[k] >= 3) return true;
+            Point2 m = at(cs[curve[k]], 0.5 * (T0[k] + T1[k]));
+            int64_t a = LS[k];
+            return std::hypot(m.x - 0.5 * (LP.x(a) + LP.x(a + 1)), m.y - 0.5 * (LP.y(a) + LP.y(a + 1))) <= 2.0 * chord;
+        };
         for (size_t h0 = 0; h0 < nh; ++h0) {
             if (origin[h0] < 0 || cycle[h0] >= 0) continue;
             int64_t id = static_cast<int64_t>(probes.size() / 2);
-            int64_t best = -1;
-            double best_len = -1;
+            int64_t best = -1, fallback = -1;
+            double best_len = -1, fallback_len = -1;
             size_t h = h0;
             for (size_t guard = 0; guard <= nh && cycle[h] < 0; ++guard) {
                 cycle[h] = id;
                 size_t k = h / 2;
-                const Curve& C = cs[curve[k]];
-                Point2 m = at(C, 0.5 * (T0[k] + T1[k]));
-                double len = std::hypot(m.x - P0.x(k), m.y - P0.y(k)) + std::hypot(m.x - P1.x(k), m.y - P1.y(k));
-                if (len > best_len) {
+                double len = polylen(k);
+                if (exact_site(k) && len > best_len) {
                     best_len = len;
                     best = static_cast<int64_t>(h);
                 }
+                if (len > fallback_len) {
+                    fallback_len = len;
+                    fallback = static_cast<int64_t>(h);
+                }
                 h = static_cast<size_t>(next[h]);
+            }
+            if (best < 0) {  // only single-chord curved stretches: their chords' middles (within the chord error)
+                best = fallback;
+                best_len = fallback_len;
             }
             size_t k = static_cast<size_t>(best) / 2;
             const Curve& C = cs[curve[k]];
-            double x, y, dx, dy;
-            eval(C, 0.5 * (T0[k] + T1[k]), x, y, dx, dy);
             double sgn = best % 2 == 0 ? 1.0 : -1.0;
+            double x, y, dx, dy;
+            int64_t a = LS[k], b = LS[k + 1];
+            if (C.kind != LINE && b - a >= 3) {
+                int64_t q = a + (b - a) / 2;  // an interior sample: on the curve
+                eval(C, LT[q], x, y, dx, dy);
+                x = LP.x(q);
+                y = LP.y(q);
+            } else if (C.kind != LINE && b - a == 2 && [&] {
+                           // a single chord: the curve's point at mid-parameter, if it is where
+                           // the chord says (roots of nearly tangent pairs may be off)
+                           Point2 m = at(C, 0.5 * (T0[k] + T1[k]));
+                           return std::hypot(m.x - 0.5 * (LP.x(a) + LP.x(a + 1)), m.y - 0.5 * (LP.y(a) + LP.y(a + 1))) <= 2.0 * chord;
+                       }()) {
+                eval(C, 0.5 * (T0[k] + T1[k]), x, y, dx, dy);
+            } else {
+                // the middle of the longest segment (exact for lines)
+                int64_t q = a;
+                double longest = -1;
+                for (int64_t r = a; r + 1 < b; ++r) {
+                    double l = std::hypot(LP.x(r + 1) - LP.x(r), LP.y(r + 1) - LP.y(r));
+                    if (l > longest) {
+                        longest = l;
+                        q = r;
+                    }
+                }
+                x = 0.5 * (LP.x(q) + LP.x(q + 1));
+                y = 0.5 * (LP.y(q) + LP.y(q + 1));
+                dx = LP.x(q + 1) - LP.x(q);
+                dy = LP.y(q + 1) - LP.y(q);
+            }
             double sp = std::hypot(dx, dy);
             double floor = ATOL.probe_floor * (std::fabs(x) + std::fabs(y) + scale);
             double eta = std::max(floor, std::min({offset_max, 0.05 * best_len, 0.01 * best_len * best_len * kappa}));
@@ -1239,12 +1389,12 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
 // through in-faces, into closed walks; a walk that comes back to a vertex it
 // has left before is cut there into simple loops (a region pinched at a
 // point: two lobes, or a hole touching its exterior).  Loops have the region
-// on their left: exteriors counter-clockwise, holes clockwise; sampled within
-// tol.  Returns (coordinates (n, 2), ring starts, ring stretches, their
+// on their left: exteriors counter-clockwise, holes clockwise; made of the
+// stretches' polylines.  Returns (coordinates (n, 2), ring starts, ring stretches, their
 // directions (+1: increasing parameter), stretch starts per ring, the cycle
 // on the region's side of each ring's first half-edge).
-nb::tuple area_boundary(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt1, IVec origin_v, Mat2 origin_xy, IVec next_v, IVec cycle_v,
-                        nb::ndarray<const bool, nb::ndim<1>, nb::c_contig, nb::device::cpu> cyc_in_v, double tol) {
+nb::tuple area_boundary(const FMat& cf, const IMat& ci, IVec pc, Mat2 line_m, IVec line_s, IVec origin_v, Mat2 origin_xy, IVec next_v,
+                        IVec cycle_v, nb::ndarray<const bool, nb::ndim<1>, nb::c_contig, nb::device::cpu> cyc_in_v) {
     std::vector<Curve> cs = curves_of(cf, ci);
     size_t n = pc.shape(0), nh = 2 * n;
     if (origin_v.shape(0) != nh || next_v.shape(0) != nh || cycle_v.shape(0) != nh || origin_xy.shape(0) != nh)
@@ -1253,9 +1403,8 @@ nb::tuple area_boundary(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt
     std::vector<int64_t> ring_start{0}, ring_edges, ring_dirs, edge_start{0}, ring_cycle;
     {
         nb::gil_scoped_release unlocked;
-        const int64_t* curve = pc.data();
-        const double* T0 = pt0.data();
-        const double* T1 = pt1.data();
+        Points LP(line_m);
+        const int64_t* LS = line_s.data();
         const int64_t* origin = origin_v.data();
         const int64_t* next = next_v.data();
         const int64_t* cycle = cycle_v.data();
@@ -1263,23 +1412,27 @@ nb::tuple area_boundary(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt
         Points O(origin_xy);
         auto boundary = [&](size_t h) { return origin[h] >= 0 && cyc_in[cycle[h]] && !cyc_in[cycle[h ^ 1]]; };
         std::vector<char> used(nh, 0);
-        std::vector<double> ts;
         auto emit = [&](const int64_t* hs, size_t count) {
             size_t before = coords.size();
             for (size_t j = 0; j < count; ++j) {
                 size_t h = static_cast<size_t>(hs[j]);
                 size_t k = h / 2;
-                const Curve& C = cs[curve[k]];
                 ring_edges.push_back(static_cast<int64_t>(k));
                 ring_dirs.push_back(h % 2 == 0 ? 1 : -1);
-                sample_params(C, T0[k], T1[k], tol, ts);
-                if (h % 2 == 1) std::reverse(ts.begin(), ts.end());
+                // the vertex, then the stretch's polyline up to (not including) its other end
                 coords.push_back(O.x(h));
                 coords.push_back(O.y(h));
-                for (size_t q = 1; q + 1 < ts.size(); ++q) {
-                    Point2 p = at(C, ts[q]);
-                    coords.push_back(p.x);
-                    coords.push_back(p.y);
+                int64_t a = LS[k], b = LS[k + 1] - 1;
+                if (h % 2 == 0) {
+                    for (int64_t q = a + 1; q < b; ++q) {
+                        coords.push_back(LP.x(q));
+                        coords.push_back(LP.y(q));
+                    }
+                } else {
+                    for (int64_t q = b - 1; q > a; --q) {
+                        coords.push_back(LP.x(q));
+                        coords.push_back(LP.y(q));
+                    }
                 }
             }
             coords.push_back(coords[before]);
@@ -1337,13 +1490,16 @@ void bind_areas(nb::module_& m) {
     m.def("area_curves", &area_curves, "map"_a, "r_lo"_a, "r_hi"_a, "lo"_a, "hi"_a, "min_len"_a,
           "Candidate boundary curves of the edges lo..hi and the vertices at their starts: (float table, int table, split curve, split t).");
     m.def("area_splits", &area_splits, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "tol"_a, "snap"_a, "newton"_a,
-          "The curves cut at their crossings and T-junctions: stretches (curve, t0, t1, p0, p1) and counters.");
-    m.def("area_arrangement", &area_arrangement, "cf"_a, "ci"_a, "curve"_a, "t0"_a, "t1"_a, "p0"_a, "p1"_a, "snap"_a, "min_len"_a, "r_min"_a,
-          "offset_max"_a, "scale"_a,
+          "The curves cut at their crossings and T-junctions: stretches (curve, t0, t1, p0, p1), their polylines (points, starts) "
+          "and counters.");
+    m.def("area_arrangement", &area_arrangement, "cf"_a, "ci"_a, "curve"_a, "t0"_a, "t1"_a, "p0"_a, "p1"_a, "lines"_a, "line_t"_a, "line_starts"_a,
+          "snap"_a,
+          "min_len"_a, "r_min"_a,
+          "offset_max"_a, "scale"_a, "chord"_a,
           "The stretches' arrangement: (origin vertex per half-edge, its coordinates, next half-edge, cycle, probe point per cycle, "
           "vertex count).");
-    m.def("area_boundary", &area_boundary, "cf"_a, "ci"_a, "curve"_a, "t0"_a, "t1"_a, "origin"_a, "origin_xy"_a, "next"_a, "cycle"_a,
-          "cycle_in"_a, "tol"_a,
+    m.def("area_boundary", &area_boundary, "cf"_a, "ci"_a, "curve"_a, "lines"_a, "line_starts"_a, "origin"_a, "origin_xy"_a, "next"_a,
+          "cycle"_a, "cycle_in"_a,
           "The region's boundary as simple rings: (coordinates, ring starts, ring stretches, directions, stretch starts, cycle per ring).");
     m.def(
         "area_configure",

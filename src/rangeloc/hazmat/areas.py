@@ -81,23 +81,28 @@ def curves(ws, r_lo: float, r_hi: float, lo: int, hi: int, min_len: float):
 def splits(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, tol_chord: float, snap: float, newton: float):
     """The curves cut at their crossings, T-junctions and known junctions.
 
-    Returns the stretches (curve, t0, t1, p0 (n, 2), p1 (n, 2)), t0 < t1,
-    ordered by curve then parameter, and counters [crossings, approximate
+    Returns the stretches (curve, t0, t1, p0 (n, 2), p1 (n, 2)), t0 <= t1,
+    ordered by curve then along it; their polylines (points (m, 2), the curve
+    parameter of each point (m,) -- interior points lie exactly on the curve
+    -- and starts (n + 1,): stretch k is ``points[starts[k]:starts[k + 1]]``,
+    chords within ``tol_chord`` of the curve, meeting other stretches'
+    polylines only at end points); and counters [crossings, approximate
     crossings, T-junctions].
     """
     return _core.area_splits(cf, ci, _i(known_c), _f(known_t), float(tol_chord), float(snap), float(newton))
 
 
-def arrangement(cf, ci, curve, t0, t1, p0, p1, snap: float, min_len: float, r_min: float, offset_max: float, scale: float):
+def arrangement(cf, ci, curve, t0, t1, p0, p1, lines, line_t, line_starts, snap: float, min_len: float, r_min: float,
+                offset_max: float, scale: float, tol_chord: float):
     """The stretches' arrangement: (origin vertex per half-edge, its coordinates, next, cycle, probes, vertex count)."""
-    return _core.area_arrangement(cf, ci, _i(curve), _f(t0), _f(t1), _f(p0), _f(p1), float(snap), float(min_len), float(r_min),
-                                  float(offset_max), float(scale))
+    return _core.area_arrangement(cf, ci, _i(curve), _f(t0), _f(t1), _f(p0), _f(p1), _f(lines), _f(line_t), _i(line_starts),
+                                  float(snap), float(min_len), float(r_min), float(offset_max), float(scale), float(tol_chord))
 
 
-def boundary(cf, ci, curve, t0, t1, origin, origin_xy, nxt, cycle, cycle_in, tol_chord: float):
+def boundary(cf, ci, curve, lines, line_starts, origin, origin_xy, nxt, cycle, cycle_in):
     """The region's boundary as simple rings: (coordinates, ring starts, stretches, directions, stretch starts, cycles)."""
-    return _core.area_boundary(cf, ci, _i(curve), _f(t0), _f(t1), _i(origin), _f(origin_xy), _i(nxt), _i(cycle),
-                               np.ascontiguousarray(cycle_in, dtype=bool), float(tol_chord))
+    return _core.area_boundary(cf, ci, _i(curve), _f(lines), _i(line_starts), _i(origin), _f(origin_xy), _i(nxt), _i(cycle),
+                               np.ascontiguousarray(cycle_in, dtype=bool))
 
 
 def member(ws, points: np.ndarray, r_lo: float, r_hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
