@@ -26,6 +26,9 @@ nanobind_add_module(_core NB_STATIC
   ${HAZMAT}/records.cpp
 )
 target_include_directories(_core PRIVATE ${HAZMAT})
+# The area kernels run their splitting stage on a few threads of their own.
+find_package(Threads REQUIRED)
+target_link_libraries(_core PRIVATE Threads::Threads)
 # No contraction of a * b + c into fused multiply-adds: the kernels' rounding
 # then matches the numpy references operation for operation.
 target_compile_options(_core PRIVATE -ffp-contract=off $<$<CONFIG:Release>:-O2>)

@@ -125,7 +125,7 @@ def reading_bounds(reading: float, noise: Noise | None) -> tuple[float, float]:
 # ----------------------------------------------------------------------
 # the query
 def single_reading_area(
-    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None
+    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1
 ) -> tuple["AreaBlock", dict]:
     """Every position from which some heading reads ``query.readings[0]`` (within its noise).
 
@@ -140,6 +140,8 @@ def single_reading_area(
         the exact boundary; default :data:`rangeloc.tolerance.AREA_TOLERANCE`.
     run : callable, optional
         Chunk runner for the kernel threads (default: serial).
+    threads : int
+        Threads of the splitting kernel (which runs its own).
 
     Returns
     -------
@@ -173,7 +175,7 @@ def single_reading_area(
     stats["curves"] = int(len(cf))
     lap("curves")
     # 2. crossings and T-junctions: the curves cut into stretches
-    curve, t0, t1, p0, p1, lines, line_t, line_starts, counters = kernels.splits(cf, ci, known_c, known_t, chord, snap, tol.AREA_NEWTON * scale)
+    curve, t0, t1, p0, p1, lines, line_t, line_starts, counters = kernels.splits(cf, ci, known_c, known_t, chord, snap, tol.AREA_NEWTON * scale, threads)
     stats["crossings"], stats["approximate_crossings"], stats["t_junctions"] = (int(c) for c in counters)
     stats["stretches"] = int(len(curve))
     lap("splits")
@@ -568,12 +570,23 @@ class AreaBlock(LocusBlock):
         # consecutive stretches of one curve are one exact piece (their common end is no corner)
         if len(cid) > 1:
             cont = (cid[1:] == cid[:-1]) & (cdir[1:] == cdir[:-1]) & (cface[1:] == cface[:-1]) & (cring[1:] == cring[:-1])
-            cont &= rng[1:, 0] == rng[:-1, 1]
+            cont &= np.isclose(rng[1:, 0], rng[:-1, 1], rtol=1e-9, atol=1e-12)  # (a stretch below snap between them was dropped)
             head = np.concatenate([[True], ~cont])
             first = np.flatnonzero(head)
             last = np.concatenate([first[1:], [len(cid)]]) - 1
             rng = np.column_stack([rng[first, 0], rng[last, 1]])
-            cid, cface, cring = cid[first], cface[first], cring[first]
+            cid, cface, cring, cdir = cid[first], cface[first], cring[first], cdir[first]
+            # and across the start of a ring: its last piece may continue into its first
+            key = cface * (int(cring.max()) + 1) + cring
+            starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+            ends = np.concatenate([starts[1:], [len(key)]]) - 1
+            wrap = (ends > starts) & (cid[ends] == cid[starts]) & (cdir[ends] == cdir[starts])
+            wrap &= np.isclose(rng[ends, 1], rng[starts, 0], rtol=1e-9, atol=1e-12)
+            if wrap.any():
+                rng[starts[wrap], 0] = rng[ends[wrap], 0]
+                keep_rows = np.ones(len(cid), dtype=bool)
+                keep_rows[ends[wrap]] = False
+                rng, cid, cface, cring, cdir = rng[keep_rows], cid[keep_rows], cface[keep_rows], cring[keep_rows], cdir[keep_rows]
         block = cls(query, tol_out, np.concatenate(coords), ring_start, face_ring_start, area, poses, hit, edge, cface, cring, ci[cid, 0],
                     ci[cid, 1], ci[cid, 2], ci[cid, 3], cf[cid, :8], rng)
         block.unverified_witnesses = stats_unverified

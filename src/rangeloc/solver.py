@@ -144,7 +144,7 @@ def locate(
     stats: dict = {}
     K = len(rig)
     if K == 1:
-        block, area_stats = single_reading_area(workspace, query, tolerance, run=_in_chunks)
+        block, area_stats = single_reading_area(workspace, query, tolerance, run=_in_chunks, threads=THREADS)
         stats.update(area_stats)
         blocks: list[LocusBlock] = [block]
     else:

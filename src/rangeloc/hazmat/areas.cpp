@@ -23,6 +23,7 @@
 // [R_lo, R_hi] is visible from p (the open segment pq lies in free space)
 // and is approached from the free side of its wall.
 #include <array>
+#include <thread>
 #include <tuple>
 #include <unordered_map>
 
@@ -42,11 +43,14 @@ enum Role : int64_t { WALL = 0, PARALLEL = 1, GRAZING = 2, VERTEX = 3, OCCLUSION
 // blocked: the ray stops there); tangent_angle -- half-edges leaving a vertex
 // within this angle of each other leave along the same tangent (ordered by
 // curvature); probe_floor -- smallest probe offset, relative to the
-// coordinates (above their rounding).
+// coordinates (above their rounding); direction_ulps -- a wall's direction is
+// known to this many ulps of its coordinates over its length (two walls meet
+// at a straight vertex when their turn is within that).
 struct AreaTolerances {
     double ray_param = 1e-10;
     double tangent_angle = 1e-9;
     double probe_floor = 1e-11;
+    double direction_ulps = 64;
 };
 AreaTolerances ATOL;
 
@@ -69,7 +73,7 @@ struct Map {
 struct Scratch {
     std::vector<int64_t> seen;
     int64_t stamp = 0;
-    std::vector<int64_t> list;
+    std::vector<int64_t> list, near;  // near: a copy of list that outlives the next query
     explicit Scratch(int64_t m) : seen(static_cast<size_t>(m), -1) {}
     int64_t next_stamp() { return ++stamp; }
 };
@@ -108,7 +112,11 @@ Vertex vertex_of(const Map& M, int64_t k) {
     }
     if (v.width == 0.0) v.width = TWO_PI;  // a spike: the free cone is everything but one direction
     double turn = v.nin_x * t2x + v.nin_y * t2y;  // > 0: the next edge goes into the free side
-    v.kind = turn > 0 ? -1 : (turn < 0 ? 1 : 0);
+    // Collinear walls meet at a straight vertex; their directions are known only to
+    // the rounding of their coordinates (DIRECTION_ULPS ulps over the shorter edge).
+    double straight = ATOL.direction_ulps * std::numeric_limits<double>::epsilon() *
+                      (std::max(std::fabs(v.x), std::fabs(v.y)) + M.scale) / std::min(l_in, l_out);
+    v.kind = turn > straight ? -1 : (turn < -straight ? 1 : 0);
     return v;
 }
 
@@ -264,7 +272,8 @@ struct Member {
 Member member(const Map& M, const int64_t* nxt, double px, double py, double r_lo, double r_hi, Scratch& S) {
     Member out;
     edges_near(M, px, py, r_lo, r_hi, S);
-    std::vector<int64_t> near(S.list);  // the blocking tests reuse the scratch list
+    std::vector<int64_t>& near = S.near;  // (the blocking tests below reuse S.list)
+    near.assign(S.list.begin(), S.list.end());
     double radii[2] = {r_lo, r_hi};
     int n_radii = r_hi > r_lo ? 2 : 1;
     for (int64_t e : near) {
@@ -292,7 +301,7 @@ Member member(const Map& M, const int64_t* nxt, double px, double py, double r_l
     // visible vertex or at the shadow point behind an occluding vertex (which
     // may be nearer than r_lo: every vertex of the disc is looked at).
     edges_near(M, px, py, 0.0, r_hi, S);
-    near = S.list;
+    near.assign(S.list.begin(), S.list.end());
     for (int64_t e : near) {
         Vertex v = vertex_of(M, e);
         double wx = v.x - px, wy = v.y - py;
@@ -599,8 +608,20 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
         double lo_o = M.len(other);
         // direction of the other edge away from the shared vertex
         double odx = (end == 0 ? M.dirx(other) : -M.dirx(other)) / lo_o, ody = (end == 0 ? M.diry(other) : -M.diry(other)) / lo_o;
-        if (!(nx * odx + ny * ody < 0)) continue;  // the other wall turns into free space (or goes straight on)
-        double mu0 = std::max(0.0, r_lo - L), mu1 = r_hi;
+        // the other wall must turn away from the free side (not into it, nor go straight on)
+        double straight = ATOL.direction_ulps * std::numeric_limits<double>::epsilon() *
+                          (std::max(std::fabs(ox), std::fabs(oy)) + M.scale) / std::min(L, lo_o);
+        if (!(nx * odx + ny * ody < -straight)) continue;
+        // The wall seen edge-on is the whole chain of collinear walls that ends here.
+        double chain = L;
+        for (int64_t f = e, steps = 0; steps < M.m; ++steps) {
+            int64_t g = end == 0 ? M.prev[f] : nxt[f];
+            Vertex w = vertex_of(M, end == 0 ? f : g);  // the vertex between f and g
+            if (w.kind != 0 || g == e) break;
+            chain += M.len(g);
+            f = g;
+        }
+        double mu0 = std::max(0.0, r_lo - chain), mu1 = r_hi;
         Hit h = first_hit(M, ox, oy, dx, dy, 0.0, mu1, e, other, S);
         if (h.e >= 0) mu1 = std::min(mu1, h.t);
         if (mu1 - mu0 <= out.min_len) continue;
@@ -947,31 +968,98 @@ struct ChordGrid {
     }
 };
 
+// Runs fn(lo, hi) over [0, n) in `threads` contiguous chunks, on that many threads.
+template <typename F>
+void parallel_chunks(size_t n, int threads, F fn) {
+    int t = std::max(1, std::min<int>(threads, static_cast<int>(n / 256) + 1));
+    if (t == 1) {
+        fn(0, n, 0);
+        return;
+    }
+    std::vector<std::thread> pool;
+    for (int k = 0; k < t; ++k) pool.emplace_back(fn, n * k / t, n * (k + 1) / t, k);
+    for (auto& th : pool) th.join();
+}
+
 // Polylines of all curves (CSR samples) and their chords.
 struct Polylines {
     std::vector<int64_t> start{0};
     std::vector<double> t, x, y;
     std::vector<Chord> chords;
-    void build(const std::vector<Curve>& cs, const std::vector<std::vector<double>>& extra, double tol) {
-        std::vector<double> ts;
-        for (size_t c = 0; c < cs.size(); ++c) {
-            sample_params(cs[c], cs[c].t0, cs[c].t1, tol, ts);
-            if (!extra[c].empty()) {  // junctions become polyline vertices: the polyline passes through them
+
+    void append(const Curve& C, int64_t c, const double* ts, size_t m) {
+        size_t base = t.size();
+        for (size_t k = 0; k < m; ++k) {
+            Point2 q = at(C, ts[k]);
+            if (C.role == WALL && k + 1 == m) q = {C.nx, C.ny};  // walls end exactly at their vertex
+            t.push_back(ts[k]);
+            x.push_back(q.x);
+            y.push_back(q.y);
+            if (k > 0) chords.push_back({c, static_cast<int64_t>(k - 1), ts[k - 1], ts[k], x[base + k - 1], y[base + k - 1], q.x, q.y});
+        }
+        start.push_back(static_cast<int64_t>(t.size()));
+    }
+    // concatenate per-thread parts (curves in order)
+    void join(std::vector<Polylines>& parts) {
+        for (Polylines& q : parts) {
+            int64_t off = static_cast<int64_t>(t.size());
+            for (size_t k = 1; k < q.start.size(); ++k) start.push_back(q.start[k] + off);
+            t.insert(t.end(), q.t.begin(), q.t.end());
+            x.insert(x.end(), q.x.begin(), q.x.end());
+            y.insert(y.end(), q.y.begin(), q.y.end());
+            chords.insert(chords.end(), q.chords.begin(), q.chords.end());
+        }
+    }
+    // every curve sampled within tol, through its known junctions
+    void build(const std::vector<Curve>& cs, const std::vector<std::vector<double>>& extra, double tol, int threads) {
+        std::vector<Polylines> parts(static_cast<size_t>(std::max(1, threads)));
+        std::vector<size_t> used(parts.size(), 0);
+        parallel_chunks(cs.size(), threads, [&](size_t lo, size_t hi, int k) {
+            Polylines& P = parts[static_cast<size_t>(k)];
+            std::vector<double> ts;
+            for (size_t c = lo; c < hi; ++c) {
+                sample_params(cs[c], cs[c].t0, cs[c].t1, tol, ts);
+                if (!extra[c].empty()) {  // junctions become polyline vertices: the polyline passes through them
+                    ts.insert(ts.end(), extra[c].begin(), extra[c].end());
+                    std::sort(ts.begin(), ts.end());
+                    ts.erase(std::unique(ts.begin(), ts.end()), ts.end());
+                }
+                P.append(cs[c], static_cast<int64_t>(c), ts.data(), ts.size());
+            }
+            used[static_cast<size_t>(k)] = 1;
+        });
+        join(parts);
+    }
+    // the same polylines, through more junctions (earlier samples kept)
+    Polylines with(const std::vector<Curve>& cs, const std::vector<std::vector<double>>& extra, int threads) const {
+        std::vector<Polylines> parts(static_cast<size_t>(std::max(1, threads)));
+        parallel_chunks(cs.size(), threads, [&](size_t lo, size_t hi, int k) {
+            Polylines& P = parts[static_cast<size_t>(k)];
+            std::vector<double> ts;
+            for (size_t c = lo; c < hi; ++c) {
+                const double* a = t.data() + start[c];
+                size_t m = static_cast<size_t>(start[c + 1] - start[c]);
+                if (extra[c].empty()) {
+                    size_t base = P.t.size();
+                    P.t.insert(P.t.end(), a, a + m);
+                    P.x.insert(P.x.end(), x.begin() + start[c], x.begin() + start[c + 1]);
+                    P.y.insert(P.y.end(), y.begin() + start[c], y.begin() + start[c + 1]);
+                    for (size_t q = 1; q < m; ++q)
+                        P.chords.push_back({static_cast<int64_t>(c), static_cast<int64_t>(q - 1), a[q - 1], a[q], P.x[base + q - 1], P.y[base + q - 1],
+                                            P.x[base + q], P.y[base + q]});
+                    P.start.push_back(static_cast<int64_t>(P.t.size()));
+                    continue;
+                }
+                ts.assign(a, a + m);
                 ts.insert(ts.end(), extra[c].begin(), extra[c].end());
                 std::sort(ts.begin(), ts.end());
                 ts.erase(std::unique(ts.begin(), ts.end()), ts.end());
+                P.append(cs[c], static_cast<int64_t>(c), ts.data(), ts.size());
             }
-            size_t base = t.size();
-            for (size_t k = 0; k < ts.size(); ++k) {
-                Point2 q = at(cs[c], ts[k]);
-                if (cs[c].role == WALL && k + 1 == ts.size()) q = {cs[c].nx, cs[c].ny};  // walls end exactly at their vertex
-                t.push_back(ts[k]);
-                x.push_back(q.x);
-                y.push_back(q.y);
-                if (k > 0) chords.push_back({static_cast<int64_t>(c), static_cast<int64_t>(k - 1), ts[k - 1], ts[k], x[base + k - 1], y[base + k - 1], q.x, q.y});
-            }
-            start.push_back(static_cast<int64_t>(t.size()));
-        }
+        });
+        Polylines out;
+        out.join(parts);
+        return out;
     }
 };
 
@@ -993,7 +1081,7 @@ struct Polylines {
 // P1 (n, 2)), their polylines (points (m, 2), the parameter of each point --
 // interior points lie exactly on the curve --, starts (n + 1)), and counters
 // (crossings, approximate crossings, T-junctions).
-nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t, double tol, double snap, double newton) {
+nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t, double tol, double snap, double newton, int threads) {
     std::vector<Curve> cs = curves_of(cf, ci);
     size_t nk = known_c.shape(0);
     size_t nc = cs.size();
@@ -1006,7 +1094,7 @@ nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t,
         std::vector<std::vector<double>> extra(nc);
         for (size_t k = 0; k < nk; ++k) extra[known_c.data()[k]].push_back(known_t.data()[k]);
         Polylines L;
-        L.build(cs, extra, tol);
+        L.build(cs, extra, tol, threads);
         ChordGrid G;
         G.build(L.chords);
         std::vector<Split> specials;
@@ -1020,79 +1108,101 @@ nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t,
             specials.push_back({c, known_t.data()[k], p.x, p.y, 0.0});
         }
         double near = tol * 1.5 + snap;
-        for (const Split& X : specials) {
-            for (int64_t iy = G.cy(X.y - near); iy <= G.cy(X.y + near); ++iy)
-                for (int64_t ix = G.cx(X.x - near); ix <= G.cx(X.x + near); ++ix) {
-                    int64_t cellid = iy * G.nx + ix;
-                    for (int64_t it = G.start[cellid]; it < G.start[cellid + 1]; ++it) {
-                        const Chord& Q = L.chords[G.items[it]];
-                        if (Q.curve == X.curve) continue;
-                        double dx = Q.x1 - Q.x0, dy = Q.y1 - Q.y0;
-                        double L2 = dx * dx + dy * dy;
-                        double f = L2 > 0 ? std::clamp(((X.x - Q.x0) * dx + (X.y - Q.y0) * dy) / L2, 0.0, 1.0) : 0.0;
-                        double ex = Q.x0 + f * dx - X.x, ey = Q.y0 + f * dy - X.y;
-                        if (ex * ex + ey * ey > near * near) continue;
-                        const Curve& B = cs[Q.curve];
-                        double u = Q.s0 + f * (Q.s1 - Q.s0);
-                        double lo = std::max(std::min(Q.s0, Q.s1) - std::fabs(Q.s1 - Q.s0), B.t0);
-                        double hi = std::min(std::max(Q.s0, Q.s1) + std::fabs(Q.s1 - Q.s0), B.t1);
-                        if (!(hi >= lo)) continue;
-                        u = std::clamp(u, lo, hi);
-                        project(B, X.x, X.y, u, lo, hi);
-                        Point2 p = at(B, u);
-                        if (std::hypot(p.x - X.x, p.y - X.y) <= snap && u > B.t0 && u < B.t1) {
-                            extra[Q.curve].push_back(u);
-                            ++n_tee;
+        std::vector<std::vector<std::pair<int64_t, double>>> found(static_cast<size_t>(std::max(1, threads)));
+        std::vector<int64_t> tees(found.size(), 0);
+        parallel_chunks(specials.size(), threads, [&](size_t lo, size_t hi, int th) {
+            auto& out = found[static_cast<size_t>(th)];
+            for (size_t q = lo; q < hi; ++q) {
+                const Split& X = specials[q];
+                for (int64_t iy = G.cy(X.y - near); iy <= G.cy(X.y + near); ++iy)
+                    for (int64_t ix = G.cx(X.x - near); ix <= G.cx(X.x + near); ++ix) {
+                        int64_t cellid = iy * G.nx + ix;
+                        for (int64_t it = G.start[cellid]; it < G.start[cellid + 1]; ++it) {
+                            const Chord& Q = L.chords[G.items[it]];
+                            if (Q.curve == X.curve) continue;
+                            double dx = Q.x1 - Q.x0, dy = Q.y1 - Q.y0;
+                            double L2 = dx * dx + dy * dy;
+                            double f = L2 > 0 ? std::clamp(((X.x - Q.x0) * dx + (X.y - Q.y0) * dy) / L2, 0.0, 1.0) : 0.0;
+                            double ex = Q.x0 + f * dx - X.x, ey = Q.y0 + f * dy - X.y;
+                            if (ex * ex + ey * ey > near * near) continue;
+                            const Curve& B = cs[Q.curve];
+                            double u = Q.s0 + f * (Q.s1 - Q.s0);
+                            double ulo = std::max(std::min(Q.s0, Q.s1) - std::fabs(Q.s1 - Q.s0), B.t0);
+                            double uhi = std::min(std::max(Q.s0, Q.s1) + std::fabs(Q.s1 - Q.s0), B.t1);
+                            if (!(uhi >= ulo)) continue;
+                            u = std::clamp(u, ulo, uhi);
+                            project(B, X.x, X.y, u, ulo, uhi);
+                            Point2 p = at(B, u);
+                            if (std::hypot(p.x - X.x, p.y - X.y) <= snap && u > B.t0 && u < B.t1) {
+                                out.push_back({Q.curve, u});
+                                ++tees[static_cast<size_t>(th)];
+                            }
                         }
                     }
-                }
+            }
+        });
+        for (size_t th = 0; th < found.size(); ++th) {
+            for (auto& [c, u] : found[th]) extra[c].push_back(u);
+            n_tee += tees[th];
         }
         // pass 2: the final polylines (through every junction) and their crossings
-        L = Polylines();
-        L.build(cs, extra, tol);
+        L = L.with(cs, extra, threads);
         G.build(L.chords);
         std::vector<Split> splits;
         double ext = 1e-9;  // chords are grown by this fraction: crossings at shared chord ends are found
-        for (int64_t cellid = 0; cellid < G.nx * G.ny; ++cellid) {
-            int64_t i0 = G.start[cellid], i1 = G.start[cellid + 1];
-            for (int64_t i = i0; i < i1; ++i) {
-                const Chord& P = L.chords[G.items[i]];
-                const Curve& A = cs[P.curve];
-                for (int64_t j = i + 1; j < i1; ++j) {
-                    const Chord& Q = L.chords[G.items[j]];
-                    if (P.curve == Q.curve) continue;
-                    const Curve& B = cs[Q.curve];
-                    if (A.role == WALL && B.role == WALL) continue;  // walls meet at their end points only
-                    double d1x = P.x1 - P.x0, d1y = P.y1 - P.y0, d2x = Q.x1 - Q.x0, d2y = Q.y1 - Q.y0;
-                    double den = cross(d1x, d1y, d2x, d2y);
-                    if (den == 0) continue;
-                    double wx = Q.x0 - P.x0, wy = Q.y0 - P.y0;
-                    double al = cross(wx, wy, d2x, d2y) / den, be = cross(wx, wy, d1x, d1y) / den;
-                    if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
-                    double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
-                    if (G.cy(iy) * G.nx + G.cx(ix) != cellid) continue;  // counted in its own cell only
-                    al = std::clamp(al, 0.0, 1.0);
-                    be = std::clamp(be, 0.0, 1.0);
-                    double s = P.s0 + al * (P.s1 - P.s0), u = Q.s0 + be * (Q.s1 - Q.s0);
-                    double s_try = s, u_try = u, xr, yr;
-                    // The root is kept if it lies within the two chords (grown by a tenth):
-                    // a root farther off belongs to other chords (the twin of a nearly
-                    // double root), and would not describe this vertex.
-                    double wa = 0.1 * std::fabs(P.s1 - P.s0) + 1e-15, wb = 0.1 * std::fabs(Q.s1 - Q.s0) + 1e-15;
-                    bool ok = refine_crossing(A, B, s_try, u_try, xr, yr, wa, wb, newton) &&
-                              s_try >= std::min(P.s0, P.s1) - wa && s_try <= std::max(P.s0, P.s1) + wa &&
-                              u_try >= std::min(Q.s0, Q.s1) - wb && u_try <= std::max(Q.s0, Q.s1) + wb;
-                    if (ok) {
-                        s = s_try;
-                        u = u_try;
-                    } else {
-                        ++n_approx;
+        std::vector<std::vector<Split>> parts(static_cast<size_t>(std::max(1, threads)));
+        std::vector<int64_t> ncross(parts.size(), 0), napprox(parts.size(), 0);
+        parallel_chunks(static_cast<size_t>(G.nx * G.ny), threads, [&](size_t lo, size_t hi, int th) {
+            auto& part = parts[static_cast<size_t>(th)];
+            for (int64_t cellid = static_cast<int64_t>(lo); cellid < static_cast<int64_t>(hi); ++cellid) {
+                int64_t i0 = G.start[cellid], i1 = G.start[cellid + 1];
+                for (int64_t i = i0; i < i1; ++i) {
+                    const Chord& P = L.chords[G.items[i]];
+                    const Curve& A = cs[P.curve];
+                    for (int64_t j = i + 1; j < i1; ++j) {
+                        const Chord& Q = L.chords[G.items[j]];
+                        if (P.curve == Q.curve) continue;
+                        const Curve& B = cs[Q.curve];
+                        if (A.role == WALL && B.role == WALL) continue;  // walls meet at their end points only
+                        double d1x = P.x1 - P.x0, d1y = P.y1 - P.y0, d2x = Q.x1 - Q.x0, d2y = Q.y1 - Q.y0;
+                        double den = cross(d1x, d1y, d2x, d2y);
+                        if (den == 0) continue;
+                        double wx = Q.x0 - P.x0, wy = Q.y0 - P.y0;
+                        double al = cross(wx, wy, d2x, d2y) / den, be = cross(wx, wy, d1x, d1y) / den;
+                        if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
+                        double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
+                        if (G.cy(iy) * G.nx + G.cx(ix) != cellid) continue;  // counted in its own cell only
+                        al = std::clamp(al, 0.0, 1.0);
+                        be = std::clamp(be, 0.0, 1.0);
+                        double s = P.s0 + al * (P.s1 - P.s0), u = Q.s0 + be * (Q.s1 - Q.s0);
+                        double s_try = s, u_try = u, xr, yr;
+                        // The root is kept if it lies within the two chords (grown by a tenth):
+                        // a root farther off belongs to other chords (the twin of a nearly
+                        // double root), and would not describe this vertex.
+                        double wa = 0.1 * std::fabs(P.s1 - P.s0) + 1e-15, wb = 0.1 * std::fabs(Q.s1 - Q.s0) + 1e-15;
+                        // (and within the chords' error of their crossing: the exact pieces then end
+                        // within the tolerance of the vertex the rings are drawn through)
+                        bool ok = refine_crossing(A, B, s_try, u_try, xr, yr, wa, wb, newton) &&
+                                  s_try >= std::min(P.s0, P.s1) - wa && s_try <= std::max(P.s0, P.s1) + wa &&
+                                  u_try >= std::min(Q.s0, Q.s1) - wb && u_try <= std::max(Q.s0, Q.s1) + wb &&
+                                  std::hypot(xr - ix, yr - iy) <= 2.0 * tol;
+                        if (ok) {
+                            s = s_try;
+                            u = u_try;
+                        } else {
+                            ++napprox[th];
+                        }
+                        ++ncross[th];
+                        part.push_back({P.curve, s, ix, iy, static_cast<double>(P.index) + al});
+                        part.push_back({Q.curve, u, ix, iy, static_cast<double>(Q.index) + be});
                     }
-                    ++n_cross;
-                    splits.push_back({P.curve, s, ix, iy, static_cast<double>(P.index) + al});
-                    splits.push_back({Q.curve, u, ix, iy, static_cast<double>(Q.index) + be});
                 }
             }
+        });
+        for (size_t th = 0; th < parts.size(); ++th) {
+            splits.insert(splits.end(), parts[th].begin(), parts[th].end());
+            n_cross += ncross[th];
+            n_approx += napprox[th];
         }
         // junctions are polyline vertices: split there too
         for (size_t c = 0; c < nc; ++c) {
@@ -1204,21 +1314,42 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
             return k;
         };
         {
-            std::vector<int64_t> byx(nh);
-            for (size_t k = 0; k < nh; ++k) byx[k] = static_cast<int64_t>(k);
-            std::sort(byx.begin(), byx.end(), [&](int64_t p, int64_t q) { return px(p) < px(q); });
+            // exact duplicates first (shared vertices, shared splits): a lexicographic sort
+            struct XY {
+                double x, y;
+                int64_t k;
+            };
+            std::vector<XY> order(nh);
+            for (size_t k = 0; k < nh; ++k) order[k] = {px(k), py(k), static_cast<int64_t>(k)};
+            std::sort(order.begin(), order.end(), [](const XY& p, const XY& q) { return p.x < q.x || (p.x == q.x && p.y < q.y); });
+            std::vector<int64_t> uniq;
             for (size_t i = 0; i < nh; ++i) {
-                int64_t a = byx[i];
-                for (size_t j = i + 1; j < nh && px(byx[j]) - px(a) <= snap; ++j) {
-                    int64_t b = byx[j];
-                    if (std::fabs(py(b) - py(a)) <= snap && std::hypot(px(b) - px(a), py(b) - py(a)) <= snap) {
-                        int64_t ra = find(a), rb = find(b);
-                        if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
-                    }
+                if (i > 0 && order[i].x == order[i - 1].x && order[i].y == order[i - 1].y) {
+                    parent[order[i].k] = uniq.back();
+                    continue;
                 }
+                uniq.push_back(order[i].k);
+            }
+            // then the distinct points within snap of each other, on a hash grid of cell snap
+            std::unordered_map<uint64_t, std::vector<int64_t>> cells;
+            cells.reserve(uniq.size() * 2);
+            double inv = 1.0 / snap;
+            auto key = [](int64_t ix, int64_t iy) { return (static_cast<uint64_t>(ix) << 32) ^ (static_cast<uint64_t>(iy) & 0xffffffffu); };
+            for (int64_t a : uniq) {
+                int64_t ix = static_cast<int64_t>(std::floor(px(a) * inv)), iy = static_cast<int64_t>(std::floor(py(a) * inv));
+                for (int64_t dx = -1; dx <= 1; ++dx)
+                    for (int64_t dy = -1; dy <= 1; ++dy) {
+                        auto it = cells.find(key(ix + dx, iy + dy));
+                        if (it == cells.end()) continue;
+                        for (int64_t b : it->second)
+                            if (std::hypot(px(b) - px(a), py(b) - py(a)) <= snap) {
+                                int64_t ra = find(a), rb = find(b);
+                                if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
+                            }
+                    }
+                cells[key(ix, iy)].push_back(a);
             }
         }
-        // half-edges: h = 2k runs t0 -> t1 (from end point k), h = 2k + 1 runs t1 -> t0 (from end point n + k)
         // A stretch is there if its polyline is (its parameters may collapse where
         // the roots of nearly tangent curves come out of order).  One whose two
         // ends are one vertex is a loop only if it is long (a conchoid closing at
@@ -1304,17 +1435,24 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
         // of the stretch that lies exactly on its curve: an interior sample of its
         // polyline (lines: the middle of the segment), away from the vertices
         double kappa = 1.0 / std::max(r_min, 1e-300);
-        auto polylen = [&](size_t k) {
+        // per stretch: its polyline's length, and whether it has a point exactly on its curve to probe from
+        std::vector<double> plen(n, 0.0);
+        std::vector<char> site(n, 0);
+        for (size_t k = 0; k < n; ++k) {
+            if (origin[2 * k] < 0) continue;
             double len = 0;
             for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) len += std::hypot(LP.x(q + 1) - LP.x(q), LP.y(q + 1) - LP.y(q));
-            return len;
-        };
-        auto exact_site = [&](size_t k) {
-            if (cs[curve[k]].kind == LINE || LS[k + 1] - LS[k] >= 3) return true;
-            Point2 m = at(cs[curve[k]], 0.5 * (T0[k] + T1[k]));
-            int64_t a = LS[k];
-            return std::hypot(m.x - 0.5 * (LP.x(a) + LP.x(a + 1)), m.y - 0.5 * (LP.y(a) + LP.y(a + 1))) <= 2.0 * chord;
-        };
+            plen[k] = len;
+            if (cs[curve[k]].kind == LINE || LS[k + 1] - LS[k] >= 3) {
+                site[k] = 1;
+            } else {
+                Point2 m = at(cs[curve[k]], 0.5 * (T0[k] + T1[k]));
+                int64_t a = LS[k];
+                site[k] = std::hypot(m.x - 0.5 * (LP.x(a) + LP.x(a + 1)), m.y - 0.5 * (LP.y(a) + LP.y(a + 1))) <= 2.0 * chord;
+            }
+        }
+        auto polylen = [&](size_t k) { return plen[k]; };
+        auto exact_site = [&](size_t k) { return site[k] != 0; };
         for (size_t h0 = 0; h0 < nh; ++h0) {
             if (origin[h0] < 0 || cycle[h0] >= 0) continue;
             int64_t id = static_cast<int64_t>(probes.size() / 2);
@@ -1489,7 +1627,7 @@ void bind_areas(nb::module_& m) {
             "A workspace as the area kernels read it (edge ends, free normals, ring neighbours, edge grid).");
     m.def("area_curves", &area_curves, "map"_a, "r_lo"_a, "r_hi"_a, "lo"_a, "hi"_a, "min_len"_a,
           "Candidate boundary curves of the edges lo..hi and the vertices at their starts: (float table, int table, split curve, split t).");
-    m.def("area_splits", &area_splits, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "tol"_a, "snap"_a, "newton"_a,
+    m.def("area_splits", &area_splits, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "tol"_a, "snap"_a, "newton"_a, "threads"_a = 1,
           "The curves cut at their crossings and T-junctions: stretches (curve, t0, t1, p0, p1), their polylines (points, starts) "
           "and counters.");
     m.def("area_arrangement", &area_arrangement, "cf"_a, "ci"_a, "curve"_a, "t0"_a, "t1"_a, "p0"_a, "p1"_a, "lines"_a, "line_t"_a, "line_starts"_a,
@@ -1503,10 +1641,10 @@ void bind_areas(nb::module_& m) {
           "The region's boundary as simple rings: (coordinates, ring starts, ring stretches, directions, stretch starts, cycle per ring).");
     m.def(
         "area_configure",
-        [](double ray_param, double tangent_angle, double probe_floor) {
-            ATOL = AreaTolerances{ray_param, tangent_angle, probe_floor};
+        [](double ray_param, double tangent_angle, double probe_floor, double direction_ulps) {
+            ATOL = AreaTolerances{ray_param, tangent_angle, probe_floor, direction_ulps};
         },
-        "ray_param"_a, "tangent_angle"_a, "probe_floor"_a, "Set the area kernels' tolerances (from rangeloc.tolerance; called at import).");
+        "ray_param"_a, "tangent_angle"_a, "probe_floor"_a, "direction_ulps"_a, "Set the area kernels' tolerances (from rangeloc.tolerance; called at import).");
     m.def(
         "area_member",
         [](const MapArgs& A, Mat2 points, double r_lo, double r_hi) {

@@ -35,7 +35,8 @@ KINDS = ("line", "circle", "conchoid")
 ROLES = ("wall", "parallel", "grazing", "vertex", "occlusion", "bitangent")
 WALL, PARALLEL, GRAZING, VERTEX, OCCLUSION, BITANGENT = range(6)
 
-_core.area_configure(ray_param=tol.RAY_PARAM, tangent_angle=tol.AREA_TANGENT_ANGLE, probe_floor=tol.AREA_PROBE_FLOOR)
+_core.area_configure(ray_param=tol.RAY_PARAM, tangent_angle=tol.AREA_TANGENT_ANGLE, probe_floor=tol.AREA_PROBE_FLOOR,
+                     direction_ulps=float(tol.DIRECTION_ULPS))
 
 _MAPS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
@@ -78,7 +79,8 @@ def curves(ws, r_lo: float, r_hi: float, lo: int, hi: int, min_len: float):
     return _core.area_curves(area_map(ws), float(r_lo), float(r_hi), int(lo), int(hi), float(min_len))
 
 
-def splits(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, tol_chord: float, snap: float, newton: float):
+def splits(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, tol_chord: float, snap: float, newton: float,
+           threads: int = 1):
     """The curves cut at their crossings, T-junctions and known junctions.
 
     Returns the stretches (curve, t0, t1, p0 (n, 2), p1 (n, 2)), t0 <= t1,
@@ -87,9 +89,9 @@ def splits(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndar
     -- and starts (n + 1,): stretch k is ``points[starts[k]:starts[k + 1]]``,
     chords within ``tol_chord`` of the curve, meeting other stretches'
     polylines only at end points); and counters [crossings, approximate
-    crossings, T-junctions].
+    crossings, T-junctions].  The kernel runs on ``threads`` threads of its own.
     """
-    return _core.area_splits(cf, ci, _i(known_c), _f(known_t), float(tol_chord), float(snap), float(newton))
+    return _core.area_splits(cf, ci, _i(known_c), _f(known_t), float(tol_chord), float(snap), float(newton), int(threads))
 
 
 def arrangement(cf, ci, curve, t0, t1, p0, p1, lines, line_t, line_starts, snap: float, min_len: float, r_min: float,

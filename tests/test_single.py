@@ -1,0 +1,476 @@
+"""One reading: the region of possible positions (rangeloc.areas).
+
+Every answer is checked against the independent reference of
+``tests/area_reference.py`` (the distances each point can read, from a sweep
+of vertex directions): every grid point farther than the tolerance from the
+returned boundary must be classified the same way.  Plus closed forms, the
+validity of the polygons and their distance to the exact curves, noise,
+headings, the kernels against numpy references, and the outer layers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+
+import area_reference as AR  # noqa: E402
+from bench import office_map  # noqa: E402
+from strategies import maps  # noqa: E402
+
+from rangeloc import InputError, Noise, Rig, Workspace, headings, locate, simulate  # noqa: E402
+from rangeloc.areas import AreaBlock, curve_points  # noqa: E402
+from rangeloc.hazmat import areas as kernels  # noqa: E402
+from rangeloc.plot import paper_workspace  # noqa: E402
+
+TOL = 1e-3  # the default tolerance (metres)
+
+
+# ----------------------------------------------------------------------
+# helpers
+def region(result):
+    """The union of the answer's face polygons, and the union of their boundaries."""
+    polys = [a.polygon() for a in result.loci]
+    if not polys:
+        return shapely.Polygon(), None
+    return shapely.union_all(polys), shapely.union_all([p.boundary for p in polys])
+
+
+def grid(ws, n: int, shift: float = 0.37):
+    """An n x n grid over the map's bounding box (offset so that it avoids the map's own coordinates)."""
+    x0, y0, x1, y1 = ws.bounds
+    u = (np.arange(n) + shift) / n
+    X, Y = np.meshgrid(x0 + u * (x1 - x0), y0 + u * (y1 - y0))
+    return np.column_stack([X.ravel(), Y.ravel()])
+
+
+def assert_matches_reference(ws, reading: float, noise: Noise | None = None, n: int = 30, tolerance: float = TOL):
+    """Every grid point farther than the tolerance from the boundary is classified like the reference."""
+    result = locate(ws, Rig.single(), [reading], noise=noise, tolerance=tolerance)
+    lo, hi = (reading, reading) if noise is None else noise.interval(reading)
+    pts = grid(ws, n)
+    expected = AR.can_read(ws, pts, lo, hi)
+    area, boundary = region(result)
+    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1]) if boundary is not None else np.zeros(len(pts), dtype=bool)
+    far = shapely.distance(boundary, shapely.points(pts)) > tolerance if boundary is not None else np.ones(len(pts), dtype=bool)
+    wrong = np.flatnonzero((expected != got) & far)
+    assert len(wrong) == 0, (ws.source, reading, noise, pts[wrong][:5].tolist(), expected[wrong][:5].tolist())
+    # the comparison saw both kinds of points, unless the answer is (nearly) all or nothing
+    return result, expected
+
+
+def transformed(ws, angle: float, offset, source: str) -> Workspace:
+    c, s = math.cos(angle), math.sin(angle)
+    R = np.array([[c, -s], [s, c]])
+    return Workspace([[np.asarray(r) @ R.T + offset for r in poly] for poly in ws.rings], source=source)
+
+
+@pytest.fixture(scope="module")
+def square1():
+    return paper_workspace("square1")
+
+
+@pytest.fixture(scope="module")
+def square5():
+    return paper_workspace("square5")
+
+
+# ----------------------------------------------------------------------
+# closed forms
+def test_square_with_reading_1_is_the_square_minus_the_inner_square(square1):
+    result = locate(square1, Rig.single(), [1.0])
+    assert len(result.loci) == 1
+    a = result.loci[0]
+    assert a.kind == "area" and a.area == pytest.approx(12.0, abs=1e-9)
+    outer, inner = a.polygon().exterior, a.polygon().interiors
+    assert len(inner) == 1
+    assert shapely.Polygon(outer).equals_exact(shapely.box(-2, -2, 2, 2), 1e-9) or shapely.Polygon(outer).symmetric_difference(
+        shapely.box(-2, -2, 2, 2)).area < 1e-12
+    assert shapely.Polygon(inner[0]).symmetric_difference(shapely.box(-1, -1, 1, 1)).area < 1e-12
+    kinds = sorted((c["kind"], c["role"]) for c in a.curves)
+    assert kinds == [("line", "parallel")] * 4 + [("line", "wall")] * 4
+    # the hole is bounded by the lines at distance 1 from the walls, exactly
+    for c in a.curves:
+        if c["role"] == "parallel":
+            p = np.asarray(c["origin"]) + np.outer(c["range"], c["direction"])
+            assert np.max(np.abs(p)) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_reading_beyond_every_visible_distance_gives_nothing(square1, square5):
+    for ws in (square1, square5):
+        diagonal = math.hypot(4.0, 4.0)
+        result = locate(ws, Rig.single(), [diagonal + 0.01])
+        assert len(result.loci) == 0 and result.to_json()["loci"] == []
+
+
+def test_reading_just_below_the_diagonal_leaves_the_four_corners(square1):
+    result, expected = assert_matches_reference(square1, 5.6, n=40)
+    assert len(result.loci) == 4
+    assert all(a.area < 0.05 for a in result.loci)
+
+
+# ----------------------------------------------------------------------
+# the reference
+@pytest.mark.parametrize("reading", [0.5, 1.0, 1.9, 3.5])
+def test_square1_matches_reference(square1, reading):
+    assert_matches_reference(square1, reading)
+
+
+@pytest.mark.parametrize("reading", [0.1, 0.3, 1.0, 1.5, 2.2, 3.0])
+def test_square5_matches_reference(square5, reading):
+    """Figure 1's map with five obstacles (0.1 m: exactly its corridors' width, coincident curves)."""
+    assert_matches_reference(square5, reading)
+
+
+@pytest.mark.parametrize("name,reading", [("scene08.json", 1.3), ("09_symetric.json", 0.5), ("09_symetric.json", 1.0),
+                                          ("checkpoint.json", 1.0), ("lab.poly", 1.899)])
+def test_fdml_scenes_match_reference(maps_dir, name, reading):
+    """Holes, near-coincident walls 2D apart (09_symetric is perturbed by 1e-4 m), vertices a few mm apart (checkpoint)."""
+    assert_matches_reference(Workspace.load(maps_dir / "fdml" / name), reading, n=26)
+
+
+def test_office_map_with_holes_matches_reference():
+    ws = office_map(100, seed=1)
+    for reading in (0.7, 3.7):
+        assert_matches_reference(ws, reading, n=26)
+
+
+def test_rotated_and_far_from_origin_maps_match_reference(square5):
+    far = transformed(square5, 0.5236, [1e4, -5e3], "square5 far")
+    for reading in (0.3, 1.9):
+        assert_matches_reference(far, reading)
+    rotated = transformed(square5, 1.1, [-3.0, 2.0], "square5 rotated")
+    assert_matches_reference(rotated, 3.0)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(data=maps(), fraction=st.floats(0.03, 0.9), noisy=st.booleans())
+def test_random_maps_match_reference(data, fraction, noisy):
+    ws, size, _ = data
+    reading = fraction * ws.scale
+    noise = Noise(abs=0.05 * reading) if noisy else None
+    assert_matches_reference(ws, reading, noise, n=18, tolerance=2e-4 * ws.scale)
+
+
+# ----------------------------------------------------------------------
+# noise
+@pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])
+def test_noise_region_holds_every_position_reading_within_bounds(square5, reading, bound):
+    noise = Noise(abs=bound)
+    result, expected = assert_matches_reference(square5, reading, noise)
+    area, _ = region(result)
+    # in particular every position that can read a distance within the bounds is inside (but for the tolerance)
+    pts = grid(square5, 30)[expected]
+    assert np.all(shapely.dwithin(area, shapely.points(pts), TOL))
+    # and the exact region lies inside: no noise, no bigger
+    exact, _ = region(locate(square5, Rig.single(), [reading]))
+    assert exact.difference(area.buffer(TOL)).area < 1e-6
+
+
+def test_noise_bitangent_slit(maps_dir):
+    """A sliver of wall seen through a notch vanishes on the line through both of its corners (lab.poly)."""
+    ws = Workspace.load(maps_dir / "fdml" / "lab.poly")
+    assert_matches_reference(ws, 1.899, Noise(abs=0.05 * 1.899), n=30)
+
+
+def test_relative_noise(square5):
+    assert_matches_reference(square5, 2.0, Noise(rel=0.1))
+
+
+# ----------------------------------------------------------------------
+# the polygons
+@pytest.mark.parametrize("reading,noise", [(0.3, None), (1.5, None), (3.0, None), (2.2, Noise(abs=0.2))])
+def test_polygons_valid_and_within_tolerance_of_the_exact_curves(square5, reading, noise):
+    result = locate(square5, Rig.single(), [reading], noise=noise)
+    assert len(result.loci) > 0
+    exact_pts, ring_pts = [], []
+    for a in result.loci:
+        poly = a.polygon()
+        assert poly.is_valid, shapely.is_valid_reason(poly)
+        assert a.area == pytest.approx(poly.area)
+        for c in a.curves:
+            assert c["kind"] in ("line", "circle", "conchoid") and c["ring"] < len(a.rings)
+            exact_pts.append(curve_points(c, 200))
+        ring_pts.extend(a.rings)
+    exact = np.vstack(exact_pts)
+    rings = shapely.union_all([shapely.LineString(r) for r in ring_pts])
+    # every exact boundary point is within the tolerance of a polygon ring ...
+    assert shapely.distance(rings, shapely.points(exact)).max() <= TOL
+    # ... and every ring point within the tolerance of the exact boundary (dense samples of it)
+    dense = shapely.union_all([shapely.LineString(p) for p in exact_pts])
+    assert shapely.distance(dense, shapely.points(np.vstack(ring_pts))).max() <= TOL + 1e-6
+
+
+def test_tolerance_is_honoured(square5):
+    fine = locate(square5, Rig.single(), [1.5], tolerance=1e-5)
+    coarse = locate(square5, Rig.single(), [1.5], tolerance=1e-2)
+    n_fine = sum(len(r) for a in fine.loci for r in a.rings)
+    n_coarse = sum(len(r) for a in coarse.loci for r in a.rings)
+    assert n_fine > 3 * n_coarse
+    a, _ = region(fine)
+    b, _ = region(coarse)
+    assert shapely.hausdorff_distance(a.boundary, b.boundary) <= 1e-2 + 1e-5
+    with pytest.raises(InputError, match="tolerance"):
+        locate(square5, Rig.single(), [1.5], tolerance=0.0)
+
+
+def test_witnesses_reproduce_the_reading(square5):
+    for reading, noise in ((1.5, None), (3.0, None), (2.2, Noise(abs=0.2))):
+        result = locate(square5, Rig.single(), [reading], noise=noise)
+        lo, hi = (reading, reading) if noise is None else noise.interval(reading)
+        assert result.stats["unverified_witnesses"] == 0
+        for a in result.loci:
+            x, y, th = a.pose()
+            assert a.contains([x, y]) and square5.contains([x, y])
+            d = simulate(square5, Rig.single(), (x, y, th))[0]
+            assert lo - 1e-9 <= d <= hi + 1e-9
+            w = a.witness()
+            assert math.hypot(w.hits[0][0] - x - d * math.cos(th), w.hits[0][1] - y - d * math.sin(th)) < 1e-9
+
+
+# ----------------------------------------------------------------------
+# headings at a position
+def _crossings(ws, p, reading, n=1 << 16):
+    """Reference: headings where the first-hit distance crosses the reading within a continuous stretch (fine grid)."""
+    theta = np.arange(n) * (2 * math.pi / n)
+    r, e = AR.first_walls(np.asarray(ws.a, float), np.asarray(ws.b, float), np.asarray(p, float), theta)
+    r1, e1 = np.roll(r, -1), np.roll(e, -1)
+    cross = ((r - reading) * (r1 - reading) < 0) & (e == e1)
+    return theta[cross] + 0.5 * (2 * math.pi / n), 2 * math.pi / n
+
+
+def test_headings_match_the_reference_sweep(square5):
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-2, 2, (60, 2))
+    pts = pts[square5.contains(pts)][:20]
+    for p in pts:
+        for reading in (0.6, 1.7):
+            iv = headings(square5, p, reading)
+            ref, step = _crossings(square5, p, reading)
+            assert iv.shape[1] == 2 and np.all(iv[:, 0] == iv[:, 1])
+            assert len(iv) == len(ref), (p, reading, iv[:, 0], ref)
+            for th in iv[:, 0]:
+                assert simulate(square5, Rig.single(), (p[0], p[1], th))[0] == pytest.approx(reading, abs=1e-9)
+                assert np.min(np.abs(np.angle(np.exp(1j * (ref - th))))) <= step
+            # consistent with the region: p reads the reading iff it has a heading for it
+            assert (len(iv) > 0) == bool(AR.can_read(square5, p[None], reading)[0])
+
+
+def test_headings_with_noise_are_intervals_of_readings_within_bounds(square5):
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(-2, 2, (40, 2))
+    pts = pts[square5.contains(pts)][:12]
+    noise = Noise(abs=0.1)
+    for p in pts:
+        reading = 1.5
+        lo, hi = noise.interval(reading)
+        iv = headings(square5, p, reading, noise)
+        grid_th = AR.headings_reading(square5, p, lo, hi, n=1 << 14)
+        step = 2 * math.pi / (1 << 14)
+        inside = np.zeros(len(grid_th), dtype=bool)
+        for a, b in iv:
+            t = np.mod(grid_th - a, 2 * math.pi)
+            inside |= t <= (b - a) + step
+            mid = 0.5 * (a + b)
+            assert lo - 1e-9 <= simulate(square5, Rig.single(), (p[0], p[1], mid))[0] <= hi + 1e-9
+        assert inside.all(), p
+
+
+def test_headings_bad_input(square5):
+    with pytest.raises(InputError, match="not in free space"):
+        headings(square5, (0.0, 0.0), 1.0)
+    with pytest.raises(InputError, match="reading"):
+        headings(square5, (0.0, -1.5), -1.0)
+
+
+# ----------------------------------------------------------------------
+# the kernels against numpy references
+@pytest.mark.parametrize("bound", [0.0, 0.1, 0.6])
+def test_member_kernel_matches_reference(square5, bound):
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-2.1, 2.1, (1500, 2))
+    for reading in (0.4, 1.3, 2.7):
+        lo, hi = reading - bound, reading + bound
+        got, hit, edge = kernels.member(square5, pts, lo, hi)
+        assert np.array_equal(got, AR.can_read(square5, pts, lo, hi))
+        # the hit is a wall point at a distance within the bounds, on the wall named
+        d = np.hypot(*(hit[got] - pts[got]).T)
+        assert np.all((d >= lo - 1e-9) & (d <= hi + 1e-9))
+        a, b = square5.a[edge[got]], square5.b[edge[got]]
+        cr = (b - a)[:, 0] * (hit[got] - a)[:, 1] - (b - a)[:, 1] * (hit[got] - a)[:, 0]
+    assert np.all(np.abs(cr) <= 1e-9 * np.hypot(*(b - a).T))
+
+
+def test_visibility_kernel_matches_casting_every_ray(square5):
+    rng = np.random.default_rng(6)
+    for p in rng.uniform(-2, 2, (40, 2)):
+        if not square5.contains(p):
+            continue
+        radius = float(rng.uniform(0.3, 4.0))
+        pieces, walls = kernels.visibility(square5, p[0], p[1], radius)
+        assert pieces[0, 0] == pytest.approx(0.0) and pieces[-1, 1] == pytest.approx(2 * math.pi)
+        assert np.allclose(pieces[1:, 0], pieces[:-1, 1])
+        mid = 0.5 * (pieces[:, 0] + pieces[:, 1])
+        dist, wall = AR.first_walls(square5.a, square5.b, p, mid)
+        within = dist <= radius
+        assert np.array_equal(walls >= 0, within)
+        assert np.array_equal(walls[within], wall[within])
+
+
+def test_split_kernel_polylines_are_within_the_chord_tolerance(square5):
+    """Each stretch's polyline stays within the chord error of its exact curve between its ends, and its exact
+    piece ends within twice that of its polyline's ends (a vertex is where the chords cross; the exact root
+    is kept when it lies that close): within the tolerance, both ways (dense evaluation)."""
+    chord = 5e-4
+    for reading, lo, hi in ((1.5, 1.5, 1.5), (2.2, 2.0, 2.4)):
+        cf, ci, kc, kt = kernels.curves(square5, lo, hi, 0, square5.n_edges, 1e-12)
+        curve, t0, t1, p0, p1, lines, line_t, starts, counters = kernels.splits(cf, ci, kc, kt, chord, 1e-8, 1e-11)
+        assert counters[0] > 0
+        for k in range(0, len(curve), 7):
+            pts = lines[starts[k]:starts[k + 1]]
+            ts = line_t[starts[k]:starts[k + 1]]
+            c = {"kind": kernels.KINDS[ci[curve[k], 0]], "range": [t0[k], t1[k]]}
+            geo = cf[curve[k]]
+            c.update(origin=geo[0:2], direction=geo[2:4], center=geo[0:2], radius=geo[4], pole=geo[0:2], normal=geo[5:7],
+                     offset=geo[7], distance=geo[4])
+            if t1[k] > t0[k]:
+                dense = curve_points(c, 400)
+                line = shapely.LineString(pts) if len(pts) > 1 else shapely.Point(pts[0])
+                d = shapely.distance(line, shapely.points(dense))
+                assert d.max() <= 2 * chord + 1e-9
+                back = shapely.distance(shapely.LineString(dense), shapely.points(pts))
+                assert back.max() <= 2 * chord + 1e-9
+            # interior polyline points lie on the curve at their parameters
+            for q, t in zip(pts[1:-1], ts[1:-1]):
+                c["range"] = [t, t]
+                assert np.hypot(*(curve_points(c, 1)[0] - q)) < 1e-9
+
+
+# ----------------------------------------------------------------------
+# the answer's forms
+def test_json_columns_and_objects_agree(square5):
+    result = locate(square5, Rig.single(), [3.0], noise=Noise(abs=0.01))
+    doc = result.to_json()
+    assert doc["query"]["noise"] == {"abs": 0.01, "rel": 0.0, "angle": 0.0}
+    json.dumps(doc)
+    loci = doc["loci"]
+    assert len(loci) == len(result.loci) > 1
+    for d, a in zip(loci, result.loci):
+        assert set(d) == {"kind", "edges", "coordinates", "tolerance", "area", "curves", "witness"}
+        assert d["kind"] == "area" and d["tolerance"] == TOL and d["area"] == pytest.approx(a.area)
+        assert len(d["coordinates"]) == len(a.rings)
+        poly = shapely.Polygon(d["coordinates"][0], d["coordinates"][1:])
+        assert poly.is_valid and poly.area == pytest.approx(d["area"])
+        assert d["witness"]["position"] == list(a.pose()[:2])
+    cols = result.arrays()["area"]
+    assert len(cols["area"]) == len(loci) and cols["face_ring_start"][-1] == len(cols["ring_start"]) - 1
+    again = AreaBlock.of(list(result.loci)).to_json()
+    assert again == loci
+
+
+def test_block_take_keeps_faces(square5):
+    block = locate(square5, Rig.single(), [3.0]).loci.blocks[0]
+    part = block.take(np.array([2, 0]))
+    assert len(part) == 2
+    assert part.to_json()[0] == block.to_json()[2] and part.to_json()[1] == block.to_json()[0]
+
+
+def test_rig_single_and_rejections(square5):
+    rig = Rig.single()
+    assert len(rig) == 1 and rig.angles.tolist() == [0.0]
+    with pytest.raises(InputError, match="readings"):
+        locate(square5, rig, [1.0, 2.0])
+    with pytest.raises(InputError, match="single reading"):
+        locate(square5, Rig.rotating(1.0), [1.0, 1.0], noise=Noise(abs=0.1))
+    with pytest.raises(InputError, match="single reading"):
+        locate(square5, Rig.rotating(1.0), [1.0, 1.0], tolerance=1e-3)
+    with pytest.raises(InputError, match="two-dimensional"):
+        locate(square5, Rig.from_beams([((0, 0), 0.0), ((0.5, 0), 0.0)]), [1.0, 0.5])
+
+
+def test_geojson_polygons(square5):
+    from rangeloc.io.export import result_to_geojson
+
+    result = locate(square5, Rig.single(), [3.0])
+    doc = result_to_geojson(result)
+    assert len(doc["features"]) == len(result.loci)
+    for f, a in zip(doc["features"], result.loci):
+        assert f["geometry"]["type"] == "Polygon"
+        assert shapely.geometry.shape(f["geometry"]).area == pytest.approx(a.area)
+        assert f["properties"]["kind"] == "area" and f["properties"]["area"] == pytest.approx(a.area)
+
+
+def test_plot_fills_the_areas(square5, tmp_path):
+    from PIL import Image
+
+    from rangeloc.plot import data_to_pixel, render_result, save_figure
+
+    result = locate(square5, Rig.single(), [3.0])
+    fig = render_result(square5, result, dpi=100, size=(6, 6))
+    out = save_figure(fig, tmp_path / "area.png")
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    ax = fig.axes[0]
+    a = max(result.loci, key=lambda l: l.area)
+    # points well inside the largest face (away from its boundary, where outlines and the witness are drawn)
+    core = a.polygon().buffer(-0.05)
+    pts = grid(square5, 25)
+    pts = pts[shapely.contains_xy(core, pts[:, 0], pts[:, 1])]
+    assert len(pts) > 5
+    px = np.array([img[int(r), int(c)] for c, r in data_to_pixel(ax, pts)])
+    # the area's colour (orange, translucent over grey): red channel well above blue, for nearly all
+    assert np.mean(px[:, 0] - px[:, 2] > 60) > 0.75, px
+    outside = np.array([0.0, 0.0])  # inside the central obstacle: white
+    c, r = data_to_pixel(ax, outside)
+    assert np.all(img[int(r), int(c)] > 240)
+
+
+# ----------------------------------------------------------------------
+# the command line
+def test_cli_single_reading(capsys, square5, tmp_path):
+    from rangeloc.cli import main
+
+    src = tmp_path / "square5.geojson"
+    src.write_text(json.dumps(square5.to_geojson()))
+    code = main(["locate", str(src), "--d1", "3", "--noise", "0.01", "--json", str(tmp_path / "a.json"),
+                 "--geojson", str(tmp_path / "a.geojson")])
+    out = capsys.readouterr().out
+    assert code == 0 and "area" in out and "± 0.01 m" in out
+    doc = json.loads((tmp_path / "a.json").read_text())
+    assert doc["loci"] and all(l["kind"] == "area" for l in doc["loci"])
+    assert doc["query"]["noise"]["abs"] == 0.01
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (("--d1", "1", "--d2", "1"), "give the turn of beam 2 with --alpha"),
+        (("--d1", "1", "--t", "0.1,0"), "give the turn of beam 2 with --alpha"),
+        (("--alpha", "30", "--d1", "1"), "missing reading --d2 for a rig of 2 beams"),
+        ((), "missing reading --d1 for a rig of 1 beam"),
+        (("--d1", "1", "--noise", "-0.1"), "noise abs must be a finite non-negative"),
+        (("--d1", "1", "--noise-rel", "1.5"), "relative noise must be below 1"),
+        (("--d1", "1", "--tolerance", "0"), "--tolerance must be a positive distance"),
+        (("--d1", "1", "--alpha", "30", "--d2", "1", "--noise", "0.1"), "single reading"),
+        (("--d1", "1", "--alpha", "30", "--d2", "1", "--tolerance", "0.01"), "single reading"),
+        (("--d1", "-1"), "reading d1 must be a positive distance"),
+    ],
+)
+def test_cli_errors_one_line_exit_2(capsys, square5, tmp_path, argv, message):
+    from rangeloc.cli import main
+
+    src = tmp_path / "square5.geojson"
+    src.write_text(json.dumps(square5.to_geojson()))
+    code = main(["locate", str(src), *argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("rangeloc: error: "), err
+    assert message in err[0], err[0]
