@@ -968,10 +968,12 @@ struct ChordGrid {
     }
 };
 
-// Runs fn(lo, hi) over [0, n) in `threads` contiguous chunks, on that many threads.
+// Runs fn(lo, hi, k) over [0, n) in up to `threads` contiguous chunks k, on that
+// many threads; small inputs stay on the calling thread (starting a thread costs
+// more than they do, and much more on a loaded machine).
 template <typename F>
 void parallel_chunks(size_t n, int threads, F fn) {
-    int t = std::max(1, std::min<int>(threads, static_cast<int>(n / 256) + 1));
+    int t = std::max(1, std::min<int>(threads, static_cast<int>(n / 16384) + 1));
     if (t == 1) {
         fn(0, n, 0);
         return;
