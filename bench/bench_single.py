@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench import office_map, simulated_pose  # noqa: E402
 
-from rangeloc import Noise, Rig, Workspace, locate  # noqa: E402
+from rangeloc import Noise, Rig, Workspace, load_workspace, locate  # noqa: E402
 
 FDML = Path(__file__).resolve().parents[2] / "shared" / "maps" / "fdml"
 
@@ -91,7 +91,7 @@ def main(argv=None) -> int:
             if not path.exists():
                 print(f"{name}: not found under {FDML}", flush=True)
                 continue
-            ws = Workspace.load(path)
+            ws = load_workspace(path)
             print(row(Path(name).stem, ws, args.fdml_queries, args.seed, args.noise), flush=True)
     print(f"load average at the end {os.getloadavg()[0]:.1f} (2 cores)")
     return 0

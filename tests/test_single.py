@@ -28,7 +28,7 @@ import area_reference as AR  # noqa: E402
 from bench import office_map  # noqa: E402
 from strategies import maps  # noqa: E402
 
-from rangeloc import InputError, Noise, Rig, Workspace, headings, locate, simulate  # noqa: E402
+from rangeloc import InputError, Noise, Rig, Workspace, headings, load_workspace, locate, simulate  # noqa: E402
 from rangeloc.areas import AreaBlock, curve_points  # noqa: E402
 from rangeloc.hazmat import areas as kernels  # noqa: E402
 from rangeloc.plot import paper_workspace  # noqa: E402
@@ -136,7 +136,7 @@ def test_square5_matches_reference(square5, reading):
                                           ("checkpoint.json", 1.0), ("lab.poly", 1.899)])
 def test_fdml_scenes_match_reference(maps_dir, name, reading):
     """Holes, near-coincident walls 2D apart (09_symetric is perturbed by 1e-4 m), vertices a few mm apart (checkpoint)."""
-    assert_matches_reference(Workspace.load(maps_dir / "fdml" / name), reading, n=26)
+    assert_matches_reference(load_workspace(maps_dir / "fdml" / name), reading, n=26)
 
 
 def test_office_map_with_holes_matches_reference():
@@ -179,7 +179,7 @@ def test_noise_region_holds_every_position_reading_within_bounds(square5, readin
 
 def test_noise_bitangent_slit(maps_dir):
     """A sliver of wall seen through a notch vanishes on the line through both of its corners (lab.poly)."""
-    ws = Workspace.load(maps_dir / "fdml" / "lab.poly")
+    ws = load_workspace(maps_dir / "fdml" / "lab.poly")
     assert_matches_reference(ws, 1.899, Noise(abs=0.05 * 1.899), n=30)
 
 

@@ -39,6 +39,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from . import conditioning
 from . import tolerance as tol
 from .errors import InputError
 from .hazmat import kernels, trig
@@ -161,6 +162,8 @@ def locate(
     stats["seconds"] = time.perf_counter() - t0
     stats["edges"] = workspace.n_edges
     stats["loci"] = len(loci)
+    if K >= 2:  # a single reading's area is as accurate as its tolerance says
+        stats["conditioning"] = conditioning.estimate(workspace, query, base, blocks)
     return Result(query, loci, stats)
 
 

@@ -40,6 +40,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .. import conditioning
     from ..solver import locate
 
     rig = rig_from_args(args)
@@ -52,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--tolerance must be a positive distance in metres, got {args.tolerance:g}")
     workspace = load_map(args.map)
     result = locate(workspace, rig, readings, noise=noise, tolerance=args.tolerance)
+    caution = conditioning.warning(result.stats["conditioning"]) if "conditioning" in result.stats else None
+    if caution:  # one line, not an error: the answer stands, with the accuracy it says
+        print(f"rangeloc: warning: {caution}", file=sys.stderr)
     # With the JSON on stdout the table goes to stderr, so stdout stays parseable.
     table_out = sys.stderr if args.json == "-" else sys.stdout
     s = result.stats

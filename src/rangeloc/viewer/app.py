@@ -26,15 +26,23 @@ Routes
     otherwise).
 
 Every error is JSON ``{"error": "..."}`` with a 4xx status (422 for invalid
-input, 413 for a body over the limit, 415 for a body that is not JSON, 503
-when the solver is busy, 504 when a query exceeds the time limit); an
-unexpected failure is a 500 with a generic message and no traceback.  No
-request names a file: the map is fixed when the app is created.
+input, malformed JSON included, 413 for a body over the limit, 415 for a body
+that is not JSON, 405 with ``Allow`` for a method a route does not take, 400
+for a Host header not allowed), or 503 when more than
+``Limits.max_pending`` (64) solver calls are pending, or 504 when a query
+exceeds the time limit; an unexpected failure is a 500 with a generic
+message and no traceback.  The POST routes document these statuses and
+example bodies in the OpenAPI schema (``app.openapi()``).  No request names
+a file: the map is fixed when the app is created.
+
+Answers are solved, built and serialized (orjson) on a solver thread and
+sent as bytes: the event loop only parses requests and writes responses.
 """
 
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import math
 import threading
@@ -47,10 +55,12 @@ from typing import Callable, Sequence
 from urllib.parse import urlsplit
 
 import numpy as np
+import orjson
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel
 from starlette.datastructures import Headers
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -100,7 +110,7 @@ class Limits:
     reading_factor: float = 4.0
     timeout_s: float = 10.0
     workers: int = 2
-    max_pending: int = 4
+    max_pending: int = 64
 
     def __post_init__(self) -> None:
         if self.max_body_bytes < 256 or self.max_beams < 2 or self.workers < 1 or self.max_pending < 1:
@@ -113,6 +123,35 @@ def _error(status: int, message: str, **extra) -> JSONResponse:
     return JSONResponse({"error": message, **extra}, status_code=status, headers={"Cache-Control": "no-store"})
 
 
+def dump_json(obj) -> bytes:
+    """Compact JSON bytes of ``obj`` (orjson: about ten times faster than ``json.dumps``
+    on answers of thousands of loci; non-finite numbers never occur in answers)."""
+    return orjson.dumps(obj, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def _json_bytes(data: bytes) -> Response:
+    """Pre-serialized JSON as a response (no re-encoding, no validation pass over it)."""
+    return Response(data, media_type="application/json", headers={"Cache-Control": "no-store"})
+
+
+def _result_json(result) -> dict:
+    return result.to_json()
+
+
+class _ErrorBody(BaseModel):
+    error: str
+
+
+#: The documented error statuses of the POST routes (for the OpenAPI schema).
+_ERRORS = {
+    413: {"model": _ErrorBody, "description": "request body over the size limit"},
+    415: {"model": _ErrorBody, "description": "request body is not JSON"},
+    422: {"model": _ErrorBody, "description": "invalid input (the message says what and where)"},
+    503: {"model": _ErrorBody, "description": "the solver's queue is full (Limits.max_pending)"},
+    504: {"model": _ErrorBody, "description": "the query took longer than Limits.timeout_s"},
+}
+
+
 class _Runner:
     """Runs solver calls in worker threads with a time limit and a bound on pending work."""
 
@@ -121,6 +160,14 @@ class _Runner:
         self.pool = ThreadPoolExecutor(limits.workers, thread_name_prefix="rangeloc-viewer")
         self._pending = 0
         self._lock = threading.Lock()
+        self._closed = False
+
+    def open(self) -> None:
+        """Start serving (again): an app may be served, stopped and served again (tests do)."""
+        with self._lock:
+            if self._closed:
+                self.pool = ThreadPoolExecutor(self.limits.workers, thread_name_prefix="rangeloc-viewer")
+                self._closed = False
 
     def _release(self, _future) -> None:
         with self._lock:
@@ -145,6 +192,8 @@ class _Runner:
             ) from None
 
     def close(self) -> None:
+        with self._lock:
+            self._closed = True
         self.pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -155,9 +204,11 @@ class _Guard:
     (it may be absent with chunked encoding), and replayed to the app.
     """
 
-    def __init__(self, app, max_body: int, allowed_hosts: Sequence[str] | None):
+    def __init__(self, app, max_body: int, allowed_hosts: Sequence[str] | None, post_paths: Sequence[str] = ()):
         self.app = app
         self.max_body = max_body
+        #: Routes that take a POST body; a POST elsewhere goes to the router (405, with Allow).
+        self.post_paths = frozenset(post_paths)
         self.allowed = None if allowed_hosts is None else {h.lower().strip("[]") for h in allowed_hosts}
 
     async def __call__(self, scope, receive, send):
@@ -170,7 +221,8 @@ class _Guard:
                 # A page on another site that re-points its own name at 127.0.0.1
                 # (DNS rebinding) sends its own name here.
                 return await _error(400, "unexpected Host header")(scope, receive, send)
-        if scope["method"] in ("POST", "PUT", "PATCH"):
+        # The API's only method with a body; others reach the router, which answers 405 (with Allow).
+        if scope["method"] == "POST" and scope["path"] in self.post_paths:
             ctype = headers.get("content-type", "").split(";")[0].strip().lower()
             if ctype != "application/json":
                 # Also keeps other sites' pages from posting "simple" cross-origin requests.
@@ -195,6 +247,9 @@ class _Guard:
                 if not message.get("more_body", False):
                     break
             body = b"".join(chunks)
+            problem = _json_problem(body)
+            if problem is not None:
+                return await _error(422, problem)(scope, receive, send)
             replayed = False
 
             async def replay():
@@ -227,6 +282,26 @@ class _Guard:
             await send(message)
 
         return await self.app(scope, receive_next, send_with_headers)
+
+
+def _json_problem(body: bytes) -> str | None:
+    """Why ``body`` is not a JSON document (None if it is, or if it is empty).
+
+    Checked before the app sees the body, so that every malformed body gets a
+    422 that says what is wrong: the framework's own parser answers 400
+    without a reason for bodies nested too deeply or not in UTF-8.
+    """
+    if not body.strip():
+        return None  # the route's validation says "missing JSON request body"
+    try:
+        json.loads(body)
+    except RecursionError:
+        return "invalid JSON: nested too deeply"
+    except json.JSONDecodeError as exc:
+        return f"invalid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
+    except ValueError:  # UnicodeDecodeError: bytes that are not UTF-8 (or UTF-16/32) text
+        return "invalid JSON: the body is not UTF-8 text"
+    return None
 
 
 def _validation_message(exc: RequestValidationError) -> str:
@@ -301,6 +376,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(_app):
+        runner.open()
         yield
         runner.close()
 
@@ -322,7 +398,9 @@ def create_app(
         message = exc.detail if isinstance(exc.detail, str) else "request failed"
         if exc.status_code == 404 and message == "Not Found":
             message = "not found"
-        return _error(exc.status_code, message)
+        response = _error(exc.status_code, message)
+        response.headers.update(exc.headers or {})  # e.g. Allow on a 405, as RFC 9110 requires
+        return response
 
     @app.exception_handler(Exception)
     async def _on_crash(request: Request, exc: Exception):
@@ -356,39 +434,47 @@ def create_app(
         "start": _start_pose(workspace),
     }
 
-    @app.get("/api/map")
-    async def get_map():
-        return map_info
+    # Serialized once: on a map of 30,000 edges the framework's encoder would walk the
+    # segment list on every request.
+    map_bytes = dump_json(map_info)
+    style_bytes = dump_json({"colors": dict(COLORS)})
 
-    @app.get("/api/style")
+    @app.get("/api/map", response_class=JSONResponse)
+    async def get_map():
+        return Response(map_bytes, media_type="application/json")
+
+    @app.get("/api/style", response_class=JSONResponse)
     async def get_style():
-        return {"colors": dict(COLORS)}
+        return Response(style_bytes, media_type="application/json")
 
     def _checked(req: schemas.RigIn, readings: list[float] | None) -> Rig:
         rig = req.rig()
         schemas.check_sizes(rig, readings, workspace.scale, limits.reading_factor, limits.max_beams)
         return rig
 
-    async def _locate(req: schemas.LocateRequest):
+    def _locate_json(rig: Rig, readings: list[float], render: Callable) -> bytes:
+        # Solving, building the answer and serializing it all happen here, on a
+        # solver thread: the event loop only parses requests and sends bytes.
+        t0 = time.perf_counter()
+        out = render(locate(workspace, rig, readings))
+        if "stats" in out:
+            out["stats"]["server_seconds"] = time.perf_counter() - t0
+        return dump_json(out)
+
+    async def _locate(req: schemas.LocateRequest, render: Callable) -> Response:
         readings = req.values()
         rig = _checked(req, readings)
-        t0 = time.perf_counter()
-        result = await runner.run(locate, workspace, rig, readings)
-        return result, time.perf_counter() - t0
+        return _json_bytes(await runner.run(_locate_json, rig, readings, render))
 
-    @app.post("/api/locate")
+    @app.post("/api/locate", response_class=JSONResponse, responses=_ERRORS)
     async def post_locate(req: schemas.LocateRequest):
-        result, elapsed = await _locate(req)
-        out = result.to_json()
-        out["stats"]["server_seconds"] = elapsed
-        return JSONResponse(out, headers={"Cache-Control": "no-store"})
+        return await _locate(req, _result_json)
 
-    @app.post("/api/geojson")
+    @app.post("/api/geojson", response_class=JSONResponse, responses=_ERRORS)
     async def post_geojson(req: schemas.LocateRequest):
         if exporter is None:
             raise StarletteHTTPException(404, "GeoJSON export is not installed (rangeloc.io.export)")
-        result, _ = await _locate(req)
-        return JSONResponse(exporter(result), headers={"Cache-Control": "no-store"})
+        return await _locate(req, exporter)
 
     def _simulate(rig: Rig, pose: tuple[float, float, float]) -> dict:
         readings = simulate(workspace, rig, pose)
@@ -401,11 +487,11 @@ def create_app(
             "rays": [{"origin": o.tolist(), "hit": h.tolist()} for o, h in zip(origins, hits)],
         }
 
-    @app.post("/api/simulate")
+    @app.post("/api/simulate", response_class=JSONResponse, responses=_ERRORS)
     async def post_simulate(req: schemas.SimulateRequest):
         rig = _checked(req, None)
         x, y, th = req.pose
-        return JSONResponse(await runner.run(_simulate, rig, (x, y, math.radians(th))))
+        return _json_bytes(await runner.run(lambda *a: dump_json(_simulate(*a)), rig, (x, y, math.radians(th))))
 
     def _headings(req: schemas.HeadingsRequest) -> dict:
         x, y = (float(v) for v in req.position)
@@ -421,22 +507,23 @@ def create_app(
             "hits": hits.tolist(),
         }
 
-    @app.post("/api/headings")
+    @app.post("/api/headings", response_class=JSONResponse, responses=_ERRORS)
     async def post_headings(req: schemas.HeadingsRequest):
         if req.d1 > limits.reading_factor * workspace.scale:
             raise InputError(f"reading d1 = {req.d1:.6g} m is longer than the map allows")
-        return JSONResponse(await runner.run(_headings, req), headers={"Cache-Control": "no-store"})
+        return _json_bytes(await runner.run(lambda r: dump_json(_headings(r)), req))
 
-    @app.post("/api/local")
+    @app.post("/api/local", response_class=JSONResponse, responses=_ERRORS)
     async def post_local(req: schemas.LocalRequest):
         if req.t is not None and math.hypot(*req.t) > limits.reading_factor * workspace.scale:
             raise InputError("the sensor offset t is longer than the map allows")
         for k, d in (("d1", req.d1), ("d2", req.d2)):
             if d > limits.reading_factor * workspace.scale:
                 raise InputError(f"reading {k} = {d:.6g} m is longer than the map allows")
-        return await runner.run(_local_view, req)
+        return _json_bytes(await runner.run(lambda r: dump_json(_local_view(r)), req))
 
-    app.add_middleware(_Guard, max_body=limits.max_body_bytes, allowed_hosts=allowed_hosts)
+    post_paths = [r.path for r in app.routes if "POST" in (getattr(r, "methods", None) or ())]
+    app.add_middleware(_Guard, max_body=limits.max_body_bytes, allowed_hosts=allowed_hosts, post_paths=post_paths)
     return app
 
 
