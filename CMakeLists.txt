@@ -21,6 +21,11 @@ set(RANGELOC_SANITIZE "" CACHE STRING "comma-separated -fsanitize= list for a de
 set(HAZMAT ${CMAKE_CURRENT_SOURCE_DIR}/src/rangeloc/hazmat)
 nanobind_add_module(_core NB_STATIC
   ${HAZMAT}/_core.cpp
+  ${HAZMAT}/grid.cpp
+  ${HAZMAT}/pairs.cpp
+  ${HAZMAT}/curves.cpp
+  ${HAZMAT}/roots.cpp
+  ${HAZMAT}/blocking.cpp
   ${HAZMAT}/raycast.cpp
 )
 target_include_directories(_core PRIVATE ${HAZMAT})

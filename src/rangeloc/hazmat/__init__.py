@@ -1,9 +1,27 @@
-"""Low-level numeric kernels: trigonometric roots, ray casting, interval algebra.
+"""Low-level numeric kernels: the solver's steps, compiled, and their numpy helpers.
 
-The hot loops are compiled C++ (``_core``, built by ``pip install .``); the
-Python modules beside each source file state the step, validate inputs and
-document the numerical contract.  The kernels read their tolerances from
+The hot loops are C++ (the extension module ``_core``, built by
+``pip install .`` with nanobind and scikit-build-core).  Each step of the
+algorithm in :mod:`rangeloc.solver` has its own source file and, beside it, a
+thin Python module that states the step, documents the numerical contract and
+calls the compiled kernel:
+
+* :mod:`.grid` (``grid.cpp``) -- the uniform grid over the edges that every
+  look-up goes through;
+* :mod:`.pairs` (``pairs.cpp``) -- step 1, candidate edge pairs;
+* :mod:`.curves` (``curves.cpp``) -- steps 2 and 3, the ellipses and segments
+  of the pairs and the arcs where the six on-edge and facing conditions hold;
+* :mod:`.roots` (``roots.hpp``) -- degree-1 roots in closed form and the proven
+  isolation of degree-2 roots;
+* :mod:`.blocking` (``blocking.cpp``) -- step 4, what no edge blocks;
+* :mod:`.raycast` (``raycast.cpp``) -- ray casting, and the edges near the hit
+  paths of the three-or-more-readings search.
+
+Kernels release the GIL while they compute (the solver runs chunks of rows on
+its threads) and return numpy arrays.  They read their tolerances from
 :mod:`rangeloc.tolerance`, copied into the extension once, here.
+:mod:`.trig` and :mod:`.intervals` are the vectorised numpy helpers of the
+model layer.
 """
 
 from __future__ import annotations

@@ -1,17 +1,35 @@
-// The uniform grid over the edges' bounding boxes, as the kernels read it
-// (built by rangeloc.hazmat.kernels.EdgeGrid): cell c = iy * nx + ix lists the
-// edges items[start[c] .. start[c + 1]).
+// The uniform grid over the edges' bounding boxes that every look-up of the
+// kernels goes through (it replaced STR-tree queries: candidate sets are the
+// same, every edge whose bounding box meets a query region).  Cell
+// c = iy * nx + ix lists the edges items[start[c] .. start[c + 1]); per cell
+// and per block of BLOCK x BLOCK cells, the bounding box of the edges listed
+// there (they may reach out of the cell), which the pair search culls with.
 #pragma once
 
 #include "common.hpp"
 
 namespace rangeloc {
 
-struct GridView {
+class EdgeGrid {
+public:
+    // Cells per edge, about: the grid has CELLS_PER_EDGE * n_edges cells.
+    static constexpr double CELLS_PER_EDGE = 1.0;
+    // Cells per side of the blocks that the pair search culls first.
+    static constexpr int64_t BLOCK = 8;
+    // Cells per side, at most.
+    static constexpr int64_t MAX_CELLS = 4096;
+
     double x0 = 0, y0 = 0, inv = 1;
     int64_t nx = 1, ny = 1;
-    const int64_t* start = nullptr;
-    const int64_t* items = nullptr;
+    int64_t n_edges = 0;
+    std::vector<int64_t> start;        // nx * ny + 1
+    std::vector<int64_t> items;
+    std::vector<double> cell_boxes;    // (nx * ny, 4): x min, x max, y min, y max
+    std::vector<double> block_boxes;   // (blocks_x * blocks_y, 4)
+    int64_t blocks_x = 1, blocks_y = 1;
+
+    // The grid of the edges [a[e], b[e]].
+    EdgeGrid(Points a, Points b);
 
     // The column (or row) of coordinate x: clamped to [0, n - 1]; NaN goes to 0.
     static int64_t cell(double x, double x0, double inv, int64_t n) {

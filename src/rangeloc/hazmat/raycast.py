@@ -1,7 +1,13 @@
-"""Ray casting against wall segments, vectorised.
+"""Ray casting against wall segments: the first wall along each ray.
 
 A ray stops at its first boundary point: touching an edge's end point
-(a vertex) counts as a hit.
+(a vertex) counts as a hit.  :func:`first_hits` casts every ray at every edge
+(vectorised numpy: :func:`rangeloc.simulate` and the references of the
+tests); :func:`ray_first_hits` (compiled, ``raycast.cpp``) looks only at the
+edges listed in the grid cells along each ray, which is how the solver
+verifies the candidate poses of three or more readings.
+:func:`hit_path_edges` finds, for that search, the edges near the path a
+beam's hit point sweeps over each candidate piece.
 """
 
 from __future__ import annotations
@@ -9,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import tolerance as tol
+from . import _core
+from .grid import EdgeGrid
 from .trig import cross2
 
 
@@ -62,3 +70,78 @@ def first_hits(
         dist[s : s + step] = t[np.arange(len(k)), k]
         edge[s : s + step] = np.where(np.isfinite(dist[s : s + step]), k, -1)
     return dist, edge
+
+
+def ray_first_hits(
+    o: np.ndarray, d: np.ndarray, reach: np.ndarray, pad: float, ray_param: float, a: np.ndarray, b: np.ndarray, grid: EdgeGrid
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest wall along each ray up to its reach, from the grid cells along the ray.
+
+    A wall is hit at distance t > 0 where the ray's line crosses its segment
+    (within ``ray_param`` of the segment's length at its ends); rays parallel
+    to a wall do not hit it.  Only the cells along the ray to ``reach``
+    (grown by ``pad``) are looked at: a wall the ray meets there is listed in
+    the cell of the meeting point.
+
+    Parameters
+    ----------
+    o, d : (n, 2) float
+        Ray origins (metres) and unit directions.
+    reach : (n,) float
+        How far to look along each ray, metres.
+    pad : float
+        Growth of the cells' corridor, metres.
+    ray_param : float
+        Relative slack at the segments' ends.
+    a, b : (m, 2) float
+        Edge end points, metres.
+    grid : EdgeGrid
+        The grid of the same edges.
+
+    Returns
+    -------
+    distance : (n,) float
+        Metres, ``inf`` where no wall is hit within the reach.
+    edge : (n,) int64
+        The wall hit first, -1 where none.
+    """
+    return _core.ray_first_hits(o, d, reach, pad, ray_param, a, b, grid)
+
+
+def hit_path_edges(
+    periodic: bool,
+    geo: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    gx: float,
+    gy: float,
+    margin: float,
+    a: np.ndarray,
+    b: np.ndarray,
+    grid: EdgeGrid,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(piece, edge) pairs whose bounding boxes meet: the path of a beam's hit point over the piece, and the edge.
+
+    The path's axis-aligned box is exact (the ends and the angles where a
+    coordinate is extreme, as in :func:`rangeloc.hazmat.trig.form_extent`),
+    grown by ``margin``; boxes meet inclusively, as in an STR-tree query.
+
+    Parameters
+    ----------
+    periodic, geo, lo, hi
+        Pieces as in :func:`rangeloc.hazmat.blocking.trim_blocked`.
+    gx, gy : float
+        The beam's body-frame hit point, metres.
+    margin : float
+        Growth of the path boxes, metres.
+    a, b : (m, 2) float
+        Edge end points, metres.
+    grid : EdgeGrid
+        The grid of the same edges.
+
+    Returns
+    -------
+    piece, edge : (k,) int64
+        Sorted by piece, then edge.
+    """
+    return _core.hit_path_edges(periodic, geo, lo, hi, gx, gy, margin, a, b, grid)
