@@ -1,7 +1,7 @@
 """The numpy implementations that the compiled kernels replaced, kept as an independent cross-check.
 
 These are the solver's row-by-row stages as they were written before
-``rangeloc.hazmat.kernels`` (vectorised over rows, one numpy pass per step),
+the compiled kernels of ``rangeloc.hazmat`` (vectorised over rows, one numpy pass per step),
 copied here unchanged except for imports.  ``tests/test_kernels.py`` compares
 the kernels against them, and against plainer references still (companion
 matrix eigenvalues, brute force over every edge).

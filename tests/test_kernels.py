@@ -1,4 +1,4 @@
-"""The compiled kernels (rangeloc.hazmat.kernels) against plainer references.
+"""The compiled kernels (rangeloc.hazmat: pairs, curves, roots, blocking, raycast) against plainer references.
 
 * degree-2 root isolation against companion-matrix eigenvalues and against the
   former numpy isolation (tests/kernel_reference.py); the arcs of stage 1's
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,8 @@ from bench import make_rig, office_map, simulated_pose  # noqa: E402
 
 from rangeloc import locate, simulate, solver  # noqa: E402
 from rangeloc import tolerance as tol  # noqa: E402
-from rangeloc.hazmat import kernels as K  # noqa: E402
+from rangeloc.hazmat import blocking, curves, pairs, raycast, roots  # noqa: E402
+from rangeloc.hazmat.grid import edge_grid  # noqa: E402
 from rangeloc.hazmat.intervals import IntervalSet  # noqa: E402
 from rangeloc.hazmat.trig import cross2  # noqa: E402
 from rangeloc.loci import Query  # noqa: E402
@@ -76,7 +78,7 @@ def _random_quadratics(rng, n):
 def test_isolation_finds_every_simple_root_of_the_companion_matrix():
     rng = np.random.default_rng(0)
     coef, lo, hi = _random_quadratics(rng, 4000)
-    ours = K.isolate_quadratic_rows(coef, lo, hi, K.TOL)
+    ours = roots.isolate_quadratic_rows(coef, lo, hi)
     ref = R.quadratic_roots(coef)
     scale = np.abs(coef).sum(axis=1)
     checked = 0
@@ -99,7 +101,7 @@ def test_isolation_finds_every_simple_root_of_the_companion_matrix():
 def test_isolation_matches_the_numpy_isolation():
     rng = np.random.default_rng(1)
     coef, lo, hi = _random_quadratics(rng, 3000)
-    ours = K.isolate_quadratic_rows(coef, lo, hi, K.TOL)
+    ours = roots.isolate_quadratic_rows(coef, lo, hi)
     ref = R.isolate_quadratic_roots(coef, lo, hi)
     n = len(coef)
     for r in range(n):
@@ -120,7 +122,7 @@ def test_pseudo_angle_is_increasing_with_the_angle():
     t = np.sort(np.random.default_rng(3).uniform(0, TWO_PI, 20000))
     t = np.concatenate([[0.0], t, [math.pi / 2, math.pi, 1.5 * math.pi]])
     t.sort()
-    p = np.array([K._pseudo_angle(math.cos(x), math.sin(x)) for x in t])
+    p = np.array([curves.pseudo_angle(math.cos(x), math.sin(x)) for x in t])
     assert p[0] == 0.0 and np.all(np.diff(p) >= 0) and p[-1] < 4.0
     # The derivative lies in [1/2, 1]: pseudo lengths bound angle lengths.
     dp, dt = np.diff(p), np.diff(t)
@@ -129,11 +131,7 @@ def test_pseudo_angle_is_increasing_with_the_angle():
 
 
 def _circle_runs(coef):
-    n = len(coef)
-    scratch = [np.empty(2 * n + 2) for _ in range(3)] + [np.empty(n), np.empty(n), np.empty(n + 1), np.empty(n + 1)]
-    c = np.array(coef, dtype=float)
-    k = K.circle_runs(c, n, tol.MIN_PIECE, *scratch)
-    return k, scratch[5][: max(k, 0)], scratch[6][: max(k, 0)]
+    return curves.circle_runs(np.array(coef, dtype=float), tol.MIN_PIECE)
 
 
 def test_circle_runs_against_dense_sampling():
@@ -201,7 +199,7 @@ def test_segment_blocks_matches_numpy_including_degenerate_rows():
     q1[m : 2 * m] = h[m : 2 * m]
     q1[2 * m : 3 * m] = o[2 * m : 3 * m] + rng.uniform(0, 1, m)[:, None] * d[2 * m : 3 * m]
     q2[3 * m : 4 * m] = q1[3 * m : 4 * m]  # zero-length blocker
-    got = K.segments_block_rows(o, h, q1, q2, K.TOL)
+    got = blocking.segments_block_rows(o, h, q1, q2)
     want = R.segments_block(o, h, q1, q2)
     assert np.array_equal(got, want)
     assert 0.05 < got.mean() < 0.95
@@ -235,10 +233,9 @@ def _geo(fam):
 
 def _kernel_runs(ws, sub, k, rows, edges):
     g = _geo(sub)[rows]
-    return K.blocked_runs_rows(
+    return blocking.blocked_runs_rows(
         bool(sub.periodic), np.ascontiguousarray(g), np.ascontiguousarray(sub.lo[rows]), np.ascontiguousarray(sub.hi[rows]),
-        np.ascontiguousarray(sub.s_body[k]), np.ascontiguousarray(sub.g_body[k]),
-        ws.a[edges], ws.b[edges], ws.normals[edges], ws.offsets[edges], K.TOL,
+        sub.s_body[k], sub.g_body[k], ws.a[edges], ws.b[edges], ws.normals[edges], ws.offsets[edges],
     )
 
 
@@ -322,36 +319,57 @@ def test_segment_stage1_matches_numpy(office):
     assert checked > 10
 
 
-def test_kernels_resume_when_their_output_is_full(office, monkeypatch):
-    """candidate_pairs and trim_blocked stop when their fixed-size output would
-    overflow; the solver goes on from there: the same answer as with room to spare."""
-    rig, readings, _ = _queries(office, 1, 36)[0]
-    query = Query(rig, tuple(readings))
-    base = solver._base_pair(query, office)
-    g, phi = query.hits_body, rig.angles
-    want_pairs = solver._candidate_pairs(office, g, phi, *base)
-    arcs, _ = solver._candidates(office, query, base, {})
-    want_kept = solver._trim_blocked(office, arcs, list(base), {}, "arc")
-    calls = {"pairs": 0, "trim": 0}
-    real_pairs, real_trim = K.candidate_pairs, K.trim_blocked
+def _answer(res):
+    """A locate result as plain values, bit for bit: every locus and the stage counters."""
+    loci = []
+    for L in res.loci:
+        if L.kind == "arc":
+            loci.append(("arc", L.edges, L.theta_lo, L.theta_hi, tuple(L.center), tuple(L.basis.ravel())))
+        elif L.kind == "segment":
+            loci.append(("segment", L.edges, L.theta, tuple(L.start), tuple(L.end)))
+        else:
+            loci.append(("point", L.edges, L.theta, tuple(L.position)))
+    return loci, {k: v for k, v in res.stats.items() if k != "seconds"}
 
-    # A thousandth of the room the solver offers (which doubles on each retry).
-    def small_pairs(*args):
-        calls["pairs"] += 1
-        return real_pairs(*args[:-1], max(1, args[-1] >> 10))
 
-    def small_trim(*args):
-        calls["trim"] += 1
-        return real_trim(*args[:-1], max(1, args[-1] >> 10))
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_answers_do_not_depend_on_chunking_or_threads(office, monkeypatch, threads):
+    """The kernels grow their outputs as they go (no fixed capacity, nothing to resume), and the
+    solver cuts rows into chunks run on its threads: the answer -- every locus and every stage
+    counter -- is the same bit for bit with chunks of a few rows on 1, 2 or 3 threads as with the
+    default chunking, and a kernel call whose output far exceeds its first reservation is no
+    different from several calls."""
+    queries = _queries(office, 6, 36, kinds=("rotating", "two-sensor", "K=3"))
+    want = [_answer(locate(office, rig, readings)) for rig, readings, _ in queries]
+    pool = ThreadPoolExecutor(threads, thread_name_prefix="test-kernel")
+    monkeypatch.setattr(solver, "THREADS", threads)
+    monkeypatch.setattr(solver, "_pool", pool)
+    # Many more chunks than threads, of uneven sizes.
+    monkeypatch.setattr(solver, "MIN_CHUNK", 5)
+    monkeypatch.setattr(solver, "MIN_CHUNK_PAIRS", 3)
+    monkeypatch.setattr(solver, "CHUNKS_PER_THREAD", 37)
+    monkeypatch.setattr(solver, "ISOLATE_CHUNK", 97)
+    try:
+        got = [_answer(locate(office, rig, readings)) for rig, readings, _ in queries]
+    finally:
+        pool.shutdown()
+    assert sum(len(loci) for loci, _ in want) > 100
+    for q, (g, w) in enumerate(zip(got, want)):
+        assert g == w, q
 
-    monkeypatch.setattr(K, "candidate_pairs", small_pairs)
-    monkeypatch.setattr(K, "trim_blocked", small_trim)
-    got_pairs = solver._candidate_pairs(office, g, phi, *base)
-    got_kept = solver._trim_blocked(office, arcs, list(base), {}, "arc")
-    assert calls["pairs"] > 8 and calls["trim"] > 4
-    assert np.array_equal(got_pairs[0], want_pairs[0]) and np.array_equal(got_pairs[1], want_pairs[1])
-    assert np.array_equal(got_kept.group, want_kept.group)
-    assert np.array_equal(got_kept.lo, want_kept.lo) and np.array_equal(got_kept.hi, want_kept.hi)
+
+def test_candidate_pairs_row_by_row_equal_one_call(office):
+    """One edge row per call (each call's output up to hundreds of pairs, far beyond the 16 per row
+    reserved first) gives the same pairs, in the same order, as one call over every row."""
+    D = 6.0  # long readings, and no facing condition (zero facing directions): many pairs per edge
+    m1 = m2 = np.zeros_like(office.normals)
+    grid = edge_grid(office)
+    args = (office.a, office.b, D, 1e-9 * D, m1, m2, 1e-9 * office.scale, grid)
+    i, j = pairs.candidate_pairs(*args, 0, office.n_edges)
+    rows = [pairs.candidate_pairs(*args, r, r + 1) for r in range(office.n_edges)]
+    assert max(len(r[0]) for r in rows) > 16
+    assert np.array_equal(np.concatenate([r[0] for r in rows]), i) and np.array_equal(np.concatenate([r[1] for r in rows]), j)
+    assert len(i) > 10 * office.n_edges
 
 
 def test_ray_first_hits_matches_casting_against_every_edge(office):
@@ -369,8 +387,8 @@ def test_ray_first_hits_matches_casting_against_every_edge(office):
     d[: n // 10] = w / np.hypot(*w.T)[:, None]
     want_d, want_e = first_hits(o, d, office.a, office.b)
     reach = np.full(n, 2.0 * office.scale)
-    grid = K.edge_grid(office)
-    got_d, got_e = K.ray_first_hits(o, d, reach, 1e-9 * office.scale, tol.RAY_PARAM, office.a, office.b, *grid.args)
+    grid = edge_grid(office)
+    got_d, got_e = raycast.ray_first_hits(o, d, reach, 1e-9 * office.scale, tol.RAY_PARAM, office.a, office.b, grid)
     assert np.array_equal(np.isfinite(got_d), np.isfinite(want_d))
     fin = np.isfinite(want_d)
     np.testing.assert_allclose(got_d[fin], want_d[fin], rtol=1e-12, atol=1e-12)
@@ -379,7 +397,7 @@ def test_ray_first_hits_matches_casting_against_every_edge(office):
     assert np.all(same[~fin]) and np.all(same[fin] | (np.abs(got_d[fin] - want_d[fin]) < 1e-12))
     # A short reach finds only the walls within it.
     short = np.full(n, 0.5)
-    got_d, _ = K.ray_first_hits(o, d, short, 1e-9 * office.scale, tol.RAY_PARAM, office.a, office.b, *grid.args)
+    got_d, _ = raycast.ray_first_hits(o, d, short, 1e-9 * office.scale, tol.RAY_PARAM, office.a, office.b, grid)
     assert np.array_equal(got_d <= 0.5, want_d <= 0.5)
     np.testing.assert_allclose(got_d[want_d <= 0.5], want_d[want_d <= 0.5], rtol=1e-12)
 

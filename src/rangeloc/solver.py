@@ -40,9 +40,13 @@ import numpy as np
 
 from . import tolerance as tol
 from .errors import InputError
-from .hazmat import kernels, trig
+from .hazmat import trig
+from .hazmat.blocking import trim_blocked
+from .hazmat.curves import stage1
+from .hazmat.grid import edge_grid
+from .hazmat.pairs import candidate_pairs
 from .hazmat.intervals import IntervalSet
-from .hazmat.raycast import first_hits
+from .hazmat.raycast import first_hits, hit_path_edges, ray_first_hits
 from .loci import EllipticArc, IsolatedPose, LociList, Locus, Query, Result, Segment
 from .rig import Rig
 from .traits import ArcFamily, SegmentFamily
@@ -79,22 +83,6 @@ def _in_chunks(n: int, fn: Callable[[int, int], object], min_chunk: int = MIN_CH
             _pool = ThreadPoolExecutor(THREADS, thread_name_prefix="rangeloc-kernel")
     futures = [(int(lo), _pool.submit(fn, int(lo), int(hi))) for lo, hi in zip(bounds[:-1], bounds[1:])]
     return [(lo, f.result()) for lo, f in futures]
-
-
-def _until_done(lo: int, hi: int, cap: int, call: Callable[[int, int, int], tuple[object, int]]) -> list[tuple[int, object]]:
-    """Rows [lo, hi) through a kernel with fixed-size output: [(start, result), ...].
-
-    ``call(start, hi, cap)`` runs the kernel on rows [start, hi) with room for
-    ``cap`` outputs and returns (result, next row); a kernel whose output is
-    full stops early, and the next call has twice the room.
-    """
-    out = []
-    while lo < hi:
-        result, nxt = call(lo, hi, cap)
-        out.append((lo, result))
-        lo = nxt
-        cap *= 2
-    return out
 
 
 def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
@@ -272,29 +260,23 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
         return np.ascontiguousarray(np.column_stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1]]))
 
     m1, m2 = turned(omega - phi[k1]), turned(omega - phi[k2])
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     slack = 1e-9 * max(D, 1.0)
     face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
-    def call(start, hi, cap):
-        i, j, nxt = kernels.candidate_pairs(
-            ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, start, hi, cap
-        )
-        return (i, j), nxt
-
     def run(lo, hi):
-        return _until_done(lo, hi, 16 * (hi - lo) + 64, call)
+        return candidate_pairs(ws.a, ws.b, D, slack, m1, m2, face_slack, grid, lo, hi)
 
-    parts = [ij for _, chunk in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS) for _, ij in chunk]
-    if not parts:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    parts = [ij for _, ij in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS)]
+    if len(parts) == 1:
+        return parts[0]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def _stage1(ws, i, j, g, phi, k1, k2) -> tuple[dict, dict]:
     """Curves of the pairs (i, j): ellipses of non-parallel pairs, segments of
     parallel ones, trimmed by the six on-edge and facing conditions (kernel
-    :func:`rangeloc.hazmat.kernels.stage1`).
+    :func:`rangeloc.hazmat.curves.stage1`).
 
     Returns two dicts of arrays: ``i``, ``j``, ``lo``, ``hi`` and ``geo``
     (arcs: center, u, v; segments: p0, tau, theta).
@@ -304,9 +286,9 @@ def _stage1(ws, i, j, g, phi, k1, k2) -> tuple[dict, dict]:
     seg_min = tol.MIN_PIECE * max(ws.scale, 1.0)
 
     def run(lo, hi):
-        return kernels.stage1(
+        return stage1(
             i[lo:hi], j[lo:hi], ws.normals, ws.offsets, ws.directions, ws.a, ws.midpoints, ws.lengths, ws.direction_error,
-            g1, g2, float(phi[k1]), float(phi[k2]), seg_min, kernels.TOL,
+            g1, g2, float(phi[k1]), float(phi[k2]), seg_min,
         )
 
     parts = _in_chunks(len(i), run)
@@ -350,7 +332,7 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     3. the other pieces get the exact blocked intervals of all their
        status-changing edges, and keep what no edge blocks.
 
-    One piece at a time, start to finish, in :func:`rangeloc.hazmat.kernels.trim_blocked`.
+    One piece at a time, start to finish, in :func:`rangeloc.hazmat.blocking.trim_blocked`.
     """
     m = len(fam)
     geo, lo_all, hi_all = _kernel_rows(fam)
@@ -363,23 +345,18 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     # any order).
     length = np.hypot(*(fam.g_body - fam.s_body)[list(beams)].T)
     beam_arr = np.asarray(beams, dtype=np.int64)[np.argsort(-length, kind="stable")]
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     margin = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
-    def call(start, hi, cap):
-        r = kernels.trim_blocked(
-            bool(fam.periodic), geo[start:hi], lo_all[start:hi], hi_all[start:hi], hit_edges[start:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
-            ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL, cap,
-        )
-        return r, start + r[6]
-
     def run(lo, hi):
-        # Kept parts are usually fewer than pieces.
-        return _until_done(lo, hi, 2 * (hi - lo) + 64, call)
+        return trim_blocked(
+            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
+            ws.a, ws.b, ws.normals, ws.offsets, grid, margin,
+        )
 
-    parts = [(start, r) for _, chunk in _in_chunks(m, run) for start, r in chunk]
-    if not parts:
+    if m == 0:
         return IntervalSet.empty()
+    parts = _in_chunks(m, run)
     row = np.concatenate([p[0] + start for start, p in parts])
     lo = np.concatenate([p[1] for _, p in parts])
     hi = np.concatenate([p[2] for _, p in parts])
@@ -444,7 +421,7 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
             ident_rows, ident_edges = [], []
             geo, lo_all, hi_all = _kernel_rows(cont)
             g_body = np.ascontiguousarray(cont.g_body, dtype=float)
-            grid = kernels.edge_grid(ws)
+            grid = edge_grid(ws)
             # Pieces in chunks: (piece, edge) rows near the hit paths are many (bounds peak memory).
             for lo in range(0, len(cont), ISOLATE_CHUNK):
                 hi_c = min(lo + ISOLATE_CHUNK, len(cont))
@@ -452,9 +429,9 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
                 margin = 1e-9 * max(ws.scale, 1.0)
 
                 def run(a, b, lo=lo):
-                    return kernels.hit_path_edges(
+                    return hit_path_edges(
                         bool(cont.periodic), geo[lo + a : lo + b], lo_all[lo + a : lo + b], hi_all[lo + a : lo + b],
-                        float(g_body[k, 0]), float(g_body[k, 1]), margin, ws.a, ws.b, *grid.args,
+                        float(g_body[k, 0]), float(g_body[k, 1]), margin, ws.a, ws.b, grid,
                     )
 
                 parts = _in_chunks(hi_c - lo, run)
@@ -538,7 +515,7 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     d = np.asarray(query.readings)
     edges_all = np.full((n_all, K), -1, dtype=np.int64)
     alive = np.arange(n_all)
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     pad = tol.BOX_MARGIN * max(ws.scale, 1.0)
     for k in order if order is not None else range(K):
         if len(alive) == 0:
@@ -551,7 +528,7 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
         reach = np.full(len(o), d[k] * (1 + 1e-6) + 1e-9 * ws.scale)
 
         def run(lo, hi):
-            return kernels.ray_first_hits(o[lo:hi], dirs[lo:hi], reach[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, *grid.args)
+            return ray_first_hits(o[lo:hi], dirs[lo:hi], reach[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, grid)
 
         parts = _in_chunks(len(o), run)
         dist = np.concatenate([p[0] for _, p in parts])

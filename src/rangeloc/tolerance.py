@@ -11,7 +11,7 @@ Principles
   degree-2 roots come from a proven isolation on the half-angle quartic
   (exact Taylor bounds for exclusion and monotonicity, safeguarded Newton
   steps to rounding accuracy, ``ROUNDING``), see
-  :func:`rangeloc.hazmat.kernels.isolate_quadratic`.  A
+  :mod:`rangeloc.hazmat.roots`.  A
   root finder may return *extra* candidate roots (near-tangencies, intervals
   still undecided at ``MIN_PIECE``): they are harmless, because the status of
   every open sub-interval between consecutive candidates is decided by

@@ -15,7 +15,7 @@ the points at given parameters and the bounding box swept over a piece.  The
 blocking stage's *events* (parameters where a fixed point crosses a beam's
 line, or a beam's end points cross a fixed line: degree <= 2 trigonometric
 polynomials for arcs, linear for segments) are computed one row at a time in
-:mod:`rangeloc.hazmat.kernels`, from the same forms.
+:mod:`rangeloc.hazmat.blocking`, from the same forms.
 """
 
 from __future__ import annotations

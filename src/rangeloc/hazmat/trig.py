@@ -1,4 +1,4 @@
-"""Trigonometric forms and degree-1 roots, vectorised (degree 2: see :mod:`rangeloc.hazmat.kernels`).
+"""Trigonometric forms and degree-1 roots, vectorised (degree 2: see :mod:`rangeloc.hazmat.roots`).
 
 A *trig form* of a plane point is ``F(theta) = c + cos(theta) u + sin(theta) v``
 stored as an array of shape (n, 3, 2): ``F[:, 0] = c``, ``F[:, 1] = u``,
