@@ -23,15 +23,18 @@ import math
 import resource
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import shapely
 from shapely.geometry import Polygon, box
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
-
-from rangeloc import Beam, Rig, Workspace, locate, simulate  # noqa: E402
+# The installed package (pip install -e .): its kernels are a compiled
+# extension, which a bare src/ directory on sys.path does not have.
+try:
+    import rangeloc
+    from rangeloc import Beam, Rig, Workspace, locate, simulate
+except ImportError as exc:  # pragma: no cover
+    sys.exit(f"bench: cannot import rangeloc ({exc}); install it first: pip install -e .")
 
 
 def office_map(target_edges: int, seed: int = 0) -> Workspace:
@@ -184,12 +187,12 @@ def main(argv=None) -> int:
     ap.add_argument("--rigs", nargs="*", default=["rotating", "two-sensor", "K=3", "K=6"])
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
-    # The solver's compiled kernels load from numba's cache (or compile, on a
-    # fresh install) at the first query of a process: once, reported apart.
+    # The first query of a process starts the kernel threads: once, reported apart.
+    print(f"rangeloc {rangeloc.__version__} from {rangeloc.__file__}")
     t0 = time.perf_counter()
     warm = office_map(20, seed=0)
     locate(warm, Rig.rotating(1.0), simulate(warm, Rig.rotating(1.0), random_free_pose(warm, np.random.default_rng(0))))
-    print(f"first query of the process (kernel load or compile): {time.perf_counter() - t0:.2f} s")
+    print(f"first query of the process: {time.perf_counter() - t0:.2f} s")
     print(f"{'map':<14}{'edges':>7}  {'rig':<11}{'queries':>8}{'median ms':>11}{'p95 ms':>9}{'loci (med)':>11}{'peak MB':>9}")
     for target in args.edges:
         ws = office_map(target, seed=args.seed)

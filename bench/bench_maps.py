@@ -38,10 +38,14 @@ import numpy as np
 import shapely
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
 
-from rangeloc import Rig, Workspace, locate, simulate  # noqa: E402
-from rangeloc.io import occupancy as occ  # noqa: E402
+# The installed package (pip install -e .): its kernels are a compiled
+# extension, which a bare src/ directory on sys.path does not have.
+try:
+    from rangeloc import Rig, Workspace, locate, simulate
+    from rangeloc.io import occupancy as occ
+except ImportError as exc:  # pragma: no cover
+    sys.exit(f"bench_maps: cannot import rangeloc ({exc}); install it first: pip install -e .")
 
 ROS = ROOT.parent / "shared" / "maps" / "ros"  # --ros-dir overrides
 TARGETS = {"willow": 2.0, "warehouse": 5.0}

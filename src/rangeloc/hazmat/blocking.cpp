@@ -276,7 +276,7 @@ static inline int classify(double Ax, double Ay, double Bx, double By, const Pie
 // (the bands overlap a little, so that rounding loses nothing) gives the
 // cells to visit.  seen (one slot per edge) and stamp (unique per query)
 // deduplicate.
-static inline int64_t query_polygon(const double* px, const double* py, const EdgeGrid& g, int64_t* seen, int64_t stamp, int64_t* out) {
+static inline int64_t query_polygon(const double* px, const double* py, GridView g, int64_t* seen, int64_t stamp, int64_t* out) {
     double size = 1.0 / g.inv;
     double ymin = std::min({py[0], py[1], py[2], py[3]});
     double ymax = std::max({py[0], py[1], py[2], py[3]});
@@ -308,7 +308,7 @@ static inline int64_t query_polygon(const double* px, const double* py, const Ed
         int64_t ix0 = g.col(xmin - tiny), ix1 = g.col(xmax + tiny);
         for (int64_t ix = ix0; ix <= ix1; ++ix) {
             int64_t c = iy * g.nx + ix;
-            for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+            for (int64_t s = g.start[c], s_end = g.start[c + 1]; s < s_end; ++s) {
                 int64_t e = g.items[s];
                 if (seen[e] != stamp) {
                     seen[e] = stamp;
@@ -327,7 +327,7 @@ static inline int64_t query_polygon(const double* px, const double* py, const Ed
 // early.  box: the piece's box and path boxes for classify.  Returns -2 if an
 // edge that cannot change status blocks (the piece is dead), else the first
 // status-changing edge that blocks, or -1.
-static inline int64_t scan_mid_ray(double omx, double omy, double hmx, double hmy, double pad, const EdgeGrid& g, int64_t* seen, int64_t stamp,
+static inline int64_t scan_mid_ray(double omx, double omy, double hmx, double hmy, double pad, GridView g, int64_t* seen, int64_t stamp,
                                    Points ea, Points eb, const PieceBox& box, double margin, double ray_param, double collinear) {
     int64_t iy0 = g.row(std::min(omy, hmy) - pad);
     int64_t iy1 = g.row(std::max(omy, hmy) + pad);
@@ -339,7 +339,7 @@ static inline int64_t scan_mid_ray(double omx, double omy, double hmx, double hm
         auto [ix0, ix1] = g.row_cells(omx, omy, hmx, hmy, pad, iy);
         for (int64_t q = 0; q < ix1 - ix0 + 1; ++q) {
             int64_t c = iy * g.nx + (right ? ix0 + q : ix1 - q);
-            for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+            for (int64_t s = g.start[c], s_end = g.start[c + 1]; s < s_end; ++s) {
                 int64_t e = g.items[s];
                 if (seen[e] == stamp) continue;
                 seen[e] = stamp;
@@ -448,7 +448,7 @@ struct Kept {
 // Kept intervals come sorted by row then lo (parts of one piece that touch,
 // within 10 TOL.min_piece, are joined), with the counts of candidate rows,
 // event rows and sub-pieces.
-static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, const EdgeGrid& g, double margin, Kept& out) {
+static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, GridView g, double margin, Kept& out) {
     const bool periodic = P.periodic;
     const double min_piece = TOL.min_piece, ray_param = TOL.ray_param, collinear = TOL.collinear, rounding = TOL.rounding;
     const int64_t n_edges = E.a.n, nbm = P.n_beams;
@@ -721,7 +721,7 @@ void bind_blocking(nb::module_& m) {
             Kept out;
             {
                 nb::gil_scoped_release unlocked;
-                trim_blocked(P, max_span, E, grid, margin, out);
+                trim_blocked(P, max_span, E, grid.view(), margin, out);
             }
             return nb::make_tuple(to_numpy(std::move(out.row)), to_numpy(std::move(out.lo)), to_numpy(std::move(out.hi)), out.n_cand,
                                   out.n_event, out.n_sub);

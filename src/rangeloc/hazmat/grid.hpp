@@ -10,26 +10,16 @@
 
 namespace rangeloc {
 
-class EdgeGrid {
-public:
-    // Cells per edge, about: the grid has CELLS_PER_EDGE * n_edges cells.
-    static constexpr double CELLS_PER_EDGE = 1.0;
-    // Cells per side of the blocks that the pair search culls first.
-    static constexpr int64_t BLOCK = 8;
-    // Cells per side, at most.
-    static constexpr int64_t MAX_CELLS = 4096;
-
+// What the kernels read of a grid: plain values and pointers, passed by value
+// so that the compiler knows no store of a kernel changes them.
+struct GridView {
     double x0 = 0, y0 = 0, inv = 1;
     int64_t nx = 1, ny = 1;
-    int64_t n_edges = 0;
-    std::vector<int64_t> start;        // nx * ny + 1
-    std::vector<int64_t> items;
-    std::vector<double> cell_boxes;    // (nx * ny, 4): x min, x max, y min, y max
-    std::vector<double> block_boxes;   // (blocks_x * blocks_y, 4)
-    int64_t blocks_x = 1, blocks_y = 1;
-
-    // The grid of the edges [a[e], b[e]].
-    EdgeGrid(Points a, Points b);
+    const int64_t* start = nullptr;       // nx * ny + 1
+    const int64_t* items = nullptr;
+    const double* cell_boxes = nullptr;   // (nx * ny, 4): x min, x max, y min, y max
+    const double* block_boxes = nullptr;  // (blocks, 4)
+    int64_t blocks_x = 1;
 
     // The column (or row) of coordinate x: clamped to [0, n - 1]; NaN goes to 0.
     static int64_t cell(double x, double x0, double inv, int64_t n) {
@@ -60,6 +50,34 @@ public:
         }
         return {col(std::min(xa, xb) - pad), col(std::max(xa, xb) + pad)};
     }
+};
+
+class EdgeGrid {
+public:
+    // Cells per edge, about: the grid has CELLS_PER_EDGE * n_edges cells.
+    static constexpr double CELLS_PER_EDGE = 1.0;
+    // Cells per side of the blocks that the pair search culls first.
+    static constexpr int64_t BLOCK = 8;
+    // Cells per side, at most.
+    static constexpr int64_t MAX_CELLS = 4096;
+
+    double x0 = 0, y0 = 0, inv = 1;
+    int64_t nx = 1, ny = 1;
+    int64_t n_edges = 0;
+    std::vector<int64_t> start;        // nx * ny + 1
+    std::vector<int64_t> items;
+    std::vector<double> cell_boxes;    // (nx * ny, 4): x min, x max, y min, y max
+    std::vector<double> block_boxes;   // (blocks_x * blocks_y, 4)
+    int64_t blocks_x = 1, blocks_y = 1;
+
+    // The grid of the edges [a[e], b[e]].
+    EdgeGrid(Points a, Points b);
+
+    GridView view() const {
+        return {x0, y0, inv, nx, ny, start.data(), items.data(), cell_boxes.data(), block_boxes.data(), blocks_x};
+    }
+    int64_t col(double x) const { return GridView::cell(x, x0, inv, nx); }
+    int64_t row(double y) const { return GridView::cell(y, y0, inv, ny); }
 };
 
 }  // namespace rangeloc

@@ -56,10 +56,11 @@ static inline bool box_culled(const double* box, double f1x, double f1y, double 
 // (inclusive); blocks of grid cells, then cells, whose edges all fail the
 // distance or the first facing condition are skipped whole.  Pairs come
 // sorted by (i, j).
-static void candidate_pairs(Points a, Points b, double D, double slack, Points m1, Points m2, double face_slack, const EdgeGrid& g,
+static void candidate_pairs(Points a, Points b, double D, double slack, Points m1, Points m2, double face_slack, GridView g,
                             int64_t lo_row, int64_t hi_row, std::vector<int64_t>& oi, std::vector<int64_t>& oj) {
     const int64_t blk = EdgeGrid::BLOCK;
-    std::vector<int64_t> seen(static_cast<size_t>(a.n), -1);
+    std::vector<int64_t> seen_v(static_cast<size_t>(a.n), -1);
+    int64_t* seen = seen_v.data();
     double thr = D - slack;
     double thr2 = thr > 0 ? thr * thr : -1.0;
     double near = D + slack;
@@ -85,7 +86,7 @@ static void candidate_pairs(Points a, Points b, double D, double slack, Points m
                         int64_t c = iy * g.nx + ix;
                         if (g.start[c] == g.start[c + 1]) continue;
                         if (box_culled(&g.cell_boxes[4 * c], f1x, f1y, pmin1, a1x, a1y, b1x, b1y, thr2, near)) continue;
-                        for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                        for (int64_t s = g.start[c], s_end = g.start[c + 1]; s < s_end; ++s) {
                             int64_t j = g.items[s];
                             if (seen[j] == i) continue;
                             seen[j] = i;
@@ -133,7 +134,7 @@ void bind_pairs(nb::module_& m) {
                 size_t guess = static_cast<size_t>(16 * (hi_row - lo_row) + 64);
                 oi.reserve(guess);
                 oj.reserve(guess);
-                candidate_pairs(Points(a), Points(b), D, slack, Points(m1), Points(m2), face_slack, grid, lo_row, hi_row, oi, oj);
+                candidate_pairs(Points(a), Points(b), D, slack, Points(m1), Points(m2), face_slack, grid.view(), lo_row, hi_row, oi, oj);
             }
             return nb::make_tuple(to_numpy(std::move(oi)), to_numpy(std::move(oj)));
         },

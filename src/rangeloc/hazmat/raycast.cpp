@@ -10,9 +10,10 @@ namespace rangeloc {
 // line crosses its segment (within ray_param of its length at the ends).
 // Only the grid cells along the ray to reach (grown by pad) are looked at: a
 // wall the ray meets there is listed in the cell of the meeting point.
-static void ray_first_hits(Points o, Points d, const double* reach, double pad, double ray_param, Points a, Points b, const EdgeGrid& g,
+static void ray_first_hits(Points o, Points d, const double* reach, double pad, double ray_param, Points a, Points b, GridView g,
                            double* dist, int64_t* first) {
-    std::vector<int64_t> seen(static_cast<size_t>(a.n), -1);
+    std::vector<int64_t> seen_v(static_cast<size_t>(a.n), -1);
+    int64_t* seen = seen_v.data();
     for (int64_t r = 0; r < o.n; ++r) {
         double ox = o.x(r), oy = o.y(r), dx = d.x(r), dy = d.y(r);
         double fx = ox + dx * reach[r], fy = oy + dy * reach[r];
@@ -23,7 +24,7 @@ static void ray_first_hits(Points o, Points d, const double* reach, double pad, 
             auto [ix0, ix1] = g.row_cells(ox, oy, fx, fy, pad, iy);
             for (int64_t ix = ix0; ix <= ix1; ++ix) {
                 int64_t c = iy * g.nx + ix;
-                for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                for (int64_t s = g.start[c], s_end = g.start[c + 1]; s < s_end; ++s) {
                     int64_t e = g.items[s];
                     if (seen[e] == r) continue;
                     seen[e] = r;
@@ -52,8 +53,9 @@ static void ray_first_hits(Points o, Points d, const double* reach, double pad, 
 // extreme, as in rangeloc.hazmat.trig.form_extent).  Boxes meet inclusively,
 // as in an STR-tree query.  Sorted by piece, then edge.
 static void hit_path_edges(bool periodic, const double* geo, const double* lo, const double* hi, int64_t m, double gx, double gy,
-                           double margin, Points a, Points b, const EdgeGrid& g, std::vector<int64_t>& o_p, std::vector<int64_t>& o_e) {
-    std::vector<int64_t> seen(static_cast<size_t>(a.n), -1);
+                           double margin, Points a, Points b, GridView g, std::vector<int64_t>& o_p, std::vector<int64_t>& o_e) {
+    std::vector<int64_t> seen_v(static_cast<size_t>(a.n), -1);
+    int64_t* seen = seen_v.data();
     double ts[6];
     Form O, H;
     for (int64_t p = 0; p < m; ++p) {
@@ -99,7 +101,7 @@ static void hit_path_edges(bool periodic, const double* geo, const double* lo, c
         for (int64_t iy = g.row(y0); iy <= iy1; ++iy) {
             for (int64_t ix = g.col(x0); ix <= ix1; ++ix) {
                 int64_t c = iy * g.nx + ix;
-                for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                for (int64_t s = g.start[c], s_end = g.start[c + 1]; s < s_end; ++s) {
                     int64_t e = g.items[s];
                     if (seen[e] == p) continue;
                     seen[e] = p;
@@ -127,7 +129,7 @@ void bind_raycast(nb::module_& m) {
             std::vector<int64_t> first(n);
             {
                 nb::gil_scoped_release unlocked;
-                ray_first_hits(Points(o), Points(d), reach.data(), pad, ray_param, Points(a), Points(b), grid, dist.data(), first.data());
+                ray_first_hits(Points(o), Points(d), reach.data(), pad, ray_param, Points(a), Points(b), grid.view(), dist.data(), first.data());
             }
             return nb::make_tuple(to_numpy(std::move(dist)), to_numpy(std::move(first)));
         },
@@ -144,7 +146,7 @@ void bind_raycast(nb::module_& m) {
                 nb::gil_scoped_release unlocked;
                 o_p.reserve(static_cast<size_t>(4 * m_ + 16));
                 o_e.reserve(static_cast<size_t>(4 * m_ + 16));
-                hit_path_edges(periodic, geo.data(), lo.data(), hi.data(), m_, gx, gy, margin, Points(a), Points(b), grid, o_p, o_e);
+                hit_path_edges(periodic, geo.data(), lo.data(), hi.data(), m_, gx, gy, margin, Points(a), Points(b), grid.view(), o_p, o_e);
             }
             return nb::make_tuple(to_numpy(std::move(o_p)), to_numpy(std::move(o_e)));
         },
