@@ -22,7 +22,7 @@ struct Run {
 // larger (short rays far from the origin, grazing incidence).  A blocker
 // collinear with the ray (within collinear, relative) blocks when it overlaps
 // the ray's interior.
-inline bool segment_blocks(double ox, double oy, double hx, double hy, double q1x, double q1y, double q2x, double q2y, double ray_param,
+RL_INLINE bool segment_blocks(double ox, double oy, double hx, double hy, double q1x, double q1y, double q2x, double q2y, double ray_param,
                            double collinear) {
     double dx = hx - ox, dy = hy - oy;
     double ex = q2x - q1x, ey = q2y - q1y;
@@ -62,7 +62,7 @@ inline bool segment_blocks(double ox, double oy, double hx, double hy, double q1
 // Exact (min, max) of A cos d + B sin d over |d| <= h (ch, sh: cos h, sin h; h < pi / 2).
 // Extremes are at the ends, or at the one critical point atan(B / A) if it
 // lies inside: |B| cos h < |A| sin h; there the value is +-hypot(A, B).
-static inline std::pair<double, double> sin_range(double A, double B, double ch, double sh) {
+RL_INLINE std::pair<double, double> sin_range(double A, double B, double ch, double sh) {
     double v1 = A * ch - B * sh;
     double v2 = A * ch + B * sh;
     double mn = std::min(v1, v2);
@@ -80,7 +80,7 @@ static inline std::pair<double, double> sin_range(double A, double B, double ch,
 // Exact (min, max) over the piece [lo, hi] of w . F.  Arcs: about the
 // midpoint m (cm, sm: its cos and sin; ch, sh: those of the half-width
 // h < pi / 2), a cos t + b sin t = A cos d + B sin d, d = t - m.
-static inline std::pair<double, double> dot_extent(bool periodic, const Form& F, double wx, double wy, double lo, double hi, double cm,
+RL_INLINE std::pair<double, double> dot_extent(bool periodic, const Form& F, double wx, double wy, double lo, double hi, double cm,
                                                    double sm, double ch, double sh) {
     if (periodic) {
         double a = F[2] * wx + F[3] * wy, b = F[4] * wx + F[5] * wy;
@@ -95,7 +95,7 @@ static inline std::pair<double, double> dot_extent(bool periodic, const Form& F,
 
 // Whether n . F(theta) - c (degree 1) provably has no root on [m - h, m + h].
 // Taylor with |f''| <= |a| + |b| (cm, sm: cos and sin of m).
-static inline bool line_free(const Form& F, double enx, double eny, double ec, double h, double cm, double sm) {
+RL_INLINE bool line_free(const Form& F, double enx, double eny, double ec, double h, double cm, double sm) {
     double la = F[2] * enx + F[3] * eny, lb = F[4] * enx + F[5] * eny, lc = (F[0] * enx + F[1] * eny) - ec;
     double fm = la * cm + lb * sm + lc;
     double dm = -la * sm + lb * cm;
@@ -103,7 +103,7 @@ static inline bool line_free(const Form& F, double enx, double eny, double ec, d
 }
 
 // Degree-2 coefficients of cross(H - O, q - O): vertex q on the beam's line.
-static inline std::array<double, 5> vertex_form(const Form& O, const Form& H, double qx, double qy) {
+RL_INLINE std::array<double, 5> vertex_form(const Form& O, const Form& H, double qx, double qy) {
     double r1x = H[2] - O[2], r1y = H[3] - O[3];
     double r2x = H[4] - O[4], r2y = H[5] - O[5];
     double c2x = qx - O[0], c2y = qy - O[1];
@@ -244,7 +244,7 @@ struct PieceBox {
 // normal (within the margin).  The status can change only if a vertex is in
 // the box or the edge (grown by the margin) meets the origin's or the hit
 // point's path box.
-static inline int classify(double Ax, double Ay, double Bx, double By, const PieceBox& q, double margin) {
+RL_INLINE int classify(double Ax, double Ay, double Bx, double By, const PieceBox& q, double margin) {
     double ex = q.ex, ey = q.ey, nx_ = -ey, ny_ = ex;
     double ua = Ax * ex + Ay * ey;
     double va = Ax * nx_ + Ay * ny_;
@@ -277,7 +277,7 @@ static inline int classify(double Ax, double Ay, double Bx, double By, const Pie
 // cells to visit.  seen (one slot per edge) and stamp (unique per query)
 // deduplicate.
 static inline int64_t query_polygon(const double* px, const double* py, GridView g, int64_t* seen, int64_t stamp, int64_t* out) {
-    double size = 1.0 / g.inv;
+    const double size = g.size;
     double ymin = std::min({py[0], py[1], py[2], py[3]});
     double ymax = std::max({py[0], py[1], py[2], py[3]});
     int64_t iy0 = g.row(ymin), iy1 = g.row(ymax);
@@ -363,7 +363,7 @@ static inline int64_t scan_mid_ray(double omx, double omy, double hmx, double hm
 // height at parameter 1 - RAY_PARAM, less than zero if unknown) above twice
 // rho, so that any crossing of a wrongly classified edge would lie within
 // RAY_PARAM of the hit point, where segment_blocks does not count it.
-static inline bool behind_hit_line(double wnx, double wny, double wc, double clearance, double ax, double ay, double bx, double by,
+RL_INLINE bool behind_hit_line(double wnx, double wny, double wc, double clearance, double ax, double ay, double bx, double by,
                                    double rounding) {
     if (clearance <= 0.0) return false;
     double rho = 8.0 * rounding * (std::fabs(ax) + std::fabs(ay) + std::fabs(bx) + std::fabs(by) + std::fabs(wc));

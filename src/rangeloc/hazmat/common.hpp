@@ -28,6 +28,15 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 
+// Small helpers called once per item of a hot loop are inlined whatever the
+// compiler's size heuristics say (as numba's inline="always" did): a call
+// passing ten doubles spills two of them to the stack.
+#if defined(__GNUC__)
+#define RL_INLINE inline __attribute__((always_inline))
+#else
+#define RL_INLINE inline
+#endif
+
 namespace rangeloc {
 
 namespace nb = nanobind;
@@ -67,12 +76,12 @@ inline double pmod(double x, double p) {
     return m;
 }
 
-inline double cross(double px, double py, double qx, double qy) { return px * qy - py * qx; }
+RL_INLINE double cross(double px, double py, double qx, double qy) { return px * qy - py * qx; }
 
 inline double sq(double x) { return x * x; }  // numba's x ** 2: one multiplication
 
 // Squared distance from p to the segment [a, b] (squares: no libm hypot in hot loops).
-inline double point_segment_dist2(double px, double py, double ax, double ay, double bx, double by) {
+RL_INLINE double point_segment_dist2(double px, double py, double ax, double ay, double bx, double by) {
     double ex = bx - ax, ey = by - ay;
     double ee = std::max(ex * ex + ey * ey, 1e-300);
     double t = std::min(std::max(((px - ax) * ex + (py - ay) * ey) / ee, 0.0), 1.0);

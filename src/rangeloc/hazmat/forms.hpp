@@ -27,7 +27,7 @@ inline void beam_forms(bool periodic, const double* geo, double sx, double sy, d
 }
 
 // Point of form F at parameter t (ct, st: cos t, sin t for arcs).
-inline std::pair<double, double> form_at(bool periodic, const Form& F, double t, double ct, double st) {
+RL_INLINE std::pair<double, double> form_at(bool periodic, const Form& F, double t, double ct, double st) {
     if (periodic) return {F[0] + ct * F[2] + st * F[4], F[1] + ct * F[3] + st * F[5]};
     return {F[0] + F[2] * t, F[1] + F[3] * t};
 }

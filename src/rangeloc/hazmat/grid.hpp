@@ -20,21 +20,24 @@ struct GridView {
     const double* cell_boxes = nullptr;   // (nx * ny, 4): x min, x max, y min, y max
     const double* block_boxes = nullptr;  // (blocks, 4)
     int64_t blocks_x = 1;
+    // Derived once (the same values the kernels would compute at every use):
+    // the cell size 1.0 / inv and the cell counts as doubles.
+    double size = 1, nxf = 1, nyf = 1;
 
-    // The column (or row) of coordinate x: clamped to [0, n - 1]; NaN goes to 0.
-    static int64_t cell(double x, double x0, double inv, int64_t n) {
+    // The column (or row) of coordinate x: clamped to [0, n - 1] (nf: n as a double); NaN goes to 0.
+    static int64_t cell(double x, double x0, double inv, int64_t n, double nf) {
         double f = (x - x0) * inv;
         if (!(f > 0.0)) return 0;
-        if (f >= static_cast<double>(n)) return n - 1;
+        if (f >= nf) return n - 1;
         return static_cast<int64_t>(f);
     }
-    int64_t col(double x) const { return cell(x, x0, inv, nx); }
-    int64_t row(double y) const { return cell(y, y0, inv, ny); }
+    static int64_t cell(double x, double x0, double inv, int64_t n) { return cell(x, x0, inv, n, static_cast<double>(n)); }
+    int64_t col(double x) const { return cell(x, x0, inv, nx, nxf); }
+    int64_t row(double y) const { return cell(y, y0, inv, ny, nyf); }
 
     // Columns [ix0, ix1] of the cells of row iy that the segment (o, f), grown
     // by pad, meets; ix0 > ix1 if none.
     std::pair<int64_t, int64_t> row_cells(double ox, double oy, double fx, double fy, double pad, int64_t iy) const {
-        double size = 1.0 / inv;
         double ylo = std::min(oy, fy), yhi = std::max(oy, fy);
         double yb0 = std::max(ylo, (iy == 0 ? -INF : y0 + iy * size) - pad);
         double yb1 = std::min(yhi, (iy == ny - 1 ? INF : y0 + (iy + 1) * size) + pad);
@@ -74,7 +77,8 @@ public:
     EdgeGrid(Points a, Points b);
 
     GridView view() const {
-        return {x0, y0, inv, nx, ny, start.data(), items.data(), cell_boxes.data(), block_boxes.data(), blocks_x};
+        return {x0, y0, inv, nx, ny, start.data(), items.data(), cell_boxes.data(), block_boxes.data(), blocks_x,
+                1.0 / inv, static_cast<double>(nx), static_cast<double>(ny)};
     }
     int64_t col(double x) const { return GridView::cell(x, x0, inv, nx); }
     int64_t row(double y) const { return GridView::cell(y, y0, inv, ny); }

@@ -5,7 +5,7 @@
 namespace rangeloc {
 
 // Smallest squared distance between segments [a1, b1] and [a2, b2] (0 when they meet).
-static inline double segment_dist2(double a1x, double a1y, double b1x, double b1y, double a2x, double a2y, double b2x, double b2y) {
+RL_INLINE double segment_dist2(double a1x, double a1y, double b1x, double b1y, double a2x, double a2y, double b2x, double b2y) {
     double d1 = cross(b2x - a2x, b2y - a2y, a1x - a2x, a1y - a2y);
     double d2 = cross(b2x - a2x, b2y - a2y, b1x - a2x, b1y - a2y);
     double d3 = cross(b1x - a1x, b1y - a1y, a2x - a1x, a2y - a1y);
@@ -16,7 +16,7 @@ static inline double segment_dist2(double a1x, double a1y, double b1x, double b1
 }
 
 // Largest value of (x, y) . (mx, my) over a box.
-static inline double box_max_dot(double x0, double x1, double y0, double y1, double mx, double my) {
+RL_INLINE double box_max_dot(double x0, double x1, double y0, double y1, double mx, double my) {
     return std::max(x0 * mx, x1 * mx) + std::max(y0 * my, y1 * my);
 }
 
@@ -27,7 +27,7 @@ static inline double box_max_dot(double x0, double x1, double y0, double y1, dou
 // farthest from a point is farthest along each axis), or all farther than
 // near (from the box centre, less its half diagonal).  Empty boxes (inf
 // bounds) are culled.
-static inline bool box_culled(const double* box, double f1x, double f1y, double pmin1, double a1x, double a1y, double b1x, double b1y,
+RL_INLINE bool box_culled(const double* box, double f1x, double f1y, double pmin1, double a1x, double a1y, double b1x, double b1y,
                               double thr2, double near) {
     double x0 = box[0], x1 = box[1], y0 = box[2], y1 = box[3];
     if (!(x0 <= x1)) return true;

@@ -14,6 +14,7 @@ static void ray_first_hits(Points o, Points d, const double* reach, double pad, 
                            double* dist, int64_t* first) {
     std::vector<int64_t> seen_v(static_cast<size_t>(a.n), -1);
     int64_t* seen = seen_v.data();
+    const double lo_u = -ray_param, hi_u = 1 + ray_param;
     for (int64_t r = 0; r < o.n; ++r) {
         double ox = o.x(r), oy = o.y(r), dx = d.x(r), dy = d.y(r);
         double fx = ox + dx * reach[r], fy = oy + dy * reach[r];
@@ -34,7 +35,11 @@ static void ray_first_hits(Points o, Points d, const double* reach, double pad, 
                     double wx = a.x(e) - ox, wy = a.y(e) - oy;
                     double t = (wx * ey - wy * ex) / den;
                     double u = (wx * dy - wy * dx) / den;
-                    if (t > 0 && u >= -ray_param && u <= 1 + ray_param && t < best) {
+                    // Both quotients, then one combined test (& not &&): no branch on
+                    // t alone, which would mispredict for half the walls and hold
+                    // the second division back.
+                    bool hit = (t > 0) & (u >= lo_u) & (u <= hi_u) & (t < best);
+                    if (hit) {
                         best = t;
                         best_e = e;
                     }

@@ -45,12 +45,12 @@ inline std::pair<double, double> linear_roots(double a, double b, double c, doub
 }
 
 // Degree-2 polynomial k0 + k1 cos + k2 sin + k3 cos 2t + k4 sin 2t at the angle whose cosine and sine are c and s.
-inline double quad_at(double k0, double k1, double k2, double k3, double k4, double c, double s) {
+RL_INLINE double quad_at(double k0, double k1, double k2, double k3, double k4, double c, double s) {
     return k0 + k1 * c + k2 * s + k3 * (c * c - s * s) + k4 * (2.0 * s * c);
 }
 
 // Its derivative there.
-inline double quad_slope(double k0, double k1, double k2, double k3, double k4, double c, double s) {
+RL_INLINE double quad_slope(double k0, double k1, double k2, double k3, double k4, double c, double s) {
     (void)k0;
     return -k1 * s + k2 * c - 2 * k3 * (2.0 * s * c) + 2 * k4 * (c * c - s * s);
 }
@@ -88,7 +88,7 @@ inline double quartic_newton(double p0, double p1, double p2, double p3, double 
 // of m).  Where that stays above what could leave an interval undecided at
 // min_piece (L1 min_piece) or put an end point within rounding of a root,
 // the halving would find neither roots nor candidates.
-inline bool quadratic_free(double k0, double k1, double k2, double k3, double k4, double h, double cm, double sm, double min_piece,
+RL_INLINE bool quadratic_free(double k0, double k1, double k2, double k3, double k4, double h, double cm, double sm, double min_piece,
                            double rounding) {
     double a1 = std::fabs(k1) + std::fabs(k2);
     double a2 = std::fabs(k3) + std::fabs(k4);
