@@ -470,7 +470,7 @@ HANG = """
 import math, time
 from rangeloc import Rig, Workspace, locate
 ws = Workspace([[[(0, 0), (4, 0), (4, 1), (0, 1)]]])
-locate(ws, Rig.rotating(1.0), [0.5, 0.7])  # compiles (or loads) the kernels first
+locate(ws, Rig.rotating(1.0), [0.5, 0.7])  # a first query (starts the kernel threads)
 t = time.perf_counter()
 res = locate(ws, Rig.rotating(math.pi), [0.5, 0.5])
 print(time.perf_counter() - t, len(res.loci))
@@ -482,7 +482,7 @@ def test_opposite_beams_spanning_a_corridor_is_fast():
     (f, f' and f'' vanish, e.g. 8 sin t + 4 sin 2t at t = pi).  First-order exclusion tests alone
     halved ~sqrt(1/MIN_PIECE) intervals there (~30 s); the third-order Taylor tests decide them."""
     try:
-        # The timeout leaves room for a first compile of the kernels on a cold cache.
+        # The timeout is generous: a busy machine (or a debug build under sanitizers) is slow.
         out = subprocess.run([sys.executable, "-c", HANG], timeout=240, capture_output=True, text=True, check=True)
     except subprocess.TimeoutExpired:
         pytest.fail("locate() took more than 240 s for a 4 x 1 m corridor")

@@ -44,8 +44,8 @@ from .hazmat import trig
 from .hazmat.blocking import trim_blocked
 from .hazmat.curves import stage1
 from .hazmat.grid import edge_grid
-from .hazmat.pairs import candidate_pairs
 from .hazmat.intervals import IntervalSet
+from .hazmat.pairs import candidate_pairs
 from .hazmat.raycast import first_hits, hit_path_edges, ray_first_hits
 from .loci import EllipticArc, IsolatedPose, LociList, Locus, Query, Result, Segment
 from .rig import Rig
