@@ -31,7 +31,9 @@ nanobind_add_module(_core NB_STATIC
 target_include_directories(_core PRIVATE ${HAZMAT})
 # No contraction of a * b + c into fused multiply-adds: the kernels' rounding
 # then matches the numpy references operation for operation.
-target_compile_options(_core PRIVATE -ffp-contract=off -fno-math-errno $<$<CONFIG:Release,RelWithDebInfo>:-O3>)
+# -fno-math-errno: sqrt inlines without a check for errno (no result changes).
+# -O3 (after nanobind's -Os for modules): the kernels are the hot loops.
+target_compile_options(_core PRIVATE -Wall -Wextra -ffp-contract=off -fno-math-errno $<$<CONFIG:Release,RelWithDebInfo>:-O3>)
 if(RANGELOC_SANITIZE)
   target_compile_options(_core PRIVATE -fsanitize=${RANGELOC_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all -g)
   target_link_options(_core PRIVATE -fsanitize=${RANGELOC_SANITIZE})

@@ -698,9 +698,9 @@ static std::pair<std::vector<double>, std::vector<double>> split_runs(const std:
     return {std::move(lo), std::move(hi)};
 }
 
-void bind_blocking(nb::module_& m) {
+void bind_blocking(nb::module_& mod) {
     using namespace nb::literals;
-    m.def(
+    mod.def(
         "trim_blocked",
         [](bool periodic, Mat geo, Vec lo, Vec hi, IMat hit_edges, double max_span, Mat2 s_body, Mat2 g_body, Vec angles, IVec beams, Mat2 ea,
            Mat2 eb, Mat2 en, Vec ec, const EdgeGrid& grid, double margin) {
@@ -729,7 +729,7 @@ void bind_blocking(nb::module_& m) {
         "periodic"_a, "geo"_a, "lo"_a, "hi"_a, "hit_edges"_a, "max_span"_a, "s_body"_a, "g_body"_a, "angles"_a, "beams"_a, "ea"_a, "eb"_a,
         "en"_a, "ec"_a, "grid"_a, "margin"_a,
         "Step 4: (row, lo, hi) of the kept parts of each piece, and the counts of candidate rows, event rows and sub-pieces.");
-    m.def(
+    mod.def(
         "segments_block_rows",
         [](Mat2 o, Mat2 h, Mat2 q1, Mat2 q2) {
             int64_t n = rows(o);
@@ -742,7 +742,7 @@ void bind_blocking(nb::module_& m) {
             return to_numpy_bool(std::move(out));
         },
         "o"_a, "h"_a, "q1"_a, "q2"_a, "Whether each open segment (o, h) meets the closed segment [q1, q2].");
-    m.def(
+    mod.def(
         "blocked_runs_rows",
         [](bool periodic, Mat geo, Vec lo, Vec hi, double sx, double sy, double gx, double gy, Mat2 ea, Mat2 eb, Mat2 en, Vec ec) {
             int64_t n = len(lo);
