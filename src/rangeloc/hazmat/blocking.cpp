@@ -721,6 +721,9 @@ void bind_blocking(nb::module_& mod) {
             Kept out;
             {
                 nb::gil_scoped_release unlocked;
+                // Kept parts are usually fewer than pieces (room reserved, not touched).
+                for (auto* v : {&out.lo, &out.hi}) v->reserve(static_cast<size_t>(2 * m + 64));
+                out.row.reserve(static_cast<size_t>(2 * m + 64));
                 trim_blocked(P, max_span, E, grid.view(), margin, out);
             }
             return nb::make_tuple(to_numpy(std::move(out.row)), to_numpy(std::move(out.lo)), to_numpy(std::move(out.hi)), out.n_cand,

@@ -229,8 +229,19 @@ static void segment_pieces(int64_t r, int64_t ei, int64_t ej, const Edges& E, do
 static void stage1(const int64_t* i, const int64_t* j, int64_t n, const Edges& E, double g1x, double g1y, double g2x, double g2y,
                    double phi1, double phi2, double seg_min, Curves& out) {
     const double min_piece = TOL.min_piece;
-    // At most 7 runs per pair (alternating runs between 14 break points).
-    out.a_row.reserve(static_cast<size_t>(n) + 16);
+    // Room for the most there can be: 7 runs per pair (alternating runs between
+    // 14 break points), 2 segments per parallel pair.  Only the pages written
+    // are ever touched; growing instead would copy, and fault in fresh pages,
+    // at every reallocation (12 % of stage 1 at 10,000 edges).
+    const size_t un = static_cast<size_t>(n);
+    out.a_row.reserve(7 * un + 16);
+    out.a_lo.reserve(7 * un + 16);
+    out.a_hi.reserve(7 * un + 16);
+    out.a_geo.reserve(6 * (7 * un + 16));
+    out.s_row.reserve(2 * un + 2);
+    out.s_lo.reserve(2 * un + 2);
+    out.s_hi.reserve(2 * un + 2);
+    out.s_geo.reserve(5 * (2 * un + 2));
     double coef[18];
     double bp[14], bc[14], bs[14], cps[6], cpe[6], r_lo[8], r_hi[8];
     double e1x = std::cos(phi1), e1y = std::sin(phi1);
