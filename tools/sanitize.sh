@@ -9,10 +9,16 @@
 # instrumented: the ASan runtime is preloaded into it (LD_PRELOAD) and leak
 # detection is off (the interpreter keeps its objects to the end).
 #
-# Usage (from anywhere; about 10 minutes on 2 cores):
+# Usage (from anywhere; about 3 minutes on 2 cores, the first build included):
 #
 #     bash tools/sanitize.sh                         # the default test selection
 #     bash tools/sanitize.sh tests/test_kernels.py -x  # any pytest arguments
+#
+# Tests that draw with matplotlib cannot run this way: its ft2font extension
+# (a manylinux wheel) aborts in ASan's C++-exception interceptor when it is
+# imported, whatever rangeloc does.  The rest of the suite can:
+#
+#     bash tools/sanitize.sh tests -n 2 -k "not is_fast" --ignore=tests/test_viewer_browser.py
 #
 # Environment: RANGELOC_SANITIZERS (default address,undefined,float-cast-overflow:
 # float-to-integer conversions out of range are undefined behaviour too, but
