@@ -21,6 +21,11 @@ set(RANGELOC_SANITIZE "" CACHE STRING "comma-separated -fsanitize= list for a de
 set(HAZMAT ${CMAKE_CURRENT_SOURCE_DIR}/src/rangeloc/hazmat)
 nanobind_add_module(_core NB_STATIC
   ${HAZMAT}/_core.cpp
+  ${HAZMAT}/grid.cpp
+  ${HAZMAT}/pairs.cpp
+  ${HAZMAT}/curves.cpp
+  ${HAZMAT}/roots.cpp
+  ${HAZMAT}/blocking.cpp
   ${HAZMAT}/areas.cpp
   ${HAZMAT}/raycast.cpp
   ${HAZMAT}/records.cpp
@@ -31,7 +36,9 @@ find_package(Threads REQUIRED)
 target_link_libraries(_core PRIVATE Threads::Threads)
 # No contraction of a * b + c into fused multiply-adds: the kernels' rounding
 # then matches the numpy references operation for operation.
-target_compile_options(_core PRIVATE -ffp-contract=off $<$<CONFIG:Release>:-O2>)
+# -fno-math-errno: sqrt inlines without a check for errno (no result changes).
+# -O3 (after nanobind's -Os for modules): the kernels are the hot loops.
+target_compile_options(_core PRIVATE -Wall -Wextra -ffp-contract=off -fno-math-errno $<$<CONFIG:Release,RelWithDebInfo>:-O3>)
 if(RANGELOC_SANITIZE)
   target_compile_options(_core PRIVATE -fsanitize=${RANGELOC_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all -g)
   target_link_options(_core PRIVATE -fsanitize=${RANGELOC_SANITIZE})

@@ -857,15 +857,12 @@ bool project(const Curve& B, double x, double y, double& u, double lo, double hi
 // bindings
 namespace {
 
-using IMat = nb::ndarray<const int64_t, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-using FMat = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-
+// The arrays and the grid an AreaMap reads in place (the binding keeps the
+// grid alive as long as the map; rangeloc.hazmat.areas keeps the arrays).
 struct MapArgs {
     Mat2 a, b, n;
     IVec prev, next;
-    double gx0, gy0, inv;
-    int64_t nx, ny;
-    IVec start, items;
+    const EdgeGrid* grid;
     double scale;
     Map view() const {
         Map M;
@@ -874,7 +871,7 @@ struct MapArgs {
         M.n = Points(n);
         M.prev = prev.data();
         M.m = static_cast<int64_t>(a.shape(0));
-        M.g = GridView{gx0, gy0, inv, nx, ny, start.data(), items.data()};
+        M.g = grid->view();
         M.scale = scale;
         return M;
     }
@@ -884,7 +881,7 @@ Curve curve_row(const double* f, const int64_t* k) {
     return Curve{k[0], k[1], k[2], k[3], f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9]};
 }
 
-std::vector<Curve> curves_of(const FMat& cf, const IMat& ci) {
+std::vector<Curve> curves_of(const Mat& cf, const IMat& ci) {
     size_t n = cf.shape(0);
     if (cf.shape(1) != CURVE_F || ci.shape(0) != n || ci.shape(1) != CURVE_I) throw nb::value_error("curves: bad table shapes");
     std::vector<Curve> out(n);
@@ -1083,7 +1080,7 @@ struct Polylines {
 // P1 (n, 2)), their polylines (points (m, 2), the parameter of each point --
 // interior points lie exactly on the curve --, starts (n + 1)), and counters
 // (crossings, approximate crossings, T-junctions).
-nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t, double tol, double snap, double newton, int threads) {
+nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, double tol, double snap, double newton, int threads) {
     std::vector<Curve> cs = curves_of(cf, ci);
     size_t nk = known_c.shape(0);
     size_t nc = cs.size();
@@ -1286,7 +1283,7 @@ nb::tuple area_splits(const FMat& cf, const IMat& ci, IVec known_c, Vec known_t,
 // Returns (origin vertex of each half-edge (-1: dropped), its coordinates
 // (2n, 2), next half-edge, cycle of each half-edge, probe points (cycles, 2),
 // number of vertices).
-nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt1, Mat2 P0m, Mat2 P1m, Mat2 line_m, Vec line_tv,
+nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec pt1, Mat2 P0m, Mat2 P1m, Mat2 line_m, Vec line_tv,
                            IVec line_s, double snap, double min_len, double r_min, double offset_max, double scale, double chord) {
     std::vector<Curve> cs = curves_of(cf, ci);
     size_t n = pc.shape(0);
@@ -1371,7 +1368,6 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
         std::vector<int64_t> vstart(nh + 1, 0);
         for (size_t k = 0; k < n; ++k) {
             if (!live[k]) continue;
-            const Curve& C = cs[curve[k]];
             for (int d = 0; d < 2; ++d) {
                 size_t h = 2 * k + d;
                 int64_t root = find(static_cast<int64_t>(d == 0 ? k : n + k));
@@ -1533,7 +1529,7 @@ nb::tuple area_arrangement(const FMat& cf, const IMat& ci, IVec pc, Vec pt0, Vec
 // stretches' polylines.  Returns (coordinates (n, 2), ring starts, ring stretches, their
 // directions (+1: increasing parameter), stretch starts per ring, the cycle
 // on the region's side of each ring's first half-edge).
-nb::tuple area_boundary(const FMat& cf, const IMat& ci, IVec pc, Mat2 line_m, IVec line_s, IVec origin_v, Mat2 origin_xy, IVec next_v,
+nb::tuple area_boundary(const Mat& cf, const IMat& ci, IVec pc, Mat2 line_m, IVec line_s, IVec origin_v, Mat2 origin_xy, IVec next_v,
                         IVec cycle_v, nb::ndarray<const bool, nb::ndim<1>, nb::c_contig, nb::device::cpu> cyc_in_v) {
     std::vector<Curve> cs = curves_of(cf, ci);
     size_t n = pc.shape(0), nh = 2 * n;
@@ -1619,14 +1615,15 @@ void bind_areas(nb::module_& m) {
     nb::class_<MapArgs>(m, "AreaMap")
         .def(
             "__init__",
-            [](MapArgs* self, Mat2 a, Mat2 b, Mat2 n, IVec prev, IVec next, double gx0, double gy0, double inv, int64_t nx, int64_t ny,
-               IVec start, IVec items, double scale) {
-                if (b.shape(0) != a.shape(0) || n.shape(0) != a.shape(0) || prev.shape(0) != a.shape(0) || next.shape(0) != a.shape(0))
-                    throw nb::value_error("AreaMap: inconsistent array lengths");
-                new (self) MapArgs{a, b, n, prev, next, gx0, gy0, inv, nx, ny, start, items, scale};
+            [](MapArgs* self, Mat2 a, Mat2 b, Mat2 n, IVec prev, IVec next, const EdgeGrid& grid, double scale) {
+                int64_t m = rows(a);
+                require(rows(b) == m && rows(n) == m && len(prev) == m && len(next) == m, "AreaMap: inconsistent array lengths");
+                require(grid.n_edges == m, "AreaMap: the grid is not of these edges");
+                require(indices_in(prev.data(), m, 0, m) && indices_in(next.data(), m, 0, m), "AreaMap: ring neighbours out of range");
+                new (self) MapArgs{a, b, n, prev, next, &grid, scale};
             },
-            "a"_a, "b"_a, "n"_a, "prev"_a, "next"_a, "gx0"_a, "gy0"_a, "inv"_a, "nx"_a, "ny"_a, "start"_a, "items"_a, "scale"_a,
-            "A workspace as the area kernels read it (edge ends, free normals, ring neighbours, edge grid).");
+            "a"_a, "b"_a, "n"_a, "prev"_a, "next"_a, "grid"_a, "scale"_a, nb::keep_alive<1, 7>(),
+            "A workspace as the area kernels read it (edge ends, free normals, ring neighbours, its EdgeGrid).");
     m.def("area_curves", &area_curves, "map"_a, "r_lo"_a, "r_hi"_a, "lo"_a, "hi"_a, "min_len"_a,
           "Candidate boundary curves of the edges lo..hi and the vertices at their starts: (float table, int table, split curve, split t).");
     m.def("area_splits", &area_splits, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "tol"_a, "snap"_a, "newton"_a, "threads"_a = 1,

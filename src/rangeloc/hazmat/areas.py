@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import tolerance as tol
 from . import _core
-from .kernels import edge_grid
+from .grid import edge_grid
 
 LINE, CIRCLE, CONCHOID = 0, 1, 2
 #: Curve kinds by code, as the JSON names them.
@@ -65,12 +65,10 @@ def area_map(ws):
     held = _MAPS.get(ws)
     if held is None:
         prev, nxt = ring_neighbours(ws)
-        x0, y0, inv, nx, ny, start, items = edge_grid(ws).args
         arrays = [_f(x) for x in (ws.a, ws.b, ws.normals)]
-        start, items = _i(start), _i(items)
-        m = _core.AreaMap(*arrays, prev, nxt, float(x0), float(y0), float(inv), int(nx), int(ny), start, items, float(ws.scale))
+        m = _core.AreaMap(*arrays, prev, nxt, edge_grid(ws), float(ws.scale))
         # The kernel object reads these arrays in place: they live as long as it does.
-        held = _MAPS[ws] = (m, arrays, prev, nxt, start, items)
+        held = _MAPS[ws] = (m, arrays, prev, nxt)
     return held[0]
 
 
