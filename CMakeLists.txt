@@ -23,6 +23,7 @@ nanobind_add_module(_core NB_STATIC
   ${HAZMAT}/_core.cpp
   ${HAZMAT}/raycast.cpp
   ${HAZMAT}/records.cpp
+  ${HAZMAT}/cells.cpp
 )
 target_include_directories(_core PRIVATE ${HAZMAT})
 # No contraction of a * b + c into fused multiply-adds: the kernels' rounding

@@ -40,6 +40,7 @@ import numpy as np
 
 from . import tolerance as tol
 from .errors import InputError
+from .noise import Noise
 from .hazmat import kernels, trig
 from .hazmat.intervals import IntervalSet
 from .hazmat.raycast import first_hits
@@ -49,6 +50,20 @@ from .traits import ArcFamily, SegmentFamily
 from .workspace import Workspace
 
 TWO_PI = 2.0 * math.pi
+
+#: Bounded noise: default chord error of a cell relative to its width across the band of poses.
+NOISE_TIGHTNESS = 0.05
+#: Bounded noise: the widest heading slice (rad) and the narrowest.
+NOISE_MAX_SPAN = 0.25
+NOISE_MIN_SPAN = 1e-6
+#: Bounded noise: halvings of slices that an edge blocks in part, beyond the chord target.
+NOISE_BLOCK_DEPTH = 3
+#: Bounded noise: heading slices examined per query before refinement stops (the answer
+#: stays sound, only coarser: ``stats["coarse"]``).
+NOISE_BUDGET = 4_000_000
+#: Bounded noise: candidate edge pairs per query, at most (bounds so wide that more pairs
+#: qualify make the answer cover most of the map: refused with a message naming this limit).
+NOISE_MAX_PAIRS = 4_000_000
 
 #: Candidate pieces per batch in the three-or-more-readings search (bounds peak memory).
 ISOLATE_CHUNK = 16384
@@ -97,7 +112,14 @@ def _until_done(lo: int, hi: int, cap: int, call: Callable[[int, int, int], tupl
     return out
 
 
-def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
+def locate(
+    workspace: Workspace,
+    rig: Rig,
+    readings: Sequence[float],
+    noise: Noise | None = None,
+    *,
+    tightness: float = NOISE_TIGHTNESS,
+) -> Result:
     """Every pose of ``rig`` in ``workspace`` that explains ``readings``.
 
     Parameters
@@ -107,6 +129,15 @@ def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
         Two or more beams (body frame, metres and radians).
     readings : sequence of float
         One distance per beam, metres, finite and positive.
+    noise : Noise, optional
+        Error bounds of the readings (metres, fraction, radians).  Without
+        noise (or with every bound zero) the answer is exact curves and
+        points; with noise it is regions that hold every pose whose true
+        readings lie within the bounds (see :mod:`rangeloc.regions`).
+    tightness : float, optional
+        With noise: the chord error each cell may add, relative to the cell's
+        width across the band of poses (default 0.05).  Smaller is tighter
+        and slower (the number of cells grows about as 1 / sqrt(tightness)).
 
     Returns
     -------
@@ -114,21 +145,27 @@ def locate(workspace: Workspace, rig: Rig, readings: Sequence[float]) -> Result:
         ``.loci`` holds :class:`~rangeloc.loci.EllipticArc` and
         :class:`~rangeloc.loci.Segment` pieces (two readings, or more readings
         that do not isolate the pose) and :class:`~rangeloc.loci.IsolatedPose`
-        (three or more readings).  An empty list is a valid answer.
+        (three or more readings); with noise, :class:`~rangeloc.regions.Region`
+        objects.  An empty list is a valid answer.
 
     Raises
     ------
     InputError
-        Wrong number of readings, a non-positive or non-finite reading, or a
+        Wrong number of readings, a non-positive or non-finite reading, a
         query whose answer is two-dimensional (every pair of beams ends at the
-        same body-frame point).
+        same body-frame point), invalid noise bounds, or bounds so wide that
+        the candidate edge pairs exceed ``NOISE_MAX_PAIRS``.
     """
     t0 = time.perf_counter()
-    query = readings if isinstance(readings, Query) else Query(rig, tuple(readings))
+    query = readings if isinstance(readings, Query) else Query(rig, tuple(readings), noise)
     stats: dict = {}
     K = len(rig)
     base = _base_pair(query, workspace)
-    if K == 2:
+    if query.noise is not None:
+        if not (tightness > 0 and math.isfinite(tightness)):
+            raise InputError(f"tightness must be a positive number, got {tightness!r}")
+        blocks = _noisy_regions(workspace, query, base, stats, float(tightness))
+    elif K == 2:
         blocks = _two_beam_loci(workspace, query, base, stats)
     else:
         blocks = _isolate(workspace, query, base, stats)
@@ -253,14 +290,20 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
     return arcs, segs
 
 
-def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2: int) -> tuple[np.ndarray, np.ndarray]:
+def _candidate_pairs(
+    ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2: int, spread: float = 0.0, facing: bool = True,
+    limit: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Ordered edge pairs (i, j) that can carry a locus, sorted by (i, j).
 
     Hit k1 on edge i and hit k2 on edge j are ``D = |g_k2 - g_k1|`` apart
-    (min distance <= D <= max distance), and each ray must reach its wall
+    (min distance <= D <= max distance, within ``spread`` metres more: the
+    bounded-noise solver's hit points move), and each ray must reach its wall
     against the free-side normal: -n . R(theta) e_k >= 0.  With
     d = H_k2 - H_k1 = R(theta) w that is d . R(omega - phi_k) (-n) >= 0
-    (omega: the direction of w), a condition on the pair alone.
+    (omega: the direction of w), a condition on the pair alone; ``facing``
+    False skips it (the direction of w is not known well enough).  With a
+    ``limit``, more pairs than that raise :class:`InputError`.
     """
     w = g[k2] - g[k1]
     D = float(np.hypot(*w))
@@ -273,8 +316,8 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
 
     m1, m2 = turned(omega - phi[k1]), turned(omega - phi[k2])
     grid = kernels.edge_grid(ws)
-    slack = 1e-9 * max(D, 1.0)
-    face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
+    slack = 1e-9 * max(D, 1.0) + spread
+    face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0) if facing else math.inf
 
     def call(start, hi, cap):
         i, j, nxt = kernels.candidate_pairs(
@@ -285,7 +328,21 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
     def run(lo, hi):
         return _until_done(lo, hi, 16 * (hi - lo) + 64, call)
 
-    parts = [ij for _, chunk in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS) for _, ij in chunk]
+    if limit is None:
+        parts = [ij for _, chunk in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS) for _, ij in chunk]
+    else:
+        # In rounds of rows, so that the count can stop a query before its memory grows.
+        parts, count, step = [], 0, THREADS * CHUNKS_PER_THREAD * MIN_CHUNK_PAIRS
+        for lo in range(0, len(ws.a), step):
+            hi = min(lo + step, len(ws.a))
+            got = [ij for _, chunk in _in_chunks(hi - lo, lambda a, b: run(lo + a, lo + b), MIN_CHUNK_PAIRS) for _, ij in chunk]
+            count += sum(len(p[0]) for p in got)
+            if count > limit:
+                raise InputError(
+                    f"the noise bounds are too wide for this map: more than {limit:,} candidate edge pairs "
+                    f"(solver.NOISE_MAX_PAIRS) could explain the readings; narrow the bounds"
+                )
+            parts.extend(got)
     if not parts:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
@@ -404,6 +461,107 @@ def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query) -> Segmen
     start = fam.p0[g] + kept.lo[:, None] * fam.tau[g]
     end = fam.p0[g] + kept.hi[:, None] * fam.tau[g]
     return SegmentBlock(query, fam.edges[g], fam.theta[g], start, end)
+
+
+# ----------------------------------------------------------------------
+# bounded noise
+def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: dict, tightness: float) -> list[LocusBlock]:
+    """Regions holding every pose whose true readings lie within the noise bounds.
+
+    1. *Bounds.*  Beam k's true distance lies in [lo_k, hi_k] (the noise
+       interval of its reading); beams 2..K point within ``noise.angle`` of
+       their nominal directions.
+    2. *Pairs.*  The base beams' hit points are |g2 - g1| apart, within the
+       largest change of either over its hit set: the exact pair search with
+       that spread (and without its facing pre-test, which assumes a known
+       direction of g2 - g1).
+    3. *Cells.*  Per pair, heading slices and convex polygons that hold every
+       feasible pose with hits on that pair (:mod:`rangeloc.hazmat.cells`):
+       the sweep of the parallelogram of positions, clipped to the on-edge
+       strips, dropped where an edge provably blocks a beam's first lo_k
+       metres for every pose, halved down to the chord-error target; further
+       beams (K >= 3) each clipped to an edge they can hit at a distance in
+       their bounds.
+    4. *Regions.*  Two readings: one region per pair and run of consecutive
+       slices; three or more: the clusters of overlapping cells
+       (:func:`rangeloc.regions.group_cells`), with a least-squares pose and a
+       bounding box.  Each region gets a witness: a pose inside reading within
+       the bounds (searched, verified by ray casting).
+
+    Soundness: every step above only enlarges the set; see the module
+    docstring of :mod:`rangeloc.hazmat.cells` for the argument of each.
+    """
+    from .hazmat.cells import BeamBounds, noise_cells
+    from .regions import build_regions
+
+    noise = query.noise
+    rig = query.rig
+    K = len(rig)
+    if K > 16:
+        raise InputError(f"bounded-noise queries take at most 16 beams, the rig has {K}")
+    d = np.asarray(query.readings)
+    lo = np.array([noise.interval(v)[0] for v in d])
+    hi = np.array([noise.interval(v)[1] for v in d])
+    ang = np.full(K, noise.angle)
+    ang[0] = 0.0  # beam 1's direction is the heading itself
+    beams = BeamBounds(rig.origins, rig.angles, lo, hi, ang, query.hits_body)
+    k1, k2 = base
+    # How far each base beam's hit point can move from its nominal place (body frame).
+    def radius(k):
+        reach = max(hi[k] - d[k], d[k] - lo[k])
+        return reach + hi[k] * 2.0 * math.sin(0.5 * ang[k])
+
+    spread = radius(k1) + radius(k2)
+    g = query.hits_body
+    i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, facing=False, limit=NOISE_MAX_PAIRS)
+    stats["pairs"] = int(len(i))
+    grid = kernels.edge_grid(ws)
+    margin = tol.NOISE_MARGIN * max(ws.scale, 1.0, float(np.abs(ws.a).max()))
+    budget = max(1, NOISE_BUDGET // max(1, THREADS * CHUNKS_PER_THREAD))
+
+    def run(a, b):
+        return noise_cells(
+            i[a:b], j[a:b], ws, grid, beams, k1, k2, kappa=tightness, max_span=NOISE_MAX_SPAN, min_span=NOISE_MIN_SPAN,
+            block_depth=NOISE_BLOCK_DEPTH, margin=margin, budget=budget,
+        )
+
+    parts = _in_chunks(len(i), run, MIN_CHUNK_PAIRS)
+    cells = {
+        "row": np.concatenate([p["row"] + a for a, p in parts]) if parts else np.zeros(0, np.int64),
+        "edges": np.concatenate([p["edges"] for _, p in parts]) if parts else np.zeros((0, K), np.int64),
+        "lo": np.concatenate([p["lo"] for _, p in parts]) if parts else np.zeros(0),
+        "hi": np.concatenate([p["hi"] for _, p in parts]) if parts else np.zeros(0),
+    }
+    xy, starts, offset = [], [np.zeros(1, np.int64)], 0
+    for _, p in parts:
+        xy.append(p["xy"])
+        starts.append(p["start"][1:] + offset)
+        offset += len(p["xy"])
+    cells["xy"] = np.concatenate(xy) if xy else np.zeros((0, 2))
+    cells["start"] = np.concatenate(starts)
+    for key in ("slices", "killed", "empty"):
+        stats[f"noise_{key}"] = int(sum(p[key] for _, p in parts))
+    stats["cells"] = int(len(cells["lo"]))
+    stats["coarse"] = bool(any(p["coarse"] for _, p in parts))
+    block = build_regions(ws, query, cells, lo, hi, cast=_cast_rays)
+    return [block] if len(block) else []
+
+
+def _cast_rays(ws: Workspace, origins: np.ndarray, dirs: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First wall along each ray up to its reach: (distance, edge), (inf, -1) if none (on the kernel threads)."""
+    grid = kernels.edge_grid(ws)
+    pad = tol.BOX_MARGIN * max(ws.scale, 1.0)
+    o = np.ascontiguousarray(origins, dtype=float)
+    u = np.ascontiguousarray(dirs, dtype=float)
+    r = np.ascontiguousarray(reach, dtype=float)
+
+    def run(lo, hi):
+        return kernels.ray_first_hits(o[lo:hi], u[lo:hi], r[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, *grid.args)
+
+    parts = _in_chunks(len(o), run)
+    if not parts:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
+    return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])
 
 
 # ----------------------------------------------------------------------

@@ -106,3 +106,9 @@ IDENTICALLY_ZERO = 1e-10
 
 #: Newton polishing of isolated three-reading poses stops at this step size.
 POSE_POLISH = 1e-15
+
+#: Bounded-noise cells are grown by this, relative to the larger of the map's
+#: scale and its largest coordinate, and an edge must clear a cell by as much
+#: to prove that it blocks every pose of the cell: rounding of the cells'
+#: construction never shrinks them.
+NOISE_MARGIN = 1e-11

@@ -7,6 +7,7 @@ namespace rangeloc {
 Tolerances TOL;
 void bind_raycast(nb::module_& m);
 void bind_records(nb::module_& m);
+void bind_cells(nb::module_& m);
 }  // namespace rangeloc
 
 using namespace rangeloc;
@@ -24,4 +25,5 @@ NB_MODULE(_core, m) {
         "Set the tolerances the kernels use (from rangeloc.tolerance; called once at import).");
     bind_raycast(m);
     bind_records(m);
+    bind_cells(m);
 }

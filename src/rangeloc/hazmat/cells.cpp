@@ -1,0 +1,831 @@
+// Bounded-noise cells: heading slices and convex polygons guaranteed to hold
+// every pose whose true readings lie within the bounds (rangeloc.hazmat.cells).
+//
+// Soundness is the contract: every approximation enlarges.  For a pair of
+// walls (i, j) hit by the base beams, the positions at a fixed heading theta
+// form a parallelogram P(theta) (the hit conditions are linear in the position
+// and in the hit points, which range over convex sets G_k of the body frame);
+// over a slice [ta, tb] the sweep of P lies in conv(P(ta) u P(tb)) grown by
+// the chord error eps = (tb - ta)^2 / 8 * max |p''|.  Cells are clipped by
+// strips that hold every hit within its edge over the slice, and removed only
+// where an edge provably blocks the first lo_k metres of a beam for every pose
+// of the cell.  Nearly parallel walls (and the further beams of K >= 3 rigs)
+// use the set of positions from which a beam can hit an edge at a distance in
+// [lo_k, hi_k] over the slice (an edge plus an annular sector, enclosed by a
+// convex polygon).
+#include <cstring>
+
+#include "common.hpp"
+#include "convex.hpp"
+#include "grid.hpp"
+
+namespace rangeloc {
+
+namespace {
+
+constexpr int MAX_BEAMS = 16;
+constexpr int MAX_G = 12;
+//: Walls whose normals' cross product is below this use the sector cells
+//: (the parallelogram's frame 1 / det would be ill-conditioned).
+constexpr double DET_MIN = 1e-3;
+//: Slices (rad) at which the further beams of K >= 3 rigs branch on the edge they hit.
+constexpr double BRANCH_SPAN = 0.05;
+//: Convex pieces one slice may split into when blocked regions are subtracted.
+constexpr size_t MAX_PIECES = 24;
+
+struct BeamSpec {
+    Pt s;           // origin, body frame (m)
+    double phi;     // nominal direction, body frame (rad)
+    double lo, hi;  // true distance bounds (m)
+    double ang;     // direction error bound (rad)
+    Pt gbar;        // nominal hit point, body frame
+    Pt G[MAX_G];    // convex polygon holding every possible body-frame hit point
+    int nG;
+    double gmax;    // max |g| over G
+    double grad;    // max |g - gbar| over G
+};
+
+struct Params {
+    double kappa;      // chord error target, relative to the cell's transverse width
+    double max_span;   // longest slice (rad)
+    double min_span;   // shortest slice (rad)
+    int block_depth;   // extra halvings of slices that an edge blocks in part
+    double margin;     // rounding margin (m)
+    int64_t budget;    // most slices examined, per call
+};
+
+struct Walls {
+    Points a, b, n, t;
+    const double* len;
+};
+
+// Coefficients (cos, sin) of m . R(theta) g.
+inline Pt form(Pt m, Pt g) { return {m.x * g.x + m.y * g.y, m.y * g.x - m.x * g.y}; }
+
+// Range of m . R(theta) g over theta in [ta, tb] and g in the polygon G (vertices).
+inline std::pair<double, double> form_range(Pt m, const BeamSpec& B, double ta, double tb) {
+    double lo = INF, hi = -INF;
+    for (int q = 0; q < B.nG; ++q) {
+        Pt f = form(m, B.G[q]);
+        auto [l, h] = trig_range(f.x, f.y, ta, tb);
+        lo = std::min(lo, l);
+        hi = std::max(hi, h);
+    }
+    return {lo, hi};
+}
+
+// Range of m . R(theta) g over g in G at one heading.
+inline std::pair<double, double> form_range_at(Pt m, const BeamSpec& B, double c, double s) {
+    double lo = INF, hi = -INF;
+    for (int q = 0; q < B.nG; ++q) {
+        Pt f = form(m, B.G[q]);
+        double v = f.x * c + f.y * s;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+    return {lo, hi};
+}
+
+// ----------------------------------------------------------------------
+// runs of headings: where a cos + b sin + c >= 0 for every condition
+struct Runs {
+    int n = 0;
+    double lo[16], hi[16];
+};
+
+// Intersect the runs with the arc where a cos t + b sin t + c >= 0 (grown by `grow` rad).
+void intersect_arc(Runs& R, double a, double b, double c, double grow) {
+    double r = std::sqrt(a * a + b * b);
+    if (!(c == c) || !(r == r)) {  // NaN: the condition tells nothing (keep, sound)
+        return;
+    }
+    if (c >= r) return;  // holds everywhere
+    if (c < -r) {
+        R.n = 0;
+        return;
+    }
+    double psi = std::atan2(b, a);
+    double d = std::acos(std::min(1.0, std::max(-1.0, -c / r))) + grow;
+    if (d >= PI) return;
+    double s = pmod(psi - d, TWO_PI), len = 2 * d;
+    Runs out;
+    for (int k = 0; k < R.n; ++k) {
+        for (int w = -1; w <= 1; ++w) {
+            double l = std::max(R.lo[k], s + w * TWO_PI), h = std::min(R.hi[k], s + len + w * TWO_PI);
+            if (h > l && out.n < 16) {
+                out.lo[out.n] = l;
+                out.hi[out.n] = h;
+                ++out.n;
+            }
+        }
+    }
+    R = out;
+}
+
+// ----------------------------------------------------------------------
+// the kernel
+struct Cell {
+    double ta, tb;
+    Poly poly;
+    int64_t edges[MAX_BEAMS];
+    int depth;
+};
+
+class CellMaker {
+  public:
+    CellMaker(const Walls& W, const GridView& grid, const BeamSpec* beams, int K, int k1, int k2, const Params& P)
+        : W(W), grid(grid), beams(beams), K(K), k1(k1), k2(k2), P(P), seen(static_cast<size_t>(W.a.n), -1) {}
+
+    // Output
+    std::vector<int64_t> o_row, o_edges, o_start;
+    std::vector<double> o_lo, o_hi, o_xy;
+    int64_t n_slices = 0, n_killed = 0, n_empty = 0, n_emitted = 0;
+    bool coarse = false;
+
+    void pair(int64_t row, int64_t ei, int64_t ej);
+
+  private:
+    const Walls& W;
+    const GridView& grid;
+    const BeamSpec* beams;
+    int K, k1, k2;
+    Params P;
+    std::vector<int64_t> seen;
+    int64_t stamp = 0;
+    std::vector<int64_t> cand;
+
+    // the pair in its local frame
+    Pt ref;
+    int64_t ei, ej;
+    bool sector_mode;
+    Pt w1, w2, pc;
+    double S;
+
+    Pt A(int64_t e) const { return Pt{W.a.x(e), W.a.y(e)} - ref; }
+    Pt Bv(int64_t e) const { return Pt{W.b.x(e), W.b.y(e)} - ref; }
+    Pt N(int64_t e) const { return {W.n.x(e), W.n.y(e)}; }
+    Pt T(int64_t e) const { return {W.t.x(e), W.t.y(e)}; }
+
+    Poly base_cell(double ta, double tb, double& dt_target) const;
+    Poly sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const;
+    Poly strip_clip(Poly C, const BeamSpec& B, int64_t e, double ta, double tb) const;
+    Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
+    int block_test(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>* partial = nullptr);
+    Poly surely_blocked(int64_t e, const BeamSpec& B, double ta, double tb) const;
+    void subtract_blocked(const Cell& c, std::vector<Cell>& pieces);
+    void hit_candidates(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>& out);
+    void emit(int64_t row, const Cell& c);
+};
+
+// A convex polygon holding {R(theta) s : theta in [ta, tb]} (the origin's offset path).
+inline Poly offset_arc(Pt s, double ta, double tb) {
+    Poly out;
+    double r = norm(s);
+    if (r == 0) {
+        out.push({0, 0});
+        return out;
+    }
+    double a0 = std::atan2(s.y, s.x);
+    Pt pts[64];
+    int m = 0;
+    int pieces = std::max(1, static_cast<int>(std::ceil((tb - ta) / 0.5)));
+    double w = (tb - ta) / pieces;
+    for (int q = 0; q < pieces; ++q) m += arc_hull_points(r, a0 + ta + q * w, a0 + ta + (q + 1) * w, pts + m);
+    return hull(pts, m);
+}
+
+// A convex polygon holding {t u(psi) : t in [lo, hi], psi in [pa, pb]}.
+inline Poly sector_hull(double lo, double hi, double pa, double pb) {
+    Pt pts[96];
+    int m = 0;
+    double width = pb - pa;
+    if (width >= PI - 1e-9) {
+        // (More than a half turn: the square around the disk.)
+        Poly sq;
+        sq.push({-hi, -hi});
+        sq.push({hi, -hi});
+        sq.push({hi, hi});
+        sq.push({-hi, hi});
+        return sq;
+    }
+    int pieces = std::max(1, static_cast<int>(std::ceil(width / 0.3)));
+    double w = width / pieces;
+    for (int q = 0; q < pieces; ++q) m += arc_hull_points(hi, pa + q * w, pa + (q + 1) * w, pts + m);
+    pts[m++] = lo * unit_at(pa);
+    pts[m++] = lo * unit_at(pb);
+    return hull(pts, m);
+}
+
+inline Poly segment_poly(Pt a, Pt b) {
+    Poly s;
+    s.push(a);
+    s.push(b);
+    return s;
+}
+
+inline Poly negate(const Poly& P) {
+    Poly out = P;
+    for (int i = 0; i < out.n; ++i) out.v[i] = -1.0 * out.v[i];
+    return out;
+}
+
+// Minkowski sum that accepts segments and points (hull of pairwise sums for tiny inputs).
+inline Poly msum(const Poly& A, const Poly& B) {
+    if (A.n >= 3 && B.n >= 3) return minkowski(A, B);
+    Pt pts[2 * POLY_CAP + 2];
+    int m = 0;
+    bool over = false;
+    for (int i = 0; i < A.n; ++i)
+        for (int j = 0; j < B.n; ++j) {
+            if (m < 2 * POLY_CAP + 2) pts[m++] = A.v[i] + B.v[j];
+            else over = true;
+        }
+    Poly h = hull(pts, m);
+    h.overflow = h.overflow || over;
+    return h;
+}
+
+Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
+    const BeamSpec& B1 = beams[k1];
+    const BeamSpec& B2 = beams[k2];
+    if (sector_mode) {
+        // A sector cell's heights over the wall grow by about hi * dt across a slice:
+        // keep that within kappa of the band (hi - lo) of either beam.
+        double rel = std::min((B1.hi - B1.lo) / B1.hi, (B2.hi - B2.lo) / B2.hi);
+        dt_target = 2.0 * P.kappa * rel;
+        Poly c = sector_cell(B1, ei, ta, tb);
+        if (c.n == 0) return c;
+        return intersect(c, sector_cell(B2, ej, ta, tb));
+    }
+    Pt n1 = N(ei), n2 = N(ej);
+    Pt pts[8];
+    int m = 0;
+    for (double t : {ta, tb}) {
+        double c = std::cos(t), s = std::sin(t);
+        auto [s1lo, s1hi] = form_range_at(n1, B1, c, s);
+        auto [s2lo, s2hi] = form_range_at(n2, B2, c, s);
+        for (double s1 : {s1lo, s1hi})
+            for (double s2 : {s2lo, s2hi}) pts[m++] = pc - s1 * w1 - s2 * w2;
+    }
+    Poly hullp = hull(pts, m);
+    double dt = tb - ta;
+    double eps = dt * dt / 8.0 * S + P.margin;
+    Poly cell = minkowski(hullp.n >= 3 ? hullp : msum(hullp, octagon(P.margin)), octagon(eps));
+    // Transverse width at mid-slice, for the chord-error target.
+    double tm = 0.5 * (ta + tb), c = std::cos(tm), s = std::sin(tm);
+    Pt f1 = form(n1, B1.gbar), f2 = form(n2, B2.gbar);
+    double d1 = -f1.x * s + f1.y * c, d2 = -f2.x * s + f2.y * c;
+    Pt tan = -d1 * w1 - d2 * w2;
+    auto [s1lo, s1hi] = form_range_at(n1, B1, c, s);
+    auto [s2lo, s2hi] = form_range_at(n2, B2, c, s);
+    double tl = norm(tan);
+    double width;
+    Pt e1 = (s1hi - s1lo) * w1, e2 = (s2hi - s2lo) * w2;
+    if (tl > 1e-12 * (S + 1)) {
+        Pt perp{-tan.y / tl, tan.x / tl};
+        width = std::fabs(dot(perp, e1)) + std::fabs(dot(perp, e2));
+    } else {
+        width = std::min(norm(e1), norm(e2));
+    }
+    dt_target = std::sqrt(8.0 * P.kappa * std::max(width, P.margin) / std::max(S, 1e-300));
+    return cell;
+}
+
+// Positions from which beam B can hit edge e at a distance in [lo, hi], heading in [ta, tb].
+Poly CellMaker::sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const {
+    Poly sect = sector_hull(B.lo, B.hi, ta + B.phi - B.ang, tb + B.phi + B.ang);
+    Poly q = msum(segment_poly(A(e), Bv(e)), negate(sect));
+    if (B.s.x != 0 || B.s.y != 0) q = msum(q, negate(offset_arc(B.s, ta, tb)));
+    return q;
+}
+
+// Clip C to the strip that holds beam B's hit within edge e over the slice.
+Poly CellMaker::strip_clip(Poly C, const BeamSpec& B, int64_t e, double ta, double tb) const {
+    Pt t = T(e);
+    auto [tlo, thi] = form_range(t, B, ta, tb);
+    double a0 = dot(t, A(e));
+    // a0 - thi <= t . p <= a0 + len - tlo
+    Poly out = clip(C, -1.0 * t, -(a0 - thi) + P.margin);
+    out = clip(out, t, a0 + W.len[e] - tlo + P.margin);
+    return out.overflow ? C : out;
+}
+
+// The beam origins O = p + R(theta) s of the poses of a cell.
+Poly CellMaker::origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const {
+    if (B.s.x == 0 && B.s.y == 0) return C;
+    return msum(C, offset_arc(B.s, ta, tb));
+}
+
+// Candidate edges of the grid cells meeting the box [x0, x1] x [y0, y1] (local frame).
+static void grid_box(const GridView& g, Pt ref, double x0, double x1, double y0, double y1, std::vector<int64_t>& seen,
+                     int64_t stamp, std::vector<int64_t>& out) {
+    out.clear();
+    int64_t ix0 = g.col(x0 + ref.x), ix1 = g.col(x1 + ref.x);
+    int64_t iy0 = g.row(y0 + ref.y), iy1 = g.row(y1 + ref.y);
+    for (int64_t iy = iy0; iy <= iy1; ++iy)
+        for (int64_t ix = ix0; ix <= ix1; ++ix) {
+            int64_t c = iy * g.nx + ix;
+            for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                int64_t e = g.items[s];
+                if (seen[e] == stamp) continue;
+                seen[e] = stamp;
+                out.push_back(e);
+            }
+        }
+}
+
+static void bbox(const Poly& C, double& x0, double& x1, double& y0, double& y1) {
+    x0 = y0 = INF;
+    x1 = y1 = -INF;
+    for (int i = 0; i < C.n; ++i) {
+        x0 = std::min(x0, C.v[i].x);
+        x1 = std::max(x1, C.v[i].x);
+        y0 = std::min(y0, C.v[i].y);
+        y1 = std::max(y1, C.v[i].y);
+    }
+}
+
+// Whether the ray from every O in Om, in every direction u(psi), psi in [pa, pb],
+// meets the closed edge [a, b] strictly before distance lo (0: no, the edge
+// cannot block any pose; 1: it may block some; 2: it blocks every pose).
+static int blocks(const Poly& Om, const Poly& swept, Pt a, Pt b, Pt n, double lo, double pa, double pb, double margin) {
+    if (!segment_meets(swept, a, b, margin)) return 0;
+    if (pb - pa >= PI - 1e-9 || Om.n == 0) return 1;
+    double c = dot(n, a);
+    Pt ua = unit_at(pa), ub = unit_at(pb);
+    // Sign of h(O) = n . O - c: the same for every vertex, clear of rounding.
+    double sigma = 0;
+    double hmax = -INF;  // max of sigma * h over the vertices
+    for (int i = 0; i < Om.n; ++i) {
+        double h = dot(n, Om.v[i]) - c;
+        if (sigma == 0) sigma = h > 0 ? 1.0 : -1.0;
+        if (!(sigma * h > margin)) return 1;
+        hmax = std::max(hmax, sigma * h);
+    }
+    // sigma * (h + lo n.u) < 0 for every O and u: the ray crosses the line before lo.
+    double nu_max = std::max(sigma * dot(n, ua), sigma * dot(n, ub));
+    double nang = std::atan2(sigma * n.y, sigma * n.x);
+    if (pa + pmod(nang - pa, TWO_PI) <= pb) nu_max = 1.0;
+    if (!(hmax + lo * nu_max < -margin)) return 1;
+    // The crossing lies strictly within the edge: cross(u, a - O) and cross(u, b - O)
+    // of opposite signs, the same for every O and both end directions (then for
+    // every direction between: an arc of less than a half turn).
+    double side = 0;
+    for (int i = 0; i < Om.n; ++i) {
+        for (Pt u : {ua, ub}) {
+            double ca = crs(u, a - Om.v[i]), cb = crs(u, b - Om.v[i]);
+            double tol = margin * (norm(a - Om.v[i]) + norm(b - Om.v[i]) + 1.0);
+            if (side == 0) side = ca > 0 ? 1.0 : -1.0;
+            if (!(side * ca > tol && side * cb < -tol)) return 1;
+        }
+    }
+    return 2;
+}
+
+// 0: no edge blocks beam B for any pose of C; 1: some edge may block some poses; 2: an edge blocks every pose.
+int CellMaker::block_test(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>* partial) {
+    if (!(B.lo > 0)) return 0;
+    Poly Om = origin_region(C, B, ta, tb);
+    double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
+    Poly swept = msum(Om, sector_hull(0.0, B.lo, pa, pb));
+    double x0, x1, y0, y1;
+    bbox(swept, x0, x1, y0, y1);
+    double g = P.margin;
+    ++stamp;
+    grid_box(grid, ref, x0 - g, x1 + g, y0 - g, y1 + g, seen, stamp, cand);
+    int state = 0;
+    for (int64_t e : cand) {
+        int r = blocks(Om, swept, A(e), Bv(e), N(e), B.lo, pa, pb, P.margin);
+        if (r == 2) return 2;
+        if (r == 1 && partial) partial->push_back(e);
+        state = std::max(state, r);
+    }
+    return state;
+}
+
+// Positions p whose beam B, over the whole slice, surely meets edge e strictly
+// before lo: the origins O whose rays in both end directions of the slice cross
+// e strictly inside it and strictly before lo (then every direction between
+// does: the edge joins the two crossings, and the triangle of O and the two
+// crossings lies within distance lo of O), eroded by the rounding margin and,
+// for an offset origin O = p + R(theta) s, by the hull of the offset's path.
+Poly CellMaker::surely_blocked(int64_t e, const BeamSpec& B, double ta, double tb) const {
+    double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
+    if (!(B.lo > 0) || pb - pa >= PI - 1e-9) return Poly{};
+    Pt a = A(e), b = Bv(e);
+    auto para = [&](double psi) {
+        Pt u = B.lo * unit_at(psi);
+        Pt pts[4] = {a, b, b - u, a - u};
+        return hull(pts, 4);
+    };
+    Poly K = intersect_inside(para(pa), para(pb));
+    if (K.n < 3 || K.overflow) return Poly{};
+    // Erode by the margin: every half-plane moved inwards.
+    Poly Kc = K;
+    for (int i = 0; i < Kc.n && K.n; ++i) {
+        Pt p = Kc.v[i], q = Kc.v[(i + 1) % Kc.n];
+        Pt ed = q - p;
+        double l = norm(ed);
+        if (l == 0) continue;
+        Pt nrm{ed.y / l, -ed.x / l};
+        K = clip(K, nrm, dot(nrm, p) - P.margin);
+    }
+    if (K.n < 3) return Poly{};
+    if (B.s.x != 0 || B.s.y != 0) {
+        Poly H = offset_arc(B.s, ta, tb);
+        Poly out;
+        for (int h = 0; h < H.n; ++h) {
+            Poly moved = K;
+            for (int i = 0; i < moved.n; ++i) moved.v[i] = moved.v[i] - H.v[h];
+            out = h == 0 ? moved : intersect_inside(out, moved);
+            if (out.n < 3) return Poly{};
+        }
+        K = out;
+    }
+    return K.overflow ? Poly{} : K;
+}
+
+// The parts of cell c that no surely blocking edge removes, as convex pieces
+// (c minus each blocked region, by the half-planes of its edges).
+void CellMaker::subtract_blocked(const Cell& c, std::vector<Cell>& pieces) {
+    pieces.clear();
+    pieces.push_back(c);
+    std::vector<int64_t> partial;
+    for (int k = 0; k < K; ++k) {
+        partial.clear();
+        if (block_test(c.poly, beams[k], c.ta, c.tb, &partial) == 2) {
+            pieces.clear();
+            return;
+        }
+        for (int64_t e : partial) {
+            Poly Kb = without_short_edges(surely_blocked(e, beams[k], c.ta, c.tb));
+            if (Kb.n < 3) continue;
+            std::vector<Cell> next;
+            bool full = false;
+            for (const Cell& piece : pieces) {
+                Poly in = intersect(piece.poly, Kb);
+                if (in.n < 3 || area(in) <= 0) {
+                    next.push_back(piece);
+                    continue;
+                }
+                Poly rem = piece.poly;
+                for (int i = 0; i < Kb.n && rem.n; ++i) {
+                    Pt p = Kb.v[i], q = Kb.v[(i + 1) % Kb.n];
+                    Pt ed = q - p;
+                    Pt nrm{ed.y, -ed.x};  // outward for CCW
+                    double cc = dot(nrm, p);
+                    Poly outside = clip(rem, -1.0 * nrm, -cc);
+                    if (outside.n) {
+                        Cell part = piece;
+                        part.poly = outside;
+                        next.push_back(part);
+                    }
+                    rem = clip(rem, nrm, cc);
+                }
+                if (rem.overflow) full = true;
+            }
+            if (full || next.size() > MAX_PIECES) return;  // keep what we have: sound
+            pieces.swap(next);
+        }
+    }
+}
+
+// Edges that beam B may hit from a pose of C: near the hit region, facing it.
+void CellMaker::hit_candidates(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>& out) {
+    Poly Om = origin_region(C, B, ta, tb);
+    double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
+    Poly reach = msum(Om, sector_hull(B.lo, B.hi, pa, pb));
+    double x0, x1, y0, y1;
+    bbox(reach, x0, x1, y0, y1);
+    double g = P.margin;
+    ++stamp;
+    std::vector<int64_t> near;
+    grid_box(grid, ref, x0 - g, x1 + g, y0 - g, y1 + g, seen, stamp, near);
+    out.clear();
+    Pt ua = unit_at(pa), ub = unit_at(pb);
+    for (int64_t e : near) {
+        Pt n = N(e);
+        // Reached from the free side for some direction: min over the arc of n . u < 0.
+        double nu_min = std::min(dot(n, ua), dot(n, ub));
+        double anti = std::atan2(-n.y, -n.x);
+        if (pb - pa >= PI || pa + pmod(anti - pa, TWO_PI) <= pb) nu_min = -1.0;
+        if (!(nu_min < 1e-12)) continue;
+        if (!segment_meets(reach, A(e), Bv(e), g)) continue;
+        out.push_back(e);
+    }
+}
+
+void CellMaker::emit(int64_t row, const Cell& c) {
+    // Near-repeated vertices dropped (the polygon shrinks by rounding at most), then grown by the margin.
+    Poly clean = without_short_edges(c.poly);
+    double grow = P.margin + SHORT_EDGE * extent(c.poly);
+    Poly out = minkowski(clean.n >= 3 ? clean : msum(clean, octagon(grow)), octagon(grow));
+    if (out.overflow || out.n < 3) {
+        // (Cannot happen with the capacities used; a bounding box stays sound.)
+        double x0, x1, y0, y1;
+        bbox(c.poly, x0, x1, y0, y1);
+        out = Poly{};
+        out.push({x0 - P.margin, y0 - P.margin});
+        out.push({x1 + P.margin, y0 - P.margin});
+        out.push({x1 + P.margin, y1 + P.margin});
+        out.push({x0 - P.margin, y1 + P.margin});
+    }
+    o_row.push_back(row);
+    for (int k = 0; k < K; ++k) o_edges.push_back(c.edges[k]);
+    o_lo.push_back(c.ta);
+    o_hi.push_back(c.tb);
+    o_start.push_back(static_cast<int64_t>(o_xy.size() / 2));
+    for (int i = 0; i < out.n; ++i) {
+        o_xy.push_back(out.v[i].x + ref.x);
+        o_xy.push_back(out.v[i].y + ref.y);
+    }
+    ++n_emitted;
+}
+
+void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
+    ei = i;
+    ej = j;
+    ref = {W.a.x(ei), W.a.y(ei)};
+    const BeamSpec& B1 = beams[k1];
+    const BeamSpec& B2 = beams[k2];
+    Pt n1 = N(ei), n2 = N(ej);
+    double det = crs(n1, n2);
+    sector_mode = std::fabs(det) < DET_MIN;
+    Runs R;
+    R.n = 1;
+    R.lo[0] = 0;
+    R.hi[0] = TWO_PI;
+    double grow = 1e-9;
+    // Facing: each base beam travels against its wall's free-side normal (beam 2 within its angle error).
+    {
+        Pt f = form(n1, unit_at(B1.phi));
+        intersect_arc(R, -f.x, -f.y, 2 * std::sin(0.5 * B1.ang), grow);
+        f = form(n2, unit_at(B2.phi));
+        intersect_arc(R, -f.x, -f.y, 2 * std::sin(0.5 * B2.ang), grow);
+    }
+    if (R.n == 0) return;
+    if (!sector_mode) {
+        w1 = (1.0 / det) * Pt{n2.y, -n2.x};
+        w2 = (1.0 / det) * Pt{-n1.y, n1.x};
+        pc = dot(n2, A(ej)) * w2;
+        S = norm(w1) * B1.gmax + norm(w2) * B2.gmax;
+        // Each hit within its edge, for some hit points of the bounds: q . H_k - q . a_e
+        // (+ length) >= 0 with q = +-t_e, shifted by its largest change over G.
+        for (int side = 0; side < 2; ++side) {
+            int64_t e = side == 0 ? ei : ej;
+            Pt t = T(e);
+            for (double sg : {1.0, -1.0}) {
+                Pt q = sg * t;
+                double qw1 = dot(q, w1), qw2 = dot(q, w2);
+                // Trig coefficients of q . p(theta; g) + q . R(theta) g_side, for g = gbar.
+                Pt f1 = form(n1, B1.gbar), f2 = form(n2, B2.gbar);
+                Pt own = form(q, side == 0 ? B1.gbar : B2.gbar);
+                double a = -qw1 * f1.x - qw2 * f2.x + own.x;
+                double b = -qw1 * f1.y - qw2 * f2.y + own.y;
+                double c = dot(q, pc) - dot(q, A(e)) + (sg < 0 ? W.len[e] : 0.0);
+                // Largest change of (a, b) over the hit sets.
+                double shift = 0;
+                for (int k = 0; k < 2; ++k) {
+                    const BeamSpec& Bk = k == 0 ? B1 : B2;
+                    Pt nk = k == 0 ? n1 : n2;
+                    double qwk = k == 0 ? qw1 : qw2;
+                    double best = 0;
+                    for (int v = 0; v < Bk.nG; ++v) {
+                        Pt dg = Bk.G[v] - Bk.gbar;
+                        Pt fk = form(nk, dg);
+                        Pt d{-qwk * fk.x, -qwk * fk.y};
+                        if (k == side) {
+                            Pt o = form(q, dg);
+                            d = d + o;
+                        }
+                        best = std::max(best, norm(d));
+                    }
+                    shift += best;
+                }
+                double round = 1e-12 * (std::fabs(a) + std::fabs(b) + std::fabs(c) + 1.0);
+                intersect_arc(R, a, b, c + shift + round, grow);
+                if (R.n == 0) return;
+            }
+        }
+    } else {
+        // Nearly parallel walls: n_i . (H2 - H1) is fixed by the walls' offsets
+        // (within |n_i - s n_j| times half of edge j's length), and H2 - H1 = R(theta)(g2 - g1).
+        double sgn = dot(n1, n2) >= 0 ? 1.0 : -1.0;
+        Pt dn = n1 - sgn * n2;
+        Pt mj = 0.5 * (A(ej) + Bv(ej));
+        double center = sgn * dot(n2, A(ej)) + dot(dn, mj);
+        double half = norm(dn) * 0.5 * W.len[ej] + B1.grad + B2.grad;
+        Pt f = form(n1, B2.gbar - B1.gbar);
+        double round = 1e-12 * (std::fabs(center) + half + norm(f) + 1.0);
+        intersect_arc(R, f.x, f.y, -center + half + round, grow);
+        intersect_arc(R, -f.x, -f.y, center + half + round, grow);
+        if (R.n == 0) return;
+    }
+    // A run ending at 2 pi continues the one starting at 0.
+    if (R.n >= 2) {
+        int z = -1, t = -1;
+        for (int r = 0; r < R.n; ++r) {
+            if (R.lo[r] <= 0.0) z = r;
+            if (R.hi[r] >= TWO_PI) t = r;
+        }
+        if (z >= 0 && t >= 0 && z != t) {
+            R.hi[t] = TWO_PI + R.hi[z];
+            R.lo[z] = R.lo[R.n - 1];
+            R.hi[z] = R.hi[R.n - 1];
+            if (t == R.n - 1) t = z;
+            --R.n;
+        }
+    }
+    // Slices: DFS over halvings.
+    std::vector<Cell> stack;
+    std::vector<Cell> pieces;
+    std::vector<int64_t> cand_hits;
+    for (int r = 0; r < R.n; ++r) {
+        double span = R.hi[r] - R.lo[r];
+        int pieces = std::max(1, static_cast<int>(std::ceil(span / P.max_span - 1e-12)));
+        double w = span / pieces;
+        for (int q = 0; q < pieces; ++q) {
+            Cell c;
+            c.ta = R.lo[r] + q * w;
+            c.tb = q == pieces - 1 ? R.hi[r] : R.lo[r] + (q + 1) * w;
+            c.poly = Poly{};
+            c.depth = 0;
+            for (int k = 0; k < K; ++k) c.edges[k] = -1;
+            c.edges[k1] = ei;
+            c.edges[k2] = ej;
+            stack.push_back(c);
+        }
+    }
+    while (!stack.empty()) {
+        Cell cur = stack.back();
+        stack.pop_back();
+        ++n_slices;
+        double dt_target;
+        Poly cell = base_cell(cur.ta, cur.tb, dt_target);
+        if (cell.n == 0 || cell.overflow) {
+            if (cell.overflow) cell = cur.poly;  // keep the parent (sound)
+            if (cell.n == 0) {
+                ++n_empty;
+                continue;
+            }
+        }
+        if (!sector_mode) {
+            cell = strip_clip(cell, B1, ei, cur.ta, cur.tb);
+            if (cell.n) cell = strip_clip(cell, B2, ej, cur.ta, cur.tb);
+        }
+        if (cell.n && cur.poly.n >= 3) {
+            Poly both = intersect(cell, cur.poly);
+            if (!both.overflow) cell = both;
+        }
+        if (cell.n == 0) {
+            ++n_empty;
+            continue;
+        }
+        // Further beams: each must hit a known edge (fixed once chosen) or one of the candidates.
+        std::vector<Cell> parts;
+        Cell base = cur;
+        base.poly = cell;
+        parts.push_back(base);
+        // (Branching on a further beam's edge only once slices are narrow: at coarse
+        // slices nearly every nearby edge is a candidate.  Skipping the clip is sound.)
+        bool branch = cur.tb - cur.ta <= BRANCH_SPAN * (1 + 1e-9);
+        for (int k = 0; k < K && !parts.empty() && branch; ++k) {
+            if (k == k1 || k == k2) continue;
+            std::vector<Cell> next;
+            for (Cell& pc_ : parts) {
+                if (pc_.edges[k] >= 0) {
+                    Poly c2 = intersect(pc_.poly, sector_cell(beams[k], pc_.edges[k], pc_.ta, pc_.tb));
+                    if (c2.overflow) c2 = pc_.poly;
+                    if (c2.n) {
+                        pc_.poly = c2;
+                        next.push_back(pc_);
+                    }
+                    continue;
+                }
+                hit_candidates(pc_.poly, beams[k], pc_.ta, pc_.tb, cand_hits);
+                std::vector<int64_t> hits = cand_hits;
+                for (int64_t e : hits) {
+                    Poly c2 = intersect(pc_.poly, sector_cell(beams[k], e, pc_.ta, pc_.tb));
+                    if (c2.overflow) c2 = pc_.poly;
+                    if (c2.n == 0) continue;
+                    Cell child = pc_;
+                    child.poly = c2;
+                    child.edges[k] = e;
+                    next.push_back(child);
+                }
+            }
+            parts.swap(next);
+        }
+        if (parts.empty()) {
+            ++n_empty;
+            continue;
+        }
+        for (Cell& part : parts) {
+            int worst = 0;
+            bool dead = false;
+            for (int k = 0; k < K; ++k) {
+                int s = block_test(part.poly, beams[k], part.ta, part.tb);
+                if (s == 2) {
+                    dead = true;
+                    break;
+                }
+                worst = std::max(worst, s);
+            }
+            if (dead) {
+                ++n_killed;
+                continue;
+            }
+            double dt = part.tb - part.ta;
+            double target = std::max(P.min_span, dt_target);
+            if (K > 2) target = std::min(target, BRANCH_SPAN);
+            bool refine = dt > target * (1 + 1e-9);
+            if (!refine && worst == 1 && part.depth < std::abs(P.block_depth) && dt > P.min_span * 2) refine = true;
+            if (refine && n_slices >= P.budget) {
+                refine = false;
+                coarse = true;
+            }
+            if (refine) {
+                double tm = 0.5 * (part.ta + part.tb);
+                Cell a = part, b = part;
+                a.tb = tm;
+                b.ta = tm;
+                // Halvings for blocking count against block_depth; those for the chord target do not.
+                int extra = dt > target * (1 + 1e-9) ? 0 : 1;
+                a.depth = b.depth = part.depth + extra;
+                stack.push_back(b);
+                stack.push_back(a);
+            } else if (worst == 1 && P.block_depth >= 0) {
+                subtract_blocked(part, pieces);
+                if (pieces.empty()) ++n_killed;
+                for (const Cell& piece : pieces) emit(row, piece);
+            } else {
+                emit(row, part);
+            }
+        }
+    }
+}
+
+}  // namespace
+
+void bind_cells(nb::module_& m) {
+    using namespace nb::literals;
+    using F2 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+    m.def(
+        "noise_cells",
+        [](IVec pi, IVec pj, Mat2 a, Mat2 b, Mat2 normals, Mat2 directions, Vec lengths, double gx0, double gy0, double inv, int64_t nx,
+           int64_t ny, IVec start, IVec items, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
+           double kappa, double max_span, double min_span, int64_t block_depth, double margin, int64_t budget) {
+            int K = static_cast<int>(phi.shape(0));
+            if (K > MAX_BEAMS) throw nb::value_error("noise_cells: too many beams");
+            if (G.shape(0) != static_cast<size_t>(K) || G.shape(1) != 2 * MAX_G) throw nb::value_error("noise_cells: G must be (K, 2 * 12)");
+            std::vector<BeamSpec> beams(K);
+            for (int k = 0; k < K; ++k) {
+                BeamSpec& B = beams[k];
+                B.s = {s_body.data()[2 * k], s_body.data()[2 * k + 1]};
+                B.phi = phi.data()[k];
+                B.lo = lo.data()[k];
+                B.hi = hi.data()[k];
+                B.ang = ang.data()[k];
+                B.gbar = {gbar.data()[2 * k], gbar.data()[2 * k + 1]};
+                B.nG = static_cast<int>(nG.data()[k]);
+                if (B.nG < 1 || B.nG > MAX_G) throw nb::value_error("noise_cells: bad hit-set polygon");
+                B.gmax = 0;
+                B.grad = 0;
+                for (int q = 0; q < B.nG; ++q) {
+                    B.G[q] = {G.data()[k * 2 * MAX_G + 2 * q], G.data()[k * 2 * MAX_G + 2 * q + 1]};
+                    B.gmax = std::max(B.gmax, norm(B.G[q]));
+                    B.grad = std::max(B.grad, norm(B.G[q] - B.gbar));
+                }
+            }
+            Walls W{Points(a), Points(b), Points(normals), Points(directions), lengths.data()};
+            GridView g{gx0, gy0, inv, nx, ny, start.data(), items.data()};
+            Params P{kappa, max_span, min_span, static_cast<int>(block_depth), margin, budget};
+            CellMaker maker(W, g, beams.data(), K, static_cast<int>(k1), static_cast<int>(k2), P);
+            {
+                nb::gil_scoped_release unlocked;
+                size_t n = pi.shape(0);
+                for (size_t r = 0; r < n; ++r) maker.pair(static_cast<int64_t>(r), pi.data()[r], pj.data()[r]);
+            }
+            size_t nc = maker.o_lo.size();
+            maker.o_start.push_back(static_cast<int64_t>(maker.o_xy.size() / 2));
+            size_t nv = maker.o_xy.size() / 2;
+            nb::dict out;
+            out["row"] = to_numpy(std::move(maker.o_row));
+            out["edges"] = to_numpy(std::move(maker.o_edges), {nc, static_cast<size_t>(K)});
+            out["lo"] = to_numpy(std::move(maker.o_lo));
+            out["hi"] = to_numpy(std::move(maker.o_hi));
+            out["start"] = to_numpy(std::move(maker.o_start));
+            out["xy"] = to_numpy(std::move(maker.o_xy), {nv, 2});
+            out["slices"] = maker.n_slices;
+            out["killed"] = maker.n_killed;
+            out["empty"] = maker.n_empty;
+            out["coarse"] = maker.coarse;
+            return out;
+        },
+        "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "gx0"_a, "gy0"_a, "inv"_a, "nx"_a, "ny"_a, "start"_a,
+        "items"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
+        "min_span"_a, "block_depth"_a, "margin"_a, "budget"_a,
+        "Bounded-noise cells of the edge pairs (i, j): see rangeloc.hazmat.cells.");
+}
+
+}  // namespace rangeloc

@@ -1,0 +1,143 @@
+"""Bounded-noise cells: heading slices and convex polygons that hold every feasible pose.
+
+Step of the bounded-noise solver (:func:`rangeloc.solver.locate` with
+``noise``): for each candidate edge pair (i, j) of the base beams, the
+compiled kernel ``_core.noise_cells`` returns *cells* -- a heading slice
+[a, b] and a convex polygon of positions -- whose union holds every pose
+(p, theta) with hits on i and j whose true readings lie within the bounds.
+
+Construction (every step enlarges, none shrinks):
+
+1. *Hit sets.*  Beam k's hit point in the body frame, ``s_k + t u(phi_k +
+   delta)`` with t in [lo_k, hi_k] and |delta| <= angle (beams 2..K), lies
+   in a convex polygon G_k (:func:`hit_sets`: a segment, or the annular
+   sector's hull by tangent lines).
+2. *Headings.*  Each of the six on-edge and facing conditions is degree 1 in
+   theta for fixed hit points and affine in them; shifted by its largest
+   change over G, each holds on one arc of headings, and slices are cut from
+   the intersection of the arcs (at most ``max_span`` wide).
+3. *Sweep.*  At a fixed heading the positions form a parallelogram P(theta)
+   (both "hit on the wall's line" conditions are linear in p and in the hit
+   points); over a slice the sweep lies in conv(P(a) u P(b)) grown by the
+   chord error eps = (b - a)^2 / 8 * max |p''|, with |p''| <= |w1| max|g1| +
+   |w2| max|g2|.  Nearly parallel walls (|n_i x n_j| < 1e-3), and the further
+   beams of K >= 3 rigs, use instead the positions from which the beam can hit
+   the edge at a distance in [lo, hi] over the slice: the edge plus the
+   annular sector of directions, enclosed by a convex polygon.
+4. *Trim.*  Each cell is clipped to the strips that hold every hit within its
+   edge over the slice (exact ranges of the sinusoids over the slice and over
+   the vertices of G), and dropped only where one edge provably meets the
+   first lo_k metres of beam k for every pose of the cell: every vertex of the
+   cell's origin region, both end directions of the slice (the arc is shorter
+   than a half turn, so the directions between follow), the crossing strictly
+   inside the edge and strictly before lo_k, with a rounding margin.
+5. *Refine.*  Slices are halved until the chord error is below ``kappa`` of
+   the cell's transverse width, and (``block_depth`` more times) where an edge
+   blocks part of a cell; a child cell is intersected with its parent's.  Past
+   ``budget`` slices no slice is halved any more: the answer stays sound,
+   only coarser (``coarse`` in the result).
+
+Every emitted polygon is grown by the rounding margin.  Coordinates are
+computed relative to a vertex of edge i (maps far from the origin keep their
+precision).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+
+#: Vertices per beam hit-set polygon the kernel accepts.
+MAX_G = 12
+
+
+@dataclass(frozen=True)
+class BeamBounds:
+    """Per beam (K rows): body-frame origin (m), nominal direction (rad), true
+    distance bounds [lo, hi] (m), direction error bound (rad), nominal hit
+    point (m)."""
+
+    s: np.ndarray
+    phi: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    angle: np.ndarray
+    gbar: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.phi)
+
+
+def hit_sets(beams: BeamBounds) -> tuple[np.ndarray, np.ndarray]:
+    """Convex polygons holding each beam's possible body-frame hit points.
+
+    Beam k's hit point is ``s_k + t u(phi_k + delta)``, t in [lo_k, hi_k],
+    |delta| <= angle_k: a segment without angle error, else an annular
+    sector, enclosed by its inner chord and the tangents to its outer arc at
+    m + 1 equally spaced directions (the arc between two tangent points lies
+    inside the two tangents).
+
+    Returns (G (K, 2 * MAX_G) vertex coordinates, flattened; nG (K,) vertex counts).
+    """
+    K = len(beams)
+    G = np.zeros((K, 2 * MAX_G))
+    nG = np.zeros(K, dtype=np.int64)
+    for k in range(K):
+        s, phi, lo, hi, a = beams.s[k], float(beams.phi[k]), float(beams.lo[k]), float(beams.hi[k]), float(beams.angle[k])
+        if a <= 0.0:
+            pts = [s + lo * np.array([math.cos(phi), math.sin(phi)]), s + hi * np.array([math.cos(phi), math.sin(phi)])]
+        else:
+            m = int(min(MAX_G - 4, max(1, math.ceil(2 * a / 0.2))))
+            w = 2 * a / m
+            ends = [phi - a + q * w for q in range(m + 1)]
+            pts = [s + lo * np.array([math.cos(ends[0]), math.sin(ends[0])])]
+            pts.append(s + hi * np.array([math.cos(ends[0]), math.sin(ends[0])]))
+            for q in range(m):
+                mid = ends[q] + 0.5 * w
+                pts.append(s + hi / math.cos(0.5 * w) * np.array([math.cos(mid), math.sin(mid)]))
+            pts.append(s + hi * np.array([math.cos(ends[-1]), math.sin(ends[-1])]))
+            pts.append(s + lo * np.array([math.cos(ends[-1]), math.sin(ends[-1])]))
+        arr = np.asarray(pts, dtype=float)
+        nG[k] = len(arr)
+        G[k, : 2 * len(arr)] = arr.ravel()
+    return G, nG
+
+
+def noise_cells(
+    i: np.ndarray,
+    j: np.ndarray,
+    ws,
+    grid,
+    beams: BeamBounds,
+    k1: int,
+    k2: int,
+    *,
+    kappa: float,
+    max_span: float,
+    min_span: float,
+    block_depth: int,
+    margin: float,
+    budget: int,
+) -> dict:
+    """The cells of the edge pairs (i, j) (see the module docstring).
+
+    Returns a dict of arrays: ``row`` (index into i, j), ``edges`` (n, K) (the
+    edge hit by each beam, -1 where not fixed), ``lo``/``hi`` (the slice,
+    rad; ``lo`` in [0, 2 pi), ``hi`` may exceed 2 pi), ``start`` (n + 1,
+    offsets of each cell's vertices in ``xy``), ``xy`` (vertices, counter-
+    clockwise, m); and the counters ``slices``, ``killed``, ``empty`` and the
+    flag ``coarse`` (the budget stopped refinement).
+    """
+    G, nG = hit_sets(beams)
+    return _core.noise_cells(
+        np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64),
+        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, *grid.args,
+        np.ascontiguousarray(beams.s, dtype=float), np.ascontiguousarray(beams.phi, dtype=float),
+        np.ascontiguousarray(beams.lo, dtype=float), np.ascontiguousarray(beams.hi, dtype=float),
+        np.ascontiguousarray(beams.angle, dtype=float), np.ascontiguousarray(beams.gbar, dtype=float),
+        G, nG, int(k1), int(k2), float(kappa), float(max_span), float(min_span), int(block_depth), float(margin), int(budget),
+    )

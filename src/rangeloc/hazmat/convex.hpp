@@ -1,0 +1,263 @@
+// Small convex polygons of fixed capacity: hulls, half-plane clips,
+// Minkowski sums, containment and areas.  The bounded-noise cells are built
+// from these; no heap allocation per polygon.
+//
+// Polygons are counter-clockwise, without repeated vertices.  An empty polygon
+// has n == 0.  Operations that would exceed the capacity return a polygon
+// flagged `overflow`; callers then keep their larger, sound input instead.
+#pragma once
+
+#include <array>
+#include <cmath>
+
+#include "common.hpp"
+
+namespace rangeloc {
+
+struct Pt {
+    double x = 0, y = 0;
+};
+inline Pt operator+(Pt a, Pt b) { return {a.x + b.x, a.y + b.y}; }
+inline Pt operator-(Pt a, Pt b) { return {a.x - b.x, a.y - b.y}; }
+inline Pt operator*(double s, Pt a) { return {s * a.x, s * a.y}; }
+inline double dot(Pt a, Pt b) { return a.x * b.x + a.y * b.y; }
+inline double crs(Pt a, Pt b) { return a.x * b.y - a.y * b.x; }
+inline double norm(Pt a) { return std::sqrt(a.x * a.x + a.y * a.y); }
+inline Pt unit_at(double t) { return {std::cos(t), std::sin(t)}; }
+inline Pt rot(Pt a, double c, double s) { return {c * a.x - s * a.y, s * a.x + c * a.y}; }
+
+constexpr int POLY_CAP = 96;
+
+struct Poly {
+    int n = 0;
+    bool overflow = false;
+    std::array<Pt, POLY_CAP> v;
+    void push(Pt p) {
+        if (n < POLY_CAP) v[n++] = p;
+        else overflow = true;
+    }
+    bool empty() const { return n == 0; }
+};
+
+// Convex hull (Andrew's monotone chain) of pts[0..m); collinear points dropped.
+// A hull of more than POLY_CAP vertices comes back flagged `overflow`.
+inline Poly hull(Pt* pts, int m) {
+    Poly h;
+    if (m <= 0) return h;
+    std::sort(pts, pts + m, [](Pt a, Pt b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+    if (m == 1) {
+        h.push(pts[0]);
+        return h;
+    }
+    // Callers pass at most 2 * POLY_CAP + 2 points (a Minkowski sum of two full polygons).
+    Pt tmp[4 * POLY_CAP + 8];
+    if (m > 2 * POLY_CAP + 2) {
+        h.overflow = true;
+        return h;
+    }
+    int k = 0;
+    for (int i = 0; i < m; ++i) {
+        while (k >= 2 && crs(tmp[k - 1] - tmp[k - 2], pts[i] - tmp[k - 2]) <= 0) --k;
+        tmp[k++] = pts[i];
+    }
+    for (int i = m - 2, t = k + 1; i >= 0; --i) {
+        while (k >= t && crs(tmp[k - 1] - tmp[k - 2], pts[i] - tmp[k - 2]) <= 0) --k;
+        tmp[k++] = pts[i];
+    }
+    for (int i = 0; i < k - 1; ++i) h.push(tmp[i]);
+    if (k - 1 <= 0) h.push(pts[0]);
+    return h;
+}
+
+// The part of P where dot(nrm, x) <= c.
+inline Poly clip(const Poly& P, Pt nrm, double c) {
+    Poly out;
+    if (P.n == 0) return out;
+    if (P.n == 1) {
+        if (dot(nrm, P.v[0]) <= c) out.push(P.v[0]);
+        return out;
+    }
+    auto add = [&out](Pt p) {
+        // (A crossing that lands on a kept vertex would repeat it.)
+        if (out.n && out.v[out.n - 1].x == p.x && out.v[out.n - 1].y == p.y) return;
+        out.push(p);
+    };
+    for (int i = 0; i < P.n; ++i) {
+        Pt a = P.v[i], b = P.v[(i + 1) % P.n];
+        double fa = dot(nrm, a) - c, fb = dot(nrm, b) - c;
+        if (fa <= 0) add(a);
+        if ((fa < 0 && fb > 0) || (fa > 0 && fb < 0)) {
+            double t = fa / (fa - fb);
+            add(a + t * (b - a));
+        }
+    }
+    if (out.n > 1 && out.v[0].x == out.v[out.n - 1].x && out.v[0].y == out.v[out.n - 1].y) --out.n;
+    out.overflow = out.overflow || P.overflow;
+    return out;
+}
+
+// Size of a polygon: the larger side of its bounding box.
+inline double extent(const Poly& P) {
+    double x0 = INF, x1 = -INF, y0 = INF, y1 = -INF;
+    for (int i = 0; i < P.n; ++i) {
+        x0 = std::min(x0, P.v[i].x);
+        x1 = std::max(x1, P.v[i].x);
+        y0 = std::min(y0, P.v[i].y);
+        y1 = std::max(y1, P.v[i].y);
+    }
+    return P.n ? std::max(x1 - x0, y1 - y0) : 0.0;
+}
+
+//: Edges shorter than this, relative to their polygon's extent, have no
+//: direction worth the name (near-repeated vertices from rounding).
+constexpr double SHORT_EDGE = 1e-10;
+
+// P intersected with the convex polygon Q (both CCW).  Edges of Q too short to
+// have a direction are skipped: that can only enlarge the result.
+inline Poly intersect(const Poly& P, const Poly& Q) {
+    if (Q.n < 3) return Q.n == 0 ? Poly{} : P;  // degenerate Q: no clip (callers pass real polygons)
+    Poly out = P;
+    double tiny = SHORT_EDGE * extent(Q);
+    for (int i = 0; i < Q.n && out.n > 0; ++i) {
+        Pt a = Q.v[i], b = Q.v[(i + 1) % Q.n];
+        Pt e = b - a;
+        if (norm(e) <= tiny) continue;
+        // Inside is to the left of a -> b: cross(e, x - a) >= 0  <=>  dot(nrm, x) <= dot(nrm, a) with nrm = (e.y, -e.x).
+        Pt nrm{e.y, -e.x};
+        out = clip(out, nrm, dot(nrm, a));
+    }
+    return out;
+}
+
+// Q without the vertices that nearly repeat their predecessor: a polygon
+// inside Q (a convex polygon's hull of fewer vertices), whose every edge has
+// a direction.  For subtracting Q, where shrinking it is the safe side.
+inline Poly without_short_edges(const Poly& Q) {
+    double tiny = SHORT_EDGE * extent(Q);
+    Poly out;
+    for (int i = 0; i < Q.n; ++i) {
+        if (out.n && norm(Q.v[i] - out.v[out.n - 1]) <= tiny) continue;
+        out.push(Q.v[i]);
+    }
+    while (out.n > 1 && norm(out.v[0] - out.v[out.n - 1]) <= tiny) --out.n;
+    return out;
+}
+
+// A convex polygon inside P and Q (for regions that must not grow: no edge of Q is skipped).
+inline Poly intersect_inside(const Poly& P, const Poly& Q) {
+    Poly q = without_short_edges(Q);
+    if (q.n < 3) return Poly{};
+    return intersect(P, q);
+}
+
+// Minkowski sum of convex polygons (CCW), by merging their edges by angle.
+inline Poly minkowski(const Poly& A, const Poly& B) {
+    Poly out;
+    if (A.n == 0 || B.n == 0) return out;
+    auto lowest = [](const Poly& P) {
+        int k = 0;
+        for (int i = 1; i < P.n; ++i)
+            if (P.v[i].y < P.v[k].y || (P.v[i].y == P.v[k].y && P.v[i].x < P.v[k].x)) k = i;
+        return k;
+    };
+    int ia = lowest(A), ib = lowest(B);
+    int na = A.n, nb = B.n;
+    int i = 0, j = 0;
+    Pt pts[2 * POLY_CAP + 2];
+    int m = 0;
+    while (i < na || j < nb) {
+        Pt p = A.v[(ia + i) % na] + B.v[(ib + j) % nb];
+        if (m < 2 * POLY_CAP + 2) pts[m++] = p;
+        Pt ea = A.v[(ia + i + 1) % na] - A.v[(ia + i) % na];
+        Pt eb = B.v[(ib + j + 1) % nb] - B.v[(ib + j) % nb];
+        if (i >= na) {
+            ++j;
+        } else if (j >= nb) {
+            ++i;
+        } else {
+            double c = crs(ea, eb);
+            if (c > 0) ++i;
+            else if (c < 0) ++j;
+            else {
+                ++i;
+                ++j;
+            }
+        }
+    }
+    // Rounding can leave a vertex a hair off convex: one hull pass makes it exact.
+    Poly h = hull(pts, m);
+    h.overflow = h.overflow || A.overflow || B.overflow;
+    return h;
+}
+
+inline double area(const Poly& P) {
+    double s = 0;
+    for (int i = 0; i < P.n; ++i) s += crs(P.v[i], P.v[(i + 1) % P.n]);
+    return 0.5 * s;
+}
+
+// Whether the closed segment [a, b] meets the convex polygon P (separating axes).
+inline bool segment_meets(const Poly& P, Pt a, Pt b, double margin) {
+    if (P.n == 0) return false;
+    // Axis: the segment's normal.
+    Pt e = b - a;
+    Pt sn{-e.y, e.x};
+    double s0 = dot(sn, a);
+    double lo = INF, hi = -INF;
+    for (int i = 0; i < P.n; ++i) {
+        double d = dot(sn, P.v[i]);
+        lo = std::min(lo, d);
+        hi = std::max(hi, d);
+    }
+    double slack = margin * norm(sn);
+    if (s0 < lo - slack || s0 > hi + slack) return false;
+    // Axes: the polygon's edge normals.
+    for (int i = 0; i < P.n; ++i) {
+        Pt p = P.v[i], q = P.v[(i + 1) % P.n];
+        Pt en{q.y - p.y, p.x - q.x};  // outward for CCW
+        double c = dot(en, p);
+        double sl = margin * norm(en);
+        if (dot(en, a) > c + sl && dot(en, b) > c + sl) return false;
+    }
+    return true;
+}
+
+// Regular octagon circumscribing the disk of radius r about the origin.
+inline Poly octagon(double r) {
+    Poly o;
+    double R = r / std::cos(PI / 8);
+    for (int k = 0; k < 8; ++k) {
+        double t = (k + 0.5) * (PI / 4);
+        o.push({R * std::cos(t), R * std::sin(t)});
+    }
+    return o;
+}
+
+// A convex polygon containing the arc {radius * u(t): t in [ta, tb]} (tb - ta < pi):
+// its ends and the meeting point of the tangents at the ends.
+inline int arc_hull_points(double radius, double ta, double tb, Pt* out) {
+    double h = 0.5 * (tb - ta);
+    out[0] = radius * unit_at(ta);
+    out[1] = radius * unit_at(tb);
+    if (h <= 0) return 2;
+    out[2] = (radius / std::cos(h)) * unit_at(ta + h);
+    return 3;
+}
+
+// Exact range of A cos t + B sin t over [ta, tb] (any width).
+inline std::pair<double, double> trig_range(double A, double B, double ta, double tb) {
+    double va = A * std::cos(ta) + B * std::sin(ta);
+    double vb = A * std::cos(tb) + B * std::sin(tb);
+    double lo = std::min(va, vb), hi = std::max(va, vb);
+    double r = std::sqrt(A * A + B * B);
+    if (r == 0) return {lo, hi};
+    if (tb - ta >= TWO_PI) return {-r, r};
+    double tmax = std::atan2(B, A);  // where the form is +r; -r half a turn later
+    double x = ta + pmod(tmax - ta, TWO_PI);
+    if (x <= tb) hi = r;
+    x = ta + pmod(tmax + PI - ta, TWO_PI);
+    if (x <= tb) lo = -r;
+    return {lo, hi};
+}
+
+}  // namespace rangeloc
