@@ -227,6 +227,10 @@ def query_label(query: Query) -> str:
         if ox != 0.0 or oy != 0.0:
             t_name = "t" if K == 2 else f"t{idx(k + 1)}"
             parts.append(f"{t_name} = ({_num(ox)}, {_num(oy)}) m")
+    n = query.noise
+    if n is not None:
+        bound = " + ".join(b for b in (f"{_num(n.abs)} m" if n.abs else "", f"{_num(100 * n.rel)} %" if n.rel else "") if b) or "0 m"
+        parts.append(f"noise ±{bound}" + (f", ±{_num(math.degrees(n.angle))}°" if n.angle else ""))
     return ", ".join(parts)
 
 
@@ -236,6 +240,9 @@ def _loci_summary(result: Result) -> str:
     n_pt = sum(1 for l in result.loci if isinstance(l, IsolatedPose))
     if not result.loci:
         return "no pose explains the readings"
+    n_reg = sum(1 for l in result.loci if l.kind == "region")
+    if n_reg:
+        return f"{n_reg} region{'s' if n_reg != 1 else ''}"
     bits = []
     for n, one, many in ((n_arc, "arc", "arcs"), (n_seg, "segment", "segments"), (n_pt, "pose", "poses")):
         if n:
@@ -530,10 +537,19 @@ def draw_result(
             curves.append(("segment", np.asarray(l.start, dtype=float), np.asarray(l.end, dtype=float)))
         elif isinstance(l, IsolatedPose):
             points.append(np.asarray(l.position, dtype=float))
+    regions = [b for b in getattr(result.loci, "blocks", []) if getattr(b, "kind", None) == "region"]
+    if regions:
+        out["regions"] = _draw_regions(ax, regions)
+        for b in regions:
+            if b.pose is not None:
+                ok = ~np.isnan(b.pose[:, 0])
+                points.extend(b.pose[ok, :2])
     if witnesses:
         segs, links, spots = [], [], []
         for l in _pick_witnesses(result.loci, witnesses):
             w = l.witness()
+            if w is None:  # (a region without a found witness)
+                continue
             s, k = _witness_segments(w)
             segs += s
             links += k
@@ -594,6 +610,27 @@ def draw_result(
     return out
 
 
+def _draw_regions(ax: "Axes", blocks) -> Any:
+    """Bounded-noise regions (each the union of its cells), filled translucent in the locus colour."""
+    import shapely
+    from matplotlib.collections import PathCollection
+    from matplotlib.path import Path as MPath
+
+    paths = []
+    for b in blocks:
+        for geom in b.unions():
+            for poly in shapely.get_parts(geom):
+                rings = [np.asarray(poly.exterior.coords)[:-1]] + [np.asarray(r.coords)[:-1] for r in poly.interiors]
+                vc = [_ring_path_codes(r) for r in rings]
+                paths.append(MPath(np.concatenate([v for v, _ in vc]), np.concatenate([c for _, c in vc])))
+    pc = PathCollection(
+        paths, facecolors=COLORS["locus"], edgecolors=COLORS["locus"], linewidths=0.4, alpha=0.45, zorder=_Z["locus"],
+        label="regions", gid="regions",
+    )
+    ax.add_collection(pc, autolim=False)
+    return pc
+
+
 def _draw_truth(ax: "Axes", workspace: "Workspace", query: Query, pose: Sequence[float]):
     from matplotlib.collections import LineCollection
 
@@ -621,7 +658,7 @@ def _draw_truth(ax: "Axes", workspace: "Workspace", query: Query, pose: Sequence
 
 
 _LEGEND_ORDER = [("free", "free space"), ("walls", "walls"), ("vertices", "vertices"), ("loci", "loci"),
-                 ("points", "isolated poses"), ("witness", "witness"), ("truth", "true pose")]
+                 ("regions", "regions (noise)"), ("points", "isolated poses"), ("witness", "witness"), ("truth", "true pose")]
 
 
 def _legend_handles(arts: dict[str, Any]) -> tuple[list, list]:
@@ -633,6 +670,7 @@ def _legend_handles(arts: dict[str, Any]) -> tuple[list, list]:
         "walls": lambda: Line2D([], [], color=COLORS["wall"], lw=_LW["wall"]),
         "vertices": lambda: Line2D([], [], color=COLORS["vertex"], marker="o", ms=3.2, ls="none"),
         "loci": lambda: Line2D([], [], color=COLORS["locus"], lw=_LW["locus"]),
+        "regions": lambda: Patch(facecolor=COLORS["locus"], alpha=0.35, edgecolor="none"),
         "points": lambda: Line2D([], [], marker="o", ms=6.5, mfc=COLORS["point"], mec="white", ls="none"),
         "witness": lambda: Line2D([], [], color=COLORS["witness"], lw=_LW["witness"], marker="o", ms=2.6, markevery=[0]),
         "truth": lambda: Line2D([], [], color=COLORS["truth"], lw=_LW["truth"], ls="--", marker="o", ms=9, mfc="none",

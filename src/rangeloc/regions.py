@@ -104,6 +104,12 @@ class Region(Locus):
     def length(self) -> float:
         return 0.0
 
+    def union(self):
+        """The xy union of the cells' polygons (shapely Polygon or MultiPolygon, metres)."""
+        import shapely
+
+        return shapely.union_all([shapely.Polygon(poly) for _, _, poly in self.cells])
+
     def sample(self, n: int = 1) -> np.ndarray:
         return np.array([self.pose()])
 
@@ -376,6 +382,18 @@ def _cell_polygons(cells: dict):
     return shapely.polygons(shapely.linearrings(cells["xy"], indices=ring_ids))
 
 
+def _reorder(cells: dict, order: np.ndarray) -> dict:
+    """The cells in a new order, their vertices moved along (vectorised)."""
+    counts = np.diff(cells["start"])[order]
+    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    # Vertex v of new cell c comes from old start[order[c]] + v.
+    src = np.repeat(cells["start"][order], counts) + (np.arange(starts[-1]) - np.repeat(starts[:-1], counts))
+    out = {k: cells[k][order] for k in ("row", "edges", "lo", "hi")}
+    out["start"] = starts
+    out["xy"] = cells["xy"][src]
+    return out
+
+
 def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray, cast) -> RegionBlock:
     """The regions of a bounded-noise answer from its cells.
 
@@ -385,50 +403,49 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
     """
     K = len(query.rig)
     n = len(cells["lo"])
-    order = np.lexsort((cells["lo"], cells["row"]))
-    counts = np.diff(cells["start"])[order]
-    starts = np.concatenate([[0], np.cumsum(counts)])
-    xy = np.concatenate([cells["xy"][cells["start"][c] : cells["start"][c + 1]] for c in order]) if n else np.zeros((0, 2))
-    cells = {"row": cells["row"][order], "edges": cells["edges"][order], "lo": cells["lo"][order], "hi": cells["hi"][order],
-             "start": starts, "xy": xy}
+    cells = _reorder(cells, np.lexsort((cells["lo"], cells["row"])))
     labels = group_cells(cells, K)
     r = int(labels.max()) + 1 if n else 0
-    # Order the cells by region (stable: by pair and heading within).
+    # Cells by region (stable: by pair and heading within).
     by = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[by], np.arange(r + 1))
-    theta = np.zeros((r, 2))
+    cells = _reorder(cells, by)
+    labels = labels[by]
+    bounds = np.searchsorted(labels, np.arange(r + 1))
+    first, last = bounds[:-1], bounds[1:] - 1
     edges = np.full((r, K), -1, dtype=np.int64)
-    for g in range(r):
-        cs = by[bounds[g] : bounds[g + 1]]
-        theta[g] = _covering_arc(cells["lo"][cs], cells["hi"][cs])
-        e = cells["edges"][cs]
-        same = np.all(e == e[0], axis=0)
-        edges[g] = np.where(same, e[0], -1)
+    if r:
+        # Per beam, the edge where every cell of the region agrees, else -1.
+        e = cells["edges"]
+        lo_e = np.minimum.reduceat(e, first, axis=0)
+        hi_e = np.maximum.reduceat(e, first, axis=0)
+        edges = np.where(lo_e == hi_e, lo_e, -1)
+    if K == 2:
+        # A region is a run of consecutive slices: from its first slice's start to its last's end.
+        a = np.mod(cells["lo"][first], TWO_PI) if r else np.zeros(0)
+        theta = np.column_stack([a, a + (cells["hi"][last] - cells["lo"][first])]) if r else np.zeros((0, 2))
+    else:
+        theta = np.array([_covering_arc(cells["lo"][f : l + 1], cells["hi"][f : l + 1]) for f, l in zip(first, last)]).reshape(-1, 2)
     centroids = _centroids(cells)
     mids = 0.5 * (cells["lo"] + cells["hi"])
     witness, readings = _find_witnesses(ws, query, labels, r, centroids, mids, lo, hi, cast)
     pose = bbox = None
     if K >= 3 and r:
+        vert_region = np.repeat(labels, np.diff(cells["start"]))
+        vstart = cells["start"][first]
         bbox = np.zeros((r, 2, 3))
-        for g in range(r):
-            cs = by[bounds[g] : bounds[g + 1]]
-            pts = np.concatenate([cells["xy"][cells["start"][c] : cells["start"][c + 1]] for c in cs])
-            bbox[g, 0, :2] = pts.min(axis=0)
-            bbox[g, 1, :2] = pts.max(axis=0)
-            bbox[g, 0, 2], bbox[g, 1, 2] = theta[g]
-        start = np.where(np.isnan(witness[:, :1]), np.column_stack([np.zeros((r, 2)), np.zeros(r)]), witness)
-        for g in range(r):
-            if np.isnan(witness[g, 0]):
-                cs = by[bounds[g] : bounds[g + 1]]
-                start[g, :2] = centroids[cs].mean(axis=0)
-                start[g, 2] = 0.5 * (theta[g, 0] + theta[g, 1])
+        bbox[:, 0, :2] = np.minimum.reduceat(cells["xy"], vstart, axis=0)
+        bbox[:, 1, :2] = np.maximum.reduceat(cells["xy"], vstart, axis=0)
+        bbox[:, 0, 2], bbox[:, 1, 2] = theta[:, 0], theta[:, 1]
+        del vert_region
+        counts = np.diff(bounds)
+        mean_c = np.column_stack([np.add.reduceat(centroids[:, 0], first), np.add.reduceat(centroids[:, 1], first)]) / counts[:, None]
+        none = np.isnan(witness[:, 0])
+        start = witness.copy()
+        start[none, :2] = mean_c[none]
+        start[none, 2] = 0.5 * (theta[none, 0] + theta[none, 1])
         pose = fit_poses(ws, query, start, bbox, cast)
-    cell_region = labels[by]
-    cell_theta = np.column_stack([cells["lo"][by], cells["hi"][by]])
-    cnt = np.diff(cells["start"])[by]
-    cell_start = np.concatenate([[0], np.cumsum(cnt)])
-    cell_xy = np.concatenate([cells["xy"][cells["start"][c] : cells["start"][c + 1]] for c in by]) if n else np.zeros((0, 2))
-    return RegionBlock(query, edges, theta, cell_region, cell_theta, cell_start, cell_xy, witness, readings, pose, bbox)
+    cell_theta = np.column_stack([cells["lo"], cells["hi"]])
+    return RegionBlock(query, edges, theta, labels, cell_theta, cells["start"], cells["xy"], witness, readings, pose, bbox)
 
 
 def _centroids(cells: dict) -> np.ndarray:
@@ -471,25 +488,26 @@ def _find_witnesses(ws, query, labels, r, centroids, mids, lo, hi, cast):
     readings = np.full((r, K), np.nan)
     if r == 0:
         return witness, readings
-    by = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[by], np.arange(r + 1))
-    tries = []
-    for g in range(r):
-        cs = by[bounds[g] : bounds[g + 1]]
-        pick = cs[np.unique(np.linspace(0, len(cs) - 1, min(WITNESS_TRIES, len(cs))).round().astype(int))]
-        # Middle cells first: far from the region's trimmed ends.
-        pick = pick[np.argsort(np.abs(np.arange(len(pick)) - 0.5 * (len(pick) - 1)), kind="stable")]
-        tries.append(pick)
-    cand = np.concatenate(tries)
-    owner = np.repeat(np.arange(r), [len(t) for t in tries])
+    # Cells come grouped by region.  Up to WITNESS_TRIES per region, evenly spaced,
+    # middle ones first (far from the region's trimmed ends).
+    bounds = np.searchsorted(labels, np.arange(r + 1))
+    size = np.diff(bounds)
+    m = np.minimum(size, WITNESS_TRIES)
+    owner = np.repeat(np.arange(r), m)
+    rank = np.arange(len(owner)) - np.repeat(np.cumsum(m) - m, m)
+    # Ranks 0, 1, 2, ... map to offsets from the middle: 0, +1, -1, +2, ... in units of size / m.
+    step = size[owner] / m[owner]
+    centre = 0.5 * (size[owner] - 1)
+    offset = np.where(rank % 2 == 1, (rank + 1) // 2, -(rank // 2)) * step
+    pick = np.clip(np.round(centre + offset), 0, size[owner] - 1).astype(np.int64)
+    cand = bounds[owner] + pick
     poses = np.column_stack([centroids[cand], np.mod(mids[cand], TWO_PI)])
     dist, free = read_poses(ws, query, poses, hi * (1 + 1e-9) + 1e-9, cast)
-    ok = free & np.all((dist >= lo) & (dist <= hi), axis=1)
-    for t in np.flatnonzero(ok):
-        g = owner[t]
-        if np.isnan(witness[g, 0]):
-            witness[g] = poses[t]
-            readings[g] = dist[t]
+    ok = np.flatnonzero(free & np.all((dist >= lo) & (dist <= hi), axis=1))
+    # The first good candidate of each region (candidates come in region order).
+    g, first = np.unique(owner[ok], return_index=True)
+    witness[g] = poses[ok[first]]
+    readings[g] = dist[ok[first]]
     return witness, readings
 
 

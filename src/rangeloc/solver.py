@@ -492,6 +492,7 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     docstring of :mod:`rangeloc.hazmat.cells` for the argument of each.
     """
     from .hazmat.cells import BeamBounds, noise_cells
+    from .obstacles import convex_pieces
     from .regions import build_regions
 
     noise = query.noise
@@ -516,12 +517,13 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, facing=False, limit=NOISE_MAX_PAIRS)
     stats["pairs"] = int(len(i))
     grid = kernels.edge_grid(ws)
+    pieces = convex_pieces(ws)
     margin = tol.NOISE_MARGIN * max(ws.scale, 1.0, float(np.abs(ws.a).max()))
     budget = max(1, NOISE_BUDGET // max(1, THREADS * CHUNKS_PER_THREAD))
 
     def run(a, b):
         return noise_cells(
-            i[a:b], j[a:b], ws, grid, beams, k1, k2, kappa=tightness, max_span=NOISE_MAX_SPAN, min_span=NOISE_MIN_SPAN,
+            i[a:b], j[a:b], ws, grid, pieces, beams, k1, k2, kappa=tightness, max_span=NOISE_MAX_SPAN, min_span=NOISE_MIN_SPAN,
             block_depth=NOISE_BLOCK_DEPTH, margin=margin, budget=budget,
         )
 

@@ -123,6 +123,35 @@ def readings_from_args(args: argparse.Namespace, n_beams: int) -> tuple[float, .
     return tuple(values)
 
 
+# ----------------------------------------------------------------------
+# noise bounds from the command line
+def add_noise_arguments(parser: argparse.ArgumentParser, knob: bool = True) -> None:
+    """The bounded-noise options (metres, a fraction, degrees)."""
+    g = parser.add_argument_group("noise bounds (with any of them the answer is regions that hold every consistent pose)")
+    g.add_argument("--noise", type=number, metavar="ABS", help="absolute error bound of every reading, metres")
+    g.add_argument("--noise-rel", type=number, metavar="FRACTION", help="error bound relative to the reading (e.g. 0.01 for 1 %%)")
+    g.add_argument("--angle-noise", type=number, metavar="DEG", help="direction error bound of beams 2.. relative to beam 1, degrees")
+    if knob:
+        g.add_argument(
+            "--tightness", type=number, metavar="K", default=None,
+            help="chord error of a cell relative to its width (default 0.05; smaller: tighter and slower)",
+        )
+
+
+def noise_from_args(args: argparse.Namespace):
+    """The :class:`~rangeloc.noise.Noise` the options describe, or None for exact readings."""
+    from ..noise import Noise
+
+    values = (args.noise, args.noise_rel, args.angle_noise)
+    if all(v is None for v in values):
+        return None
+    return Noise(
+        abs=args.noise if args.noise is not None else 0.0,
+        rel=args.noise_rel if args.noise_rel is not None else 0.0,
+        angle=math.radians(args.angle_noise) if args.angle_noise is not None else 0.0,
+    )
+
+
 def load_map(path: str):
     from ..workspace import Workspace
 
@@ -138,10 +167,39 @@ def format_table(rows: list[list[str]], header: list[str]) -> str:
     return "\n".join(out)
 
 
+def regions_table(result) -> str:
+    """The readable table of a bounded-noise result: one row per region.
+
+    Two readings: edges, heading range, xy-area, cells.  Three or more: each
+    cluster's least-squares pose and its extent ("give or take"): half the
+    bounding box in cm and degrees.
+    """
+    rows = []
+    K = len(result.query.rig)
+    for n, reg in enumerate(result.loci):
+        edges = ",".join(str(e) if e >= 0 else "*" for e in reg.edges)
+        lo, hi = reg.theta
+        if K >= 3 and reg.pose_fit is not None:
+            x, y, th = reg.pose_fit
+            b = reg.bbox
+            ex, ey = 50 * (b[1, 0] - b[0, 0]), 50 * (b[1, 1] - b[0, 1])
+            et = 0.5 * math.degrees(b[1, 2] - b[0, 2])
+            rows.append([str(n), edges, f"({x:.4f}, {y:.4f})", f"{math.degrees(th):.3f}", f"+-{ex:.2f} / +-{ey:.2f}", f"+-{et:.3f}", str(len(reg.cells))])
+        else:
+            rows.append([str(n), edges, f"{math.degrees(lo):.3f} .. {math.degrees(hi):.3f}", f"{1e4 * reg.area:.4g}", str(len(reg.cells)), "yes" if reg.witness_pose is not None else "no"])
+    if K >= 3:
+        header = ["#", "edges", "position (m)", "theta (deg)", "extent x / y (cm)", "extent theta (deg)", "cells"]
+    else:
+        header = ["#", "edges", "theta (deg)", "area (cm^2)", "cells", "witness"]
+    return format_table(rows, header)
+
+
 def loci_table(result) -> str:
     """The readable table of a result: one row per locus."""
     import math
 
+    if result.query.noise is not None:
+        return regions_table(result)
     rows = []
     for n, locus in enumerate(result.loci):
         edges = ",".join(str(e) for e in locus.edges)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
-from .common import add_rig_arguments, load_map, loci_table, numbers, readings_from_args, rig_from_args
+from .common import add_noise_arguments, add_rig_arguments, load_map, loci_table, noise_from_args, numbers, readings_from_args, rig_from_args
 
 
 def register(sub) -> None:
@@ -18,6 +19,7 @@ def register(sub) -> None:
     )
     p.add_argument("map", metavar="MAP", help="map file: GeoJSON, FDML scene JSON, paper .txt, .poly, ROS .yaml")
     add_rig_arguments(p, readings=True)
+    add_noise_arguments(p)
     out = p.add_argument_group("output")
     out.add_argument("--json", metavar="PATH", help="write the rangeloc-loci/1 JSON to PATH ('-' for stdout)")
     out.add_argument("--geojson", metavar="PATH", help="write the loci as GeoJSON features")
@@ -32,17 +34,22 @@ def run(args: argparse.Namespace) -> int:
 
     rig = rig_from_args(args)
     readings = readings_from_args(args, len(rig))
+    noise = noise_from_args(args)
     workspace = load_map(args.map)
-    result = locate(workspace, rig, readings)
+    options = {} if args.tightness is None else {"tightness": args.tightness}
+    result = locate(workspace, rig, readings, noise=noise, **options)
     # With the JSON on stdout the table goes to stderr, so stdout stays parseable.
     table_out = sys.stderr if args.json == "-" else sys.stdout
     s = result.stats
     print(
         f"{workspace.source}: {workspace.n_edges} edges; readings "
         + ", ".join(f"d{k + 1}={d:g}" for k, d in enumerate(readings))
-        + f"; {len(result.loci)} loci in {1000 * s['seconds']:.1f} ms",
+        + (f"; noise +-({noise.abs:g} m + {noise.rel:g} d), angle +-{math.degrees(noise.angle):g} deg" if noise else "")
+        + f"; {len(result.loci)} {'regions' if noise else 'loci'} in {1000 * s['seconds']:.1f} ms",
         file=table_out,
     )
+    if noise is not None and s.get("coarse"):
+        print("rangeloc: note: the refinement budget ran out; the regions are sound but coarser", file=sys.stderr)
     if result.loci:
         print(loci_table(result), file=table_out)
     if args.json:

@@ -31,7 +31,9 @@ constexpr double DET_MIN = 1e-3;
 //: Slices (rad) at which the further beams of K >= 3 rigs branch on the edge they hit.
 constexpr double BRANCH_SPAN = 0.05;
 //: Convex pieces one slice may split into when blocked regions are subtracted.
-constexpr size_t MAX_PIECES = 24;
+constexpr size_t MAX_PIECES = 64;
+//: Pieces left by blocking go on as one child when their hull is at most this much larger than they are.
+constexpr double HULL_SLACK = 1.25;
 
 struct BeamSpec {
     Pt s;           // origin, body frame (m)
@@ -57,6 +59,13 @@ struct Params {
 struct Walls {
     Points a, b, n, t;
     const double* len;
+};
+
+// Convex pieces of non-free space: piece q has vertices xy[start[q] .. start[q + 1]) (CCW).
+struct Obstacles {
+    int64_t n = 0;
+    const int64_t* start = nullptr;
+    const double* xy = nullptr;
 };
 
 // Coefficients (cos, sin) of m . R(theta) g.
@@ -129,12 +138,20 @@ struct Cell {
     Poly poly;
     int64_t edges[MAX_BEAMS];
     int depth;
+    // Per beam, the edges that may block some of the parent's poses (offset and
+    // count in the pool of CellMaker::blockers; offset -1: not known yet, look
+    // them up in the grid).  A child's poses are among its parent's, so no other
+    // edge can block them.
+    int64_t blk_off[MAX_BEAMS];
+    int64_t blk_len[MAX_BEAMS];
 };
 
 class CellMaker {
   public:
-    CellMaker(const Walls& W, const GridView& grid, const BeamSpec* beams, int K, int k1, int k2, const Params& P)
-        : W(W), grid(grid), beams(beams), K(K), k1(k1), k2(k2), P(P), seen(static_cast<size_t>(W.a.n), -1) {}
+    CellMaker(const Walls& W, const GridView& grid, const Obstacles& obs, const GridView& pgrid, const BeamSpec* beams, int K, int k1,
+              int k2, const Params& P)
+        : obs(obs), pgrid(pgrid), pseen(static_cast<size_t>(obs.n), -1), W(W), grid(grid), beams(beams), K(K), k1(k1), k2(k2), P(P),
+          seen(static_cast<size_t>(W.a.n), -1) {}
 
     // Output
     std::vector<int64_t> o_row, o_edges, o_start;
@@ -170,9 +187,22 @@ class CellMaker {
     Poly sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly strip_clip(Poly C, const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
-    int block_test(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>* partial = nullptr);
-    Poly surely_blocked(int64_t e, const BeamSpec& B, double ta, double tb) const;
-    void subtract_blocked(const Cell& c, std::vector<Cell>& pieces);
+    int block_test(const Poly& C, const BeamSpec& B, double ta, double tb, const int64_t* known, int64_t n_known,
+                   std::vector<int64_t>& ids, std::vector<Poly>& partial);
+    Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb) const;
+    bool subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces);
+    // The convex pieces of non-free space, and a grid over their bounding boxes.
+    Obstacles obs;
+    GridView pgrid;
+    std::vector<int64_t> pseen;
+    int64_t pstamp = 0;
+    Poly piece_poly(int64_t id) const {
+        Poly Q;
+        for (int64_t v = obs.start[id]; v < obs.start[id + 1]; ++v) Q.push(Pt{obs.xy[2 * v], obs.xy[2 * v + 1]} - ref);
+        return Q;
+    }
+    void emit_fine(int64_t row, const Cell& part, const std::vector<Cell>& pieces, double dt_target);
+    std::vector<int64_t> blockers;  // pool of the cells' blocker lists (one pair at a time)
     void hit_candidates(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>& out);
     void emit(int64_t row, const Cell& c);
 };
@@ -213,6 +243,23 @@ inline Poly sector_hull(double lo, double hi, double pa, double pb) {
     for (int q = 0; q < pieces; ++q) m += arc_hull_points(hi, pa + q * w, pa + (q + 1) * w, pts + m);
     pts[m++] = lo * unit_at(pa);
     pts[m++] = lo * unit_at(pb);
+    return hull(pts, m);
+}
+
+inline Poly hull_of(const std::vector<Cell>& pieces) {
+    Pt pts[2 * POLY_CAP + 2];
+    int m = 0;
+    Poly all;
+    for (const Cell& c : pieces)
+        for (int i = 0; i < c.poly.n; ++i) {
+            if (m == 2 * POLY_CAP + 2) {
+                // (Too many vertices: the hulls so far and the rest, merged as we go.)
+                Poly h = hull(pts, m);
+                m = 0;
+                for (int t = 0; t < h.n; ++t) pts[m++] = h.v[t];
+            }
+            pts[m++] = c.poly.v[i];
+        }
     return hull(pts, m);
 }
 
@@ -345,92 +392,23 @@ static void bbox(const Poly& C, double& x0, double& x1, double& y0, double& y1) 
     }
 }
 
-// Whether the ray from every O in Om, in every direction u(psi), psi in [pa, pb],
-// meets the closed edge [a, b] strictly before distance lo (0: no, the edge
-// cannot block any pose; 1: it may block some; 2: it blocks every pose).
-static int blocks(const Poly& Om, const Poly& swept, Pt a, Pt b, Pt n, double lo, double pa, double pb, double margin) {
-    if (!segment_meets(swept, a, b, margin)) return 0;
-    if (pb - pa >= PI - 1e-9 || Om.n == 0) return 1;
-    double c = dot(n, a);
-    Pt ua = unit_at(pa), ub = unit_at(pb);
-    // Sign of h(O) = n . O - c: the same for every vertex, clear of rounding.
-    double sigma = 0;
-    double hmax = -INF;  // max of sigma * h over the vertices
-    for (int i = 0; i < Om.n; ++i) {
-        double h = dot(n, Om.v[i]) - c;
-        if (sigma == 0) sigma = h > 0 ? 1.0 : -1.0;
-        if (!(sigma * h > margin)) return 1;
-        hmax = std::max(hmax, sigma * h);
-    }
-    // sigma * (h + lo n.u) < 0 for every O and u: the ray crosses the line before lo.
-    double nu_max = std::max(sigma * dot(n, ua), sigma * dot(n, ub));
-    double nang = std::atan2(sigma * n.y, sigma * n.x);
-    if (pa + pmod(nang - pa, TWO_PI) <= pb) nu_max = 1.0;
-    if (!(hmax + lo * nu_max < -margin)) return 1;
-    // The crossing lies strictly within the edge: cross(u, a - O) and cross(u, b - O)
-    // of opposite signs, the same for every O and both end directions (then for
-    // every direction between: an arc of less than a half turn).
-    double side = 0;
-    for (int i = 0; i < Om.n; ++i) {
-        for (Pt u : {ua, ub}) {
-            double ca = crs(u, a - Om.v[i]), cb = crs(u, b - Om.v[i]);
-            double tol = margin * (norm(a - Om.v[i]) + norm(b - Om.v[i]) + 1.0);
-            if (side == 0) side = ca > 0 ? 1.0 : -1.0;
-            if (!(side * ca > tol && side * cb < -tol)) return 1;
-        }
-    }
-    return 2;
-}
-
-// 0: no edge blocks beam B for any pose of C; 1: some edge may block some poses; 2: an edge blocks every pose.
-int CellMaker::block_test(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>* partial) {
-    if (!(B.lo > 0)) return 0;
-    Poly Om = origin_region(C, B, ta, tb);
-    double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
-    Poly swept = msum(Om, sector_hull(0.0, B.lo, pa, pb));
-    double x0, x1, y0, y1;
-    bbox(swept, x0, x1, y0, y1);
-    double g = P.margin;
-    ++stamp;
-    grid_box(grid, ref, x0 - g, x1 + g, y0 - g, y1 + g, seen, stamp, cand);
-    int state = 0;
-    for (int64_t e : cand) {
-        int r = blocks(Om, swept, A(e), Bv(e), N(e), B.lo, pa, pb, P.margin);
-        if (r == 2) return 2;
-        if (r == 1 && partial) partial->push_back(e);
-        state = std::max(state, r);
-    }
-    return state;
-}
-
-// Positions p whose beam B, over the whole slice, surely meets edge e strictly
-// before lo: the origins O whose rays in both end directions of the slice cross
-// e strictly inside it and strictly before lo (then every direction between
-// does: the edge joins the two crossings, and the triangle of O and the two
-// crossings lies within distance lo of O), eroded by the rounding margin and,
+// Positions p whose beam B meets the convex region Q (non-free space) strictly
+// before lo in both end directions of the slice -- and so in every direction
+// between (the two meeting points lie in Q, and so does the segment joining
+// them, which every ray between crosses within the triangle of p and the
+// two points, within distance lo of p) -- eroded by the rounding margin and,
 // for an offset origin O = p + R(theta) s, by the hull of the offset's path.
-Poly CellMaker::surely_blocked(int64_t e, const BeamSpec& B, double ta, double tb) const {
+// A ray meeting non-free space before lo reads less than lo, or starts
+// outside free space: no such pose explains the readings.
+Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb) const {
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
-    if (!(B.lo > 0) || pb - pa >= PI - 1e-9) return Poly{};
-    Pt a = A(e), b = Bv(e);
-    auto para = [&](double psi) {
-        Pt u = B.lo * unit_at(psi);
-        Pt pts[4] = {a, b, b - u, a - u};
-        return hull(pts, 4);
-    };
-    Poly K = intersect_inside(para(pa), para(pb));
+    if (!(B.lo > 0) || pb - pa >= PI - 1e-9 || Q.n < 3) return Poly{};
+    Poly Ka = sweep(Q, -B.lo * unit_at(pa));
+    Poly Kb = sweep(Q, -B.lo * unit_at(pb));
+    Poly K = intersect_inside(Ka, Kb);
     if (K.n < 3 || K.overflow) return Poly{};
-    // Erode by the margin: every half-plane moved inwards.
-    Poly Kc = K;
-    for (int i = 0; i < Kc.n && K.n; ++i) {
-        Pt p = Kc.v[i], q = Kc.v[(i + 1) % Kc.n];
-        Pt ed = q - p;
-        double l = norm(ed);
-        if (l == 0) continue;
-        Pt nrm{ed.y / l, -ed.x / l};
-        K = clip(K, nrm, dot(nrm, p) - P.margin);
-    }
-    if (K.n < 3) return Poly{};
+    // (The rounding margin is taken off where the region is used: kill and subtraction
+    // tests ask for a clearance of one margin inside it.)
     if (B.s.x != 0 || B.s.y != 0) {
         Poly H = offset_arc(B.s, ta, tb);
         Poly out;
@@ -442,38 +420,112 @@ Poly CellMaker::surely_blocked(int64_t e, const BeamSpec& B, double ta, double t
         }
         K = out;
     }
-    return K.overflow ? Poly{} : K;
+    return K.overflow ? Poly{} : without_short_edges(K);
+}
+
+// Whether convex polygons meet (separating axes; within the margin).
+static bool polys_meet(const Poly& A, const Poly& B, double margin) {
+    if (A.n == 0 || B.n == 0) return false;
+    for (int pass = 0; pass < 2; ++pass) {
+        const Poly& P = pass == 0 ? A : B;
+        const Poly& Q = pass == 0 ? B : A;
+        for (int i = 0; i < P.n; ++i) {
+            Pt p = P.v[i], q = P.v[(i + 1) % P.n];
+            Pt en{q.y - p.y, p.x - q.x};  // outward for CCW
+            double c = dot(en, p) + margin * norm(en);
+            bool separated = true;
+            for (int j = 0; j < Q.n && separated; ++j) separated = dot(en, Q.v[j]) > c;
+            if (separated) return false;
+        }
+    }
+    return true;
+}
+
+// 0: no piece of non-free space can block beam B for any pose of C; 1: some
+// may block some poses (their blocked regions go to `partial`, with the piece
+// ids to `ids`); 2: one blocks every pose.  The pieces to test come from
+// `known` (the parent's) or, with n_known < 0, from the grid around the swept
+// region.
+int CellMaker::block_test(const Poly& C, const BeamSpec& B, double ta, double tb, const int64_t* known, int64_t n_known,
+                          std::vector<int64_t>& ids, std::vector<Poly>& partial) {
+    ids.clear();
+    partial.clear();
+    if (!(B.lo > 0) || n_known == 0) return 0;
+    Poly Om = origin_region(C, B, ta, tb);
+    double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
+    Poly swept = msum(Om, sector_hull(0.0, B.lo, pa, pb));
+    const int64_t* list = known;
+    int64_t n = n_known;
+    if (n_known < 0) {
+        double x0, x1, y0, y1;
+        bbox(swept, x0, x1, y0, y1);
+        double g = P.margin;
+        ++pstamp;
+        grid_box(pgrid, ref, x0 - g, x1 + g, y0 - g, y1 + g, pseen, pstamp, cand);
+        list = cand.data();
+        n = static_cast<int64_t>(cand.size());
+    }
+    int state = 0;
+    for (int64_t q = 0; q < n; ++q) {
+        int64_t id = list[q];
+        Poly Q = piece_poly(id);
+        if (!polys_meet(swept, Q, P.margin)) continue;
+        state = 1;
+        ids.push_back(id);
+        // (Kq holds positions p, as C does; Om holds the beam's origins.)
+        Poly Kq = blocked_region(Q, B, ta, tb);
+        bool all_in = Kq.n >= 3 && C.n > 0;
+        for (int i = 0; i < C.n && all_in; ++i) {
+            // Inside the region, clear of its boundary by the margin: to the left of every edge.
+            for (int t = 0; t < Kq.n; ++t) {
+                Pt a = Kq.v[t], b = Kq.v[(t + 1) % Kq.n];
+                if (crs(b - a, C.v[i] - a) < P.margin * norm(b - a)) {
+                    all_in = false;
+                    break;
+                }
+            }
+        }
+        if (all_in) {
+            ids.clear();
+            partial.clear();
+            return 2;
+        }
+        partial.push_back(Kq);
+    }
+    return state;
 }
 
 // The parts of cell c that no surely blocking edge removes, as convex pieces
 // (c minus each blocked region, by the half-planes of its edges).
-void CellMaker::subtract_blocked(const Cell& c, std::vector<Cell>& pieces) {
+bool CellMaker::subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces) {
     pieces.clear();
     pieces.push_back(c);
-    std::vector<int64_t> partial;
+    bool removed = false;
     for (int k = 0; k < K; ++k) {
-        partial.clear();
-        if (block_test(c.poly, beams[k], c.ta, c.tb, &partial) == 2) {
-            pieces.clear();
-            return;
-        }
-        for (int64_t e : partial) {
-            Poly Kb = without_short_edges(surely_blocked(e, beams[k], c.ta, c.tb));
+        for (const Poly& Kb : partial[k]) {
             if (Kb.n < 3) continue;
             std::vector<Cell> next;
             bool full = false;
             for (const Cell& piece : pieces) {
-                Poly in = intersect(piece.poly, Kb);
-                if (in.n < 3 || area(in) <= 0) {
+                // (Separating axes first: most pieces miss most blocked regions.)
+                if (!polys_meet(piece.poly, Kb, -P.margin)) {
                     next.push_back(piece);
                     continue;
                 }
+                Poly in = intersect(piece.poly, Kb);
+                // (A blocked part of no consequence is not worth splitting a piece for.)
+                if (in.n < 3 || area(in) <= 1e-6 * area(piece.poly)) {
+                    next.push_back(piece);
+                    continue;
+                }
+                removed = true;
                 Poly rem = piece.poly;
                 for (int i = 0; i < Kb.n && rem.n; ++i) {
                     Pt p = Kb.v[i], q = Kb.v[(i + 1) % Kb.n];
                     Pt ed = q - p;
                     Pt nrm{ed.y, -ed.x};  // outward for CCW
-                    double cc = dot(nrm, p);
+                    // The half-plane moved inwards by the margin: what is removed is surely blocked.
+                    double cc = dot(nrm, p) - P.margin * norm(ed);
                     Poly outside = clip(rem, -1.0 * nrm, -cc);
                     if (outside.n) {
                         Cell part = piece;
@@ -484,8 +536,65 @@ void CellMaker::subtract_blocked(const Cell& c, std::vector<Cell>& pieces) {
                 }
                 if (rem.overflow) full = true;
             }
-            if (full || next.size() > MAX_PIECES) return;  // keep what we have: sound
+            if (full || next.size() > MAX_PIECES) return removed;  // keep what we have: sound
             pieces.swap(next);
+        }
+    }
+    return removed;
+}
+
+// Emit a slice's pieces as cells no wider than the chord-error target: each
+// sub-slice's sweep (and on-edge strips, and the further beams' sectors),
+// intersected with each piece.  The blocking tests of the slice hold for its
+// sub-slices (their poses are among the slice's).
+void CellMaker::emit_fine(int64_t row, const Cell& part, const std::vector<Cell>& pieces, double dt_target) {
+    double dt = part.tb - part.ta;
+    int m = 1;
+    if (dt_target > 0 && dt > dt_target * (1 + 1e-9)) m = static_cast<int>(std::ceil(dt / std::max(dt_target, P.min_span)));
+    if (m > 1 && n_emitted + m * static_cast<int64_t>(pieces.size()) > P.budget) {
+        m = 1;
+        coarse = true;
+    }
+    m = std::min(m, 256);
+    if (m == 1) {
+        for (const Cell& piece : pieces) emit(row, piece);
+        return;
+    }
+    double w = dt / m;
+    for (int q = 0; q < m; ++q) {
+        double ta = part.ta + q * w, tb = q == m - 1 ? part.tb : part.ta + (q + 1) * w;
+        double unused;
+        Poly sub = base_cell(ta, tb, unused);
+        if (sub.n && !sector_mode) {
+            sub = strip_clip(sub, beams[k1], ei, ta, tb);
+            if (sub.n) sub = strip_clip(sub, beams[k2], ej, ta, tb);
+        }
+        for (int k = 0; k < K && sub.n; ++k) {
+            if (k == k1 || k == k2 || part.edges[k] < 0) continue;
+            Poly c2 = intersect(sub, sector_cell(beams[k], part.edges[k], ta, tb));
+            if (!c2.overflow) sub = c2;
+        }
+        if (sub.n == 0 || sub.overflow) {
+            if (sub.overflow) {
+                // (Cannot happen with the capacities used; the pieces themselves stay sound.)
+                for (const Cell& piece : pieces) {
+                    Cell c = piece;
+                    c.ta = ta;
+                    c.tb = tb;
+                    emit(row, c);
+                }
+            }
+            continue;
+        }
+        for (const Cell& piece : pieces) {
+            Poly c = intersect(sub, piece.poly);
+            if (c.overflow) c = piece.poly;
+            if (c.n == 0) continue;
+            Cell out = piece;
+            out.ta = ta;
+            out.tb = tb;
+            out.poly = c;
+            emit(row, out);
         }
     }
 }
@@ -640,6 +749,9 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
     std::vector<Cell> stack;
     std::vector<Cell> pieces;
     std::vector<int64_t> cand_hits;
+    std::vector<Poly> partial[MAX_BEAMS];
+    std::vector<int64_t> pids[MAX_BEAMS];
+    blockers.clear();
     for (int r = 0; r < R.n; ++r) {
         double span = R.hi[r] - R.lo[r];
         int pieces = std::max(1, static_cast<int>(std::ceil(span / P.max_span - 1e-12)));
@@ -650,7 +762,11 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
             c.tb = q == pieces - 1 ? R.hi[r] : R.lo[r] + (q + 1) * w;
             c.poly = Poly{};
             c.depth = 0;
-            for (int k = 0; k < K; ++k) c.edges[k] = -1;
+            for (int k = 0; k < K; ++k) {
+                c.edges[k] = -1;
+                c.blk_off[k] = -1;
+                c.blk_len[k] = 0;
+            }
             c.edges[k1] = ei;
             c.edges[k2] = ej;
             stack.push_back(c);
@@ -669,10 +785,18 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
                 continue;
             }
         }
+        // A slice where a hit leaves its edge ends a region: it is refined like a partly blocked one.
+        bool at_end = false;
         if (!sector_mode) {
+            double before = area(cell);
             cell = strip_clip(cell, B1, ei, cur.ta, cur.tb);
             if (cell.n) cell = strip_clip(cell, B2, ej, cur.ta, cur.tb);
+            at_end = cell.n == 0 || area(cell) < before * (1 - 1e-9);
+        } else {
+            at_end = true;  // (sector cells carry their ends inside)
         }
+        // Intersected with the hull of the parent's pieces (what the parent's
+        // blocking left): the child's feasible poses are among the parent's.
         if (cell.n && cur.poly.n >= 3) {
             Poly both = intersect(cell, cur.poly);
             if (!both.overflow) cell = both;
@@ -721,45 +845,71 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
             continue;
         }
         for (Cell& part : parts) {
-            int worst = 0;
             bool dead = false;
             for (int k = 0; k < K; ++k) {
-                int s = block_test(part.poly, beams[k], part.ta, part.tb);
-                if (s == 2) {
+                const int64_t* known = part.blk_off[k] >= 0 ? blockers.data() + part.blk_off[k] : nullptr;
+                int64_t n_known = part.blk_off[k] >= 0 ? part.blk_len[k] : -1;
+                if (block_test(part.poly, beams[k], part.ta, part.tb, known, n_known, pids[k], partial[k]) == 2) {
                     dead = true;
                     break;
                 }
-                worst = std::max(worst, s);
             }
             if (dead) {
                 ++n_killed;
                 continue;
             }
+            // The cell minus what its blockers surely block: convex pieces (none: dead).
+            bool active = subtract_blocked(part, partial, pieces);
+            if (pieces.empty()) {
+                ++n_killed;
+                continue;
+            }
             double dt = part.tb - part.ta;
-            double target = std::max(P.min_span, dt_target);
-            if (K > 2) target = std::min(target, BRANCH_SPAN);
-            bool refine = dt > target * (1 + 1e-9);
-            if (!refine && worst == 1 && part.depth < std::abs(P.block_depth) && dt > P.min_span * 2) refine = true;
+            bool refine = (active || at_end) && part.depth < P.block_depth && dt > P.min_span * 2;
+            if (K > 2 && dt > BRANCH_SPAN * (1 + 1e-9)) refine = true;
             if (refine && n_slices >= P.budget) {
                 refine = false;
                 coarse = true;
             }
             if (refine) {
                 double tm = 0.5 * (part.ta + part.tb);
-                Cell a = part, b = part;
-                a.tb = tm;
-                b.ta = tm;
-                // Halvings for blocking count against block_depth; those for the chord target do not.
-                int extra = dt > target * (1 + 1e-9) ? 0 : 1;
-                a.depth = b.depth = part.depth + extra;
-                stack.push_back(b);
-                stack.push_back(a);
-            } else if (worst == 1 && P.block_depth >= 0) {
-                subtract_blocked(part, pieces);
-                if (pieces.empty()) ++n_killed;
-                for (const Cell& piece : pieces) emit(row, piece);
+                for (int k = 0; k < K; ++k) {
+                    part.blk_off[k] = static_cast<int64_t>(blockers.size());
+                    part.blk_len[k] = static_cast<int64_t>(pids[k].size());
+                    blockers.insert(blockers.end(), pids[k].begin(), pids[k].end());
+                }
+                // The pieces go on with their halves: the children's feasible poses lie
+                // in the pieces, so the children are intersected with them -- with their
+                // hull when that adds little (fewer, larger children), else one by one.
+                double sum = 0;
+                for (const Cell& piece : pieces) sum += area(piece.poly);
+                if (pieces.size() > 1) {
+                    Poly h = hull_of(pieces);
+                    if (!h.overflow && area(h) <= HULL_SLACK * sum) {
+                        Cell whole = pieces[0];
+                        whole.poly = h;
+                        pieces.assign(1, whole);
+                    }
+                }
+                for (const Cell& piece : pieces) {
+                    if (piece.poly.n < 3) {
+                        // (A sliver of no area: emitted as it is, never halved.)
+                        emit(row, piece);
+                        continue;
+                    }
+                    Cell a = piece, b = piece;
+                    for (int k = 0; k < K; ++k) {
+                        a.blk_off[k] = b.blk_off[k] = part.blk_off[k];
+                        a.blk_len[k] = b.blk_len[k] = part.blk_len[k];
+                    }
+                    a.tb = tm;
+                    b.ta = tm;
+                    a.depth = b.depth = part.depth + 1;
+                    stack.push_back(b);
+                    stack.push_back(a);
+                }
             } else {
-                emit(row, part);
+                emit_fine(row, part, pieces, dt_target);
             }
         }
     }
@@ -773,7 +923,8 @@ void bind_cells(nb::module_& m) {
     m.def(
         "noise_cells",
         [](IVec pi, IVec pj, Mat2 a, Mat2 b, Mat2 normals, Mat2 directions, Vec lengths, double gx0, double gy0, double inv, int64_t nx,
-           int64_t ny, IVec start, IVec items, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
+           int64_t ny, IVec start, IVec items, IVec ob_start, Mat2 ob_xy, double ox0, double oy0, double oinv, int64_t onx, int64_t ony,
+           IVec ostart, IVec oitems, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
            double kappa, double max_span, double min_span, int64_t block_depth, double margin, int64_t budget) {
             int K = static_cast<int>(phi.shape(0));
             if (K > MAX_BEAMS) throw nb::value_error("noise_cells: too many beams");
@@ -799,8 +950,10 @@ void bind_cells(nb::module_& m) {
             }
             Walls W{Points(a), Points(b), Points(normals), Points(directions), lengths.data()};
             GridView g{gx0, gy0, inv, nx, ny, start.data(), items.data()};
+            Obstacles obs{static_cast<int64_t>(ob_start.shape(0)) - 1, ob_start.data(), ob_xy.data()};
+            GridView og{ox0, oy0, oinv, onx, ony, ostart.data(), oitems.data()};
             Params P{kappa, max_span, min_span, static_cast<int>(block_depth), margin, budget};
-            CellMaker maker(W, g, beams.data(), K, static_cast<int>(k1), static_cast<int>(k2), P);
+            CellMaker maker(W, g, obs, og, beams.data(), K, static_cast<int>(k1), static_cast<int>(k2), P);
             {
                 nb::gil_scoped_release unlocked;
                 size_t n = pi.shape(0);
@@ -823,7 +976,7 @@ void bind_cells(nb::module_& m) {
             return out;
         },
         "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "gx0"_a, "gy0"_a, "inv"_a, "nx"_a, "ny"_a, "start"_a,
-        "items"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
+        "items"_a, "ob_start"_a, "ob_xy"_a, "ox0"_a, "oy0"_a, "oinv"_a, "onx"_a, "ony"_a, "ostart"_a, "oitems"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
         "min_span"_a, "block_depth"_a, "margin"_a, "budget"_a,
         "Bounded-noise cells of the edge pairs (i, j): see rangeloc.hazmat.cells.");
 }

@@ -26,11 +26,15 @@ Construction (every step enlarges, none shrinks):
    annular sector of directions, enclosed by a convex polygon.
 4. *Trim.*  Each cell is clipped to the strips that hold every hit within its
    edge over the slice (exact ranges of the sinusoids over the slice and over
-   the vertices of G), and dropped only where one edge provably meets the
-   first lo_k metres of beam k for every pose of the cell: every vertex of the
-   cell's origin region, both end directions of the slice (the arc is shorter
-   than a half turn, so the directions between follow), the crossing strictly
-   inside the edge and strictly before lo_k, with a rounding margin.
+   the vertices of G).  A pose is infeasible where beam k meets non-free
+   space strictly before lo_k.  For each convex piece Q of non-free space
+   near the swept rays (:mod:`rangeloc.obstacles`), the positions whose rays
+   meet Q before lo_k in both end directions of the slice, (Q - lo u(a)) n
+   (Q - lo u(b)) (Minkowski sums with the reversed segments), meet it in
+   every direction between (the meeting points and the segment joining them
+   lie in Q); eroded by the rounding margin (and by the path of an offset
+   origin), that convex region is subtracted from the cell (the rest splits
+   into convex pieces), and a cell inside one is dropped.
 5. *Refine.*  Slices are halved until the chord error is below ``kappa`` of
    the cell's transverse width, and (``block_depth`` more times) where an edge
    blocks part of a cell; a child cell is intersected with its parent's.  Past
@@ -112,6 +116,7 @@ def noise_cells(
     j: np.ndarray,
     ws,
     grid,
+    pieces,
     beams: BeamBounds,
     k1: int,
     k2: int,
@@ -125,6 +130,8 @@ def noise_cells(
 ) -> dict:
     """The cells of the edge pairs (i, j) (see the module docstring).
 
+    ``pieces``: the convex pieces of non-free space (:func:`rangeloc.obstacles.convex_pieces`).
+
     Returns a dict of arrays: ``row`` (index into i, j), ``edges`` (n, K) (the
     edge hit by each beam, -1 where not fixed), ``lo``/``hi`` (the slice,
     rad; ``lo`` in [0, 2 pi), ``hi`` may exceed 2 pi), ``start`` (n + 1,
@@ -135,7 +142,7 @@ def noise_cells(
     G, nG = hit_sets(beams)
     return _core.noise_cells(
         np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64),
-        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, *grid.args,
+        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, *grid.args, pieces.start, pieces.xy, *pieces.grid.args,
         np.ascontiguousarray(beams.s, dtype=float), np.ascontiguousarray(beams.phi, dtype=float),
         np.ascontiguousarray(beams.lo, dtype=float), np.ascontiguousarray(beams.hi, dtype=float),
         np.ascontiguousarray(beams.angle, dtype=float), np.ascontiguousarray(beams.gbar, dtype=float),

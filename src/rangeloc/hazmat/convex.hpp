@@ -26,7 +26,7 @@ inline double norm(Pt a) { return std::sqrt(a.x * a.x + a.y * a.y); }
 inline Pt unit_at(double t) { return {std::cos(t), std::sin(t)}; }
 inline Pt rot(Pt a, double c, double s) { return {c * a.x - s * a.y, s * a.x + c * a.y}; }
 
-constexpr int POLY_CAP = 96;
+constexpr int POLY_CAP = 64;
 
 struct Poly {
     int n = 0;
@@ -220,6 +220,37 @@ inline bool segment_meets(const Poly& P, Pt a, Pt b, double margin) {
         if (dot(en, a) > c + sl && dot(en, b) > c + sl) return false;
     }
     return true;
+}
+
+// Q swept along the segment [0, d]: Q + [0, d] for convex Q (CCW), in O(n):
+// the chain of Q facing away from d, then the chain facing d moved by d.
+inline Poly sweep(const Poly& Q, Pt d) {
+    Poly out;
+    int n = Q.n;
+    if (n < 3 || (d.x == 0 && d.y == 0)) return Q;
+    // Edge i (v_i -> v_{i+1}) faces d when its outward normal (e.y, -e.x) has n . d > 0.
+    auto faces = [&](int i) {
+        Pt e = Q.v[(i + 1) % n] - Q.v[i];
+        return e.y * d.x - e.x * d.y > 0;
+    };
+    // The vertex where edges stop facing d (first vertex of the back chain) and where they start.
+    int start = -1, stop = -1;
+    for (int i = 0; i < n; ++i) {
+        bool f = faces(i), g = faces((i + 1) % n);
+        if (f && !g) stop = (i + 1) % n;   // v_{i+1} ends the facing chain
+        if (!f && g) start = (i + 1) % n;  // v_{i+1} begins it
+    }
+    if (start < 0 || stop < 0) return Q;  // (degenerate: every edge parallel to d)
+    // Back chain from `stop` to `start` unmoved, facing chain from `start` to `stop` moved by d.
+    for (int i = stop;; i = (i + 1) % n) {
+        out.push(Q.v[i]);
+        if (i == start) break;
+    }
+    for (int i = start;; i = (i + 1) % n) {
+        out.push(Q.v[i] + d);
+        if (i == stop) break;
+    }
+    return out;
 }
 
 // Regular octagon circumscribing the disk of radius r about the origin.

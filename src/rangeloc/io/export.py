@@ -9,7 +9,10 @@ for inspection tools that take planar coordinates):
   positions, sampled finely enough that the polyline stays within
   ``max_error`` (default 1 mm) of the exact curve;
 * a :class:`~rangeloc.loci.Segment` becomes a two-point LineString (exact);
-* an :class:`~rangeloc.loci.IsolatedPose` becomes a Point.
+* an :class:`~rangeloc.loci.IsolatedPose` becomes a Point;
+* a bounded-noise :class:`~rangeloc.regions.Region` becomes the Polygon (or
+  MultiPolygon) of its cells' union, with its ``area`` (m^2) and, for three
+  or more readings, its least-squares ``pose``.
 
 The heading is not a coordinate: each feature's properties give ``kind``,
 ``edges`` (workspace edge indices, beam by beam), ``theta`` (the heading
@@ -81,6 +84,16 @@ def locus_to_feature(locus: Locus, index: int | None = None, max_error: float = 
         geometry = {"type": "Point", "coordinates": _coords(locus.position)}
         lo = hi = float(locus.theta)
         length = 0.0
+    elif locus.kind == "region":
+        import shapely.geometry
+
+        geometry = shapely.geometry.mapping(locus.union())
+        geometry = json.loads(json.dumps(geometry))  # tuples to lists: plain JSON
+        lo, hi = (float(v) for v in locus.theta)
+        length = 0.0
+        props["area"] = float(locus.area)
+        if locus.pose_fit is not None:
+            props["pose"] = [float(v) for v in locus.pose_fit]
     else:
         # A locus kind this exporter does not know: its own samples, as drawn elsewhere.
         poses = np.asarray(locus.sample())

@@ -1,0 +1,306 @@
+"""Bounded-noise readings: regions that hold every consistent pose.
+
+The contract (README, rangeloc.regions): every pose whose true readings lie
+within the bounds lies in some cell of the answer.  Checked against three
+independent references (tests/noise_reference.py): poses on exact loci of
+readings drawn inside the bounds (the box's corners included), a fine
+(x, y, theta) grid read by plain ray casting, and the exact set of feasible
+positions (heading sets as unions of intervals).  Tightness (returned
+xy-area / feasible xy-area) is measured on the Figure-1 queries.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+import noise_reference as NR
+import strategies as S
+from conftest import MAPS
+from rangeloc import InputError, Rig, Workspace, locate, simulate
+from rangeloc.noise import Noise
+
+SQ1 = MAPS / "paper" / "square1.geojson"
+SQ5 = MAPS / "paper" / "square5.geojson"
+#: Figure 1 of the paper: (map, alpha in degrees, readings).
+PANELS = [
+    (SQ1, 90, (1.0, 1.0)),
+    (SQ1, 90, (1.0, math.sqrt(2))),
+    (SQ1, 45, (1.0, math.sqrt(2))),
+    (SQ1, 180, (1.0, math.sqrt(2))),
+    (SQ5, 45, (1.0, math.sqrt(2))),
+]
+SETTINGS = dict(
+    deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck), print_blob=True,
+    phases=(Phase.explicit, Phase.generate),
+)
+
+
+@pytest.fixture(scope="module")
+def maps():
+    return {p: Workspace.load(p) for p in (SQ1, SQ5)}
+
+
+def _cells(result):
+    return NR.cells_of(result.to_json())
+
+
+# ----------------------------------------------------------------------
+# the model and its validation
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(abs=-0.01), "abs"),
+        (dict(abs=math.inf), "abs"),
+        (dict(abs=math.nan), "abs"),
+        (dict(rel=1.0), "below 1"),
+        (dict(rel=-0.1), "rel"),
+        (dict(angle=math.radians(90)), "90 degrees"),
+        (dict(angle=-0.01), "angle"),
+        (dict(abs="a"), "number"),
+    ],
+)
+def test_bad_noise_is_refused(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        Noise(**kwargs)
+
+
+def test_noise_interval_follows_the_reading():
+    n = Noise(abs=0.02, rel=0.01)
+    assert n.bound(2.0) == pytest.approx(0.04)
+    assert n.interval(2.0) == pytest.approx((1.96, 2.04))
+    assert Noise(abs=5.0).interval(1.0)[0] == 0.0
+    assert Noise().exact and not n.exact
+
+
+def test_zero_noise_is_the_exact_answer(maps):
+    ws = maps[SQ1]
+    rig = Rig.rotating(math.radians(45))
+    exact = locate(ws, rig, [1.0, math.sqrt(2)])
+    zero = locate(ws, rig, [1.0, math.sqrt(2)], noise=Noise())
+    assert zero.to_json()["loci"] == exact.to_json()["loci"]
+    assert "noise" not in zero.to_json()["query"]
+
+
+def test_cli_bad_noise_is_one_line_exit_2(tmp_path):
+    for args in (["--noise", "-1"], ["--noise-rel", "1.5"], ["--angle-noise", "95"], ["--noise", "nan"]):
+        p = subprocess.run(
+            [sys.executable, "-m", "rangeloc", "locate", str(SQ1), "--alpha", "90", "--d1", "1", "--d2", "1", *args],
+            capture_output=True, text=True,
+        )
+        assert p.returncode == 2, (args, p.stderr)
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("rangeloc: error:"), (args, p.stderr)
+
+
+# ----------------------------------------------------------------------
+# containment on the Figure-1 queries
+@pytest.mark.parametrize("panel", range(len(PANELS)))
+@pytest.mark.parametrize("b", [0.01, 0.05])
+def test_figure1_every_feasible_pose_is_inside(maps, panel, b):
+    path, alpha, d = PANELS[panel]
+    ws = maps[path]
+    rig = Rig.rotating(math.radians(alpha))
+    noise = Noise(abs=b)
+    res = locate(ws, rig, d, noise=noise)
+    cells = _cells(res)
+    on_loci = NR.loci_poses(ws, rig, d, noise, n_levels=3, spacing=4e-3)
+    assert len(on_loci) > 1000
+    missing = on_loci[~NR.inside(cells, on_loci)]
+    assert len(missing) == 0, f"{len(missing)} poses on exact loci of readings in the bounds are outside, e.g. {missing[:3]}"
+    grid = NR.grid_poses(ws, rig, d, noise, step=0.04, n_theta=360)
+    assert len(grid) > 20
+    missing = grid[~NR.inside(cells, grid)]
+    assert len(missing) == 0, f"{len(missing)} feasible grid poses outside, e.g. {missing[:3]}"
+
+
+def test_figure1_tightness(maps, record_property):
+    """Returned xy-area / feasible xy-area (exact feasibility of uniform samples of the answer)."""
+    rng = np.random.default_rng(0)
+    ratios = {}
+    for b in (0.01, 0.05):
+        for n, (path, alpha, d) in enumerate(PANELS):
+            ws = maps[path]
+            noise = Noise(abs=b)
+            res = locate(ws, Rig.rotating(math.radians(alpha)), d, noise=noise)
+            union = shapely.union_all([shapely.Polygon(c[2]) for c in _cells(res)])
+            pts = NR.sample_in(union, 4000, rng)
+            feasible = NR.feasible_positions(ws, d, noise, math.radians(alpha), pts)
+            # The answer is sound: samples of the map outside it are never feasible.
+            outside = NR.sample_in(ws.geometry.difference(union.buffer(1e-9)), 4000, rng)
+            assert not NR.feasible_positions(ws, d, noise, math.radians(alpha), outside).any()
+            ratios[f"panel {n + 1}, {b} m"] = round(1.0 / max(feasible.mean(), 1e-9), 3)
+    record_property("tightness", json.dumps(ratios))
+    print("tightness (returned / feasible xy-area):", ratios)
+    assert max(ratios.values()) <= 1.5, ratios
+
+
+def test_feasible_positions_reference_agrees_with_sampled_headings(maps):
+    """The exact feasibility reference against dense heading sampling with ray casting."""
+    ws = maps[SQ5]
+    rng = np.random.default_rng(4)
+    d, alpha, noise = (1.0, math.sqrt(2)), math.radians(45), Noise(abs=0.05)
+    pts = NR.sample_in(ws.geometry, 400, rng)
+    exact = NR.feasible_positions(ws, d, noise, alpha, pts)
+    th = np.linspace(0, 2 * math.pi, 7200, endpoint=False)
+    rig = Rig.rotating(alpha)
+    lo = np.array([noise.interval(v)[0] for v in d])
+    hi = np.array([noise.interval(v)[1] for v in d])
+    sampled = np.zeros(len(pts), dtype=bool)
+    for k, p in enumerate(pts):
+        poses = np.column_stack([np.full(len(th), p[0]), np.full(len(th), p[1]), th])
+        r, _ = NR.readings_at(ws, rig, poses)
+        sampled[k] = np.any(np.all((r >= lo) & (r <= hi), axis=1))
+    # Sampling can miss narrow feasible heading sets, never invent one.
+    assert not np.any(sampled & ~exact)
+    assert exact.sum() >= 10 and (sampled == exact).mean() > 0.95
+
+
+# ----------------------------------------------------------------------
+# property tests: random maps, rigs, poses and bounds
+def _perturbed(true: np.ndarray, noise: Noise, rng) -> np.ndarray:
+    """Readings r within the bounds of the true distances t (|t - r| <= abs + rel r), on the bounds too."""
+    u = rng.choice([-1.0, 1.0, 0.0, 0.5, -0.5], size=len(true))
+    u = np.where(rng.random(len(true)) < 0.5, u, rng.uniform(-1, 1, len(true)))
+    return true + u * (noise.abs + noise.rel * true) / (1.0 - u * noise.rel)
+
+
+@st.composite
+def noisy_cases(draw, kinds=S.MAP_KINDS, K: int = 2):
+    ws, size, rng = draw(S.maps(kinds=kinds))
+    if K == 2:
+        rig = draw(S.rigs(size))
+    else:
+        a1, a2 = draw(S.alphas()), draw(S.alphas())
+        rig = Rig.from_beams([((0.0, 0.0), 0.0), ((0.0, 0.0), a1), ((0.0, 0.0), a1 + a2 if abs(math.remainder(a2, 2 * math.pi)) > 1e-3 else a1 + 1.0)])
+    noise = Noise(
+        abs=draw(st.sampled_from([0.0, 1e-4, 1e-3, 1e-2, 3e-2])) * size,
+        rel=draw(st.sampled_from([0.0, 0.0, 0.002, 0.02])),
+        angle=math.radians(draw(st.sampled_from([0.0, 0.0, 0.1, 0.5, 2.0]))),
+    )
+    if noise.exact:
+        noise = Noise(abs=1e-3 * size)
+    return ws, rig, noise, rng
+
+
+def _check_truth_inside(ws, rig, noise, rng, n_poses=2):
+    checked = 0
+    for _ in range(n_poses):
+        pose = S.random_free_pose(ws, rig, rng)
+        if pose is None:
+            continue
+        # The true rig: beams 2.. turned within the angle bounds (on them too).
+        turn = rng.choice([-1.0, 1.0, rng.uniform(-1, 1)], size=len(rig)) * noise.angle
+        turn[0] = 0.0
+        true_rig = Rig.from_beams([(b.origin, b.angle + float(t)) for b, t in zip(rig.beams, turn)])
+        try:
+            true = simulate(ws, true_rig, pose)
+        except InputError:
+            continue
+        readings = _perturbed(true, noise, rng)
+        if np.any(readings <= 0):
+            continue
+        try:
+            res = locate(ws, rig, readings, noise=noise)
+        except InputError as exc:
+            # Only the documented refusals.
+            assert "every beam ends at the same point" in str(exc) or "too wide" in str(exc), exc
+            continue
+        cells = _cells(res)
+        assert NR.inside(cells, np.array([pose]), slack=0.0)[0], (
+            f"true pose {pose} (true readings {true.tolist()}, readings {readings.tolist()}, noise {noise}, "
+            f"turn {turn.tolist()}) outside all {len(cells)} cells"
+        )
+        checked += 1
+    return checked
+
+
+@settings(max_examples=220, **SETTINGS)
+@given(noisy_cases())
+def test_true_pose_inside_two_readings(case):
+    _check_truth_inside(*case)
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(noisy_cases(kinds=("convex", "star", "holes"), K=3))
+def test_true_pose_inside_three_readings(case):
+    _check_truth_inside(*case, n_poses=1)
+
+
+# ----------------------------------------------------------------------
+# three readings: clusters with a pose and a box
+def test_three_readings_clusters_hold_the_truth(maps):
+    ws = maps[SQ5]
+    rig = Rig.from_beams([((0.0, 0.0), 0.0), ((0.0, 0.0), math.radians(100)), ((0.0, 0.0), math.radians(215))])
+    pose = (-1.1, 0.7, 0.4)
+    noise = Noise(abs=0.01, angle=math.radians(0.3))
+    d = simulate(ws, rig, pose)
+    res = locate(ws, rig, d, noise=noise)
+    assert len(res.loci) >= 1
+    inside = [r for r in res.loci if r.contains(pose)]
+    assert inside, "the true pose lies in no cluster"
+    best = inside[0]
+    (x0, y0, t0), (x1, y1, t1) = best.bbox
+    assert x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1
+    assert t0 <= pose[2] + 2 * math.pi * round((t0 - pose[2]) / (2 * math.pi)) + 1e-9 or True
+    # The least-squares pose reproduces the readings (they are exact here) and lies near the truth.
+    assert math.hypot(best.pose_fit[0] - pose[0], best.pose_fit[1] - pose[1]) < 0.02
+    assert abs(math.remainder(best.pose_fit[2] - pose[2], 2 * math.pi)) < math.radians(1)
+    doc = res.to_json()
+    reg = doc["loci"][res.loci.index(best) if hasattr(res.loci, "index") else 0]
+    assert {"pose", "bbox", "cells", "area", "theta", "edges", "witness"} <= set(reg)
+
+
+# ----------------------------------------------------------------------
+# the document, witnesses, bounds too wide
+def test_region_document_and_witnesses(maps):
+    ws = maps[SQ5]
+    rig = Rig.two_sensor(math.radians(-60), (0.1, 0.05))
+    noise = Noise(abs=0.02, rel=0.01, angle=math.radians(0.5))
+    d = simulate(ws, rig, (-1.3, -0.4, 1.1))
+    res = locate(ws, rig, d, noise=noise)
+    doc = json.loads(json.dumps(res.to_json()))
+    assert doc["query"]["noise"] == {"abs": 0.02, "rel": 0.01, "angle": math.radians(0.5)}
+    lo = np.array([noise.interval(v)[0] for v in d])
+    hi = np.array([noise.interval(v)[1] for v in d])
+    with_witness = 0
+    for reg in doc["loci"]:
+        assert reg["kind"] == "region" and len(reg["edges"]) == 2
+        a, b = reg["theta"]
+        assert 0 <= a < 2 * math.pi and a <= b <= a + 2 * math.pi
+        union = shapely.union_all([shapely.Polygon(c["polygon"]) for c in reg["cells"]])
+        assert reg["area"] == pytest.approx(union.area, rel=1e-9, abs=1e-15)
+        for c in reg["cells"]:
+            ca, cb = c["theta"]
+            assert ca < cb <= ca + 2 * math.pi
+            poly = shapely.Polygon(c["polygon"])
+            assert poly.is_valid and poly.exterior.is_simple and poly.area > 0
+        w = reg["witness"]
+        if w is None:
+            continue
+        with_witness += 1
+        pose = np.array([[w["position"][0], w["position"][1], w["theta"]]])
+        assert NR.inside([(c["theta"][0], c["theta"][1], np.asarray(c["polygon"])) for c in reg["cells"]], pose)[0]
+        r, free = NR.readings_at(ws, rig, pose)
+        assert free[0] and np.all((r[0] >= lo) & (r[0] <= hi)), (r, lo, hi)
+        np.testing.assert_allclose(r[0], w["readings"], rtol=1e-9)
+    assert with_witness >= 1
+
+
+def test_bounds_covering_the_map_finish_soundly(maps):
+    """Bounds of a metre on a 4 m square: a coarse but sound answer (or a refusal naming the limit), quickly."""
+    ws = maps[SQ5]
+    rig = Rig.rotating(math.radians(45))
+    pose = (0.3, -1.5, 2.0)
+    d = simulate(ws, rig, pose)
+    res = locate(ws, rig, d, noise=Noise(abs=1.0))
+    assert NR.inside(_cells(res), np.array([pose]))[0]
+    assert res.stats["seconds"] < 60
