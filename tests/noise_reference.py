@@ -235,3 +235,28 @@ def sample_in(geom, n: int, rng) -> np.ndarray:
         out.append(pts)
         got += len(pts)
     return np.concatenate(out)[:n]
+
+
+def inside_blocks(result, poses: np.ndarray, slack: float = 0.0) -> np.ndarray:
+    """:func:`inside` straight from a result's region arrays (no JSON, no shapely): each
+    pose against every cell whose slice holds its heading, by the cell's edge half-planes
+    (the cells are convex, counter-clockwise)."""
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    ok = np.zeros(len(poses), dtype=bool)
+    for blk in getattr(result.loci, "blocks", []):
+        if getattr(blk, "kind", None) != "region" or len(blk) == 0:
+            continue
+        lo, hi = blk.cell_theta[:, 0], blk.cell_theta[:, 1]
+        for n, (x, y, th) in enumerate(poses):
+            if ok[n]:
+                continue
+            t = lo + np.mod(th - lo, TWO_PI)
+            cand = np.flatnonzero((t <= hi + slack) | (np.abs(np.remainder(th - lo + math.pi, TWO_PI) - math.pi) <= slack))
+            for c in cand:
+                v = blk.xy[blk.cell_start[c] : blk.cell_start[c + 1]]
+                w = np.roll(v, -1, axis=0) - v
+                cross = w[:, 0] * (y - v[:, 1]) - w[:, 1] * (x - v[:, 0])
+                if np.all(cross >= -slack * np.hypot(w[:, 0], w[:, 1])):
+                    ok[n] = True
+                    break
+    return ok

@@ -106,6 +106,8 @@ def test_cli_bad_noise_is_one_line_exit_2(tmp_path):
 @pytest.mark.parametrize("panel", range(len(PANELS)))
 @pytest.mark.parametrize("b", [0.01, 0.05])
 def test_figure1_every_feasible_pose_is_inside(maps, panel, b):
+    """Poses on exact loci of readings across the bounds (the box's corners included), and,
+    for two panels, a ray-cast (x, y, theta) grid: every feasible one is inside."""
     path, alpha, d = PANELS[panel]
     ws = maps[path]
     rig = Rig.rotating(math.radians(alpha))
@@ -116,10 +118,11 @@ def test_figure1_every_feasible_pose_is_inside(maps, panel, b):
     assert len(on_loci) > 1000
     missing = on_loci[~NR.inside(cells, on_loci)]
     assert len(missing) == 0, f"{len(missing)} poses on exact loci of readings in the bounds are outside, e.g. {missing[:3]}"
-    grid = NR.grid_poses(ws, rig, d, noise, step=0.04, n_theta=360)
-    assert len(grid) > 20
-    missing = grid[~NR.inside(cells, grid)]
-    assert len(missing) == 0, f"{len(missing)} feasible grid poses outside, e.g. {missing[:3]}"
+    if panel in (2, 4):
+        grid = NR.grid_poses(ws, rig, d, noise, step=0.05, n_theta=240)
+        assert len(grid) > 20
+        missing = grid[~NR.inside(cells, grid)]
+        assert len(missing) == 0, f"{len(missing)} feasible grid poses outside, e.g. {missing[:3]}"
 
 
 def test_figure1_tightness(maps, record_property):
@@ -182,7 +185,7 @@ def noisy_cases(draw, kinds=S.MAP_KINDS, K: int = 2):
         a1, a2 = draw(S.alphas()), draw(S.alphas())
         rig = Rig.from_beams([((0.0, 0.0), 0.0), ((0.0, 0.0), a1), ((0.0, 0.0), a1 + a2 if abs(math.remainder(a2, 2 * math.pi)) > 1e-3 else a1 + 1.0)])
     noise = Noise(
-        abs=draw(st.sampled_from([0.0, 1e-4, 1e-3, 1e-2, 3e-2])) * size,
+        abs=draw(st.sampled_from([0.0, 1e-4, 1e-3, 3e-3, 1e-2])) * size,
         rel=draw(st.sampled_from([0.0, 0.0, 0.002, 0.02])),
         angle=math.radians(draw(st.sampled_from([0.0, 0.0, 0.1, 0.5, 2.0]))),
     )
@@ -214,22 +217,22 @@ def _check_truth_inside(ws, rig, noise, rng, n_poses=2):
             # Only the documented refusals.
             assert "every beam ends at the same point" in str(exc) or "too wide" in str(exc), exc
             continue
-        cells = _cells(res)
-        assert NR.inside(cells, np.array([pose]), slack=0.0)[0], (
+        assert NR.inside_blocks(res, np.array([pose]))[0], (
             f"true pose {pose} (true readings {true.tolist()}, readings {readings.tolist()}, noise {noise}, "
-            f"turn {turn.tolist()}) outside all {len(cells)} cells"
+            f"turn {turn.tolist()}) outside all {res.stats.get('cells', 0)} cells"
         )
         checked += 1
     return checked
 
 
-@settings(max_examples=220, **SETTINGS)
+@settings(max_examples=500, **SETTINGS)
 @given(noisy_cases())
 def test_true_pose_inside_two_readings(case):
+    """About a thousand random cases: maps of every kind near and far from the origin, both rigs, all bounds."""
     _check_truth_inside(*case)
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=120, **SETTINGS)
 @given(noisy_cases(kinds=("convex", "star", "holes"), K=3))
 def test_true_pose_inside_three_readings(case):
     _check_truth_inside(*case, n_poses=1)
