@@ -9,7 +9,9 @@ For each map it simulates random true poses (uniform in free space, random
 heading), reads them with the rig, locates from the readings and prints the
 median and 95th-percentile query time, the median number of loci and the
 process's peak resident memory.  Rigs: the rotating sensor (random alpha),
-the two-sensor rig, and (three readings) K = 3 and K = 6 rigs.
+the two-sensor rig, and (three readings) K = 3 and K = 6 rigs.  Each query is
+also answered with bounded noise (``--noise``, default 0.02 m) on the same
+readings: the "+-0.02" rows, with their ratio to the exact median.
 
 Targets (2-core machine): median <= 20 ms at 1,000 edges, <= 200 ms at 10,000
 edges, peak memory <= 1 GB; K = 3 and K = 6 median <= 1.5x the two-reading
@@ -32,6 +34,7 @@ from shapely.geometry import Polygon, box
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from rangeloc import Beam, Rig, Workspace, locate, simulate  # noqa: E402
+from rangeloc.noise import Noise  # noqa: E402
 
 
 def office_map(target_edges: int, seed: int = 0) -> Workspace:
@@ -164,9 +167,11 @@ def make_rig(kind: str, rng) -> Rig:
     return Rig((Beam(),) + tuple(Beam((0.0, 0.0), float(a)) for a in angles))
 
 
-def run_queries(ws: Workspace, kind: str, n: int, seed: int):
+def run_queries(ws: Workspace, kind: str, n: int, seed: int, noise: Noise | None = None):
+    """Times (s) and answer sizes of n queries; with ``noise`` also the same queries with
+    those bounds (the same poses and readings): (times, counts, noisy times, noisy counts)."""
     rng = np.random.default_rng(seed)
-    times, counts = [], []
+    times, counts, ntimes, ncounts = [], [], [], []
     for _ in range(n):
         rig = make_rig(kind, rng)
         _, readings = simulated_pose(ws, rig, rng)
@@ -174,7 +179,12 @@ def run_queries(ws: Workspace, kind: str, n: int, seed: int):
         res = locate(ws, rig, readings)
         times.append(time.perf_counter() - t0)
         counts.append(len(res.loci))
-    return np.array(times), np.array(counts)
+        if noise is not None:
+            t0 = time.perf_counter()
+            res = locate(ws, rig, readings, noise=noise)
+            ntimes.append(time.perf_counter() - t0)
+            ncounts.append(len(res.loci))
+    return np.array(times), np.array(counts), np.array(ntimes), np.array(ncounts)
 
 
 def main(argv=None) -> int:
@@ -183,6 +193,7 @@ def main(argv=None) -> int:
     ap.add_argument("--queries", type=int, default=50)
     ap.add_argument("--rigs", nargs="*", default=["rotating", "two-sensor", "K=3", "K=6"])
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--noise", type=float, default=0.02, help="also time the same queries with this bound (m); 0: exact only")
     args = ap.parse_args(argv)
     # The solver's compiled kernels load from numba's cache (or compile, on a
     # fresh install) at the first query of a process: once, reported apart.
@@ -195,13 +206,22 @@ def main(argv=None) -> int:
         ws = office_map(target, seed=args.seed)
         ws.edge_tree  # built once per map, like any index a caller keeps
         for kind in args.rigs:
-            times, counts = run_queries(ws, kind, args.queries, args.seed)
+            noise = Noise(abs=args.noise) if args.noise > 0 else None
+            times, counts, ntimes, ncounts = run_queries(ws, kind, args.queries, args.seed, noise)
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             print(
                 f"{ws.source:<14}{ws.n_edges:>7}  {kind:<11}{len(times):>8}{1000 * np.median(times):>11.1f}"
                 f"{1000 * np.percentile(times, 95):>9.1f}{np.median(counts):>11.0f}{peak:>9.0f}",
                 flush=True,
             )
+            if noise is not None:
+                label = f"{kind} +-{args.noise:g}"
+                print(
+                    f"{ws.source:<14}{ws.n_edges:>7}  {label:<11}{len(ntimes):>8}{1000 * np.median(ntimes):>11.1f}"
+                    f"{1000 * np.percentile(ntimes, 95):>9.1f}{np.median(ncounts):>11.0f}{peak:>9.0f}"
+                    f"   ({np.median(ntimes) / np.median(times):.1f}x the exact median)",
+                    flush=True,
+                )
     return 0
 
 
