@@ -30,10 +30,14 @@ constexpr int MAX_G = 12;
 constexpr double DET_MIN = 1e-3;
 //: Slices (rad) at which the further beams of K >= 3 rigs branch on the edge they hit.
 constexpr double BRANCH_SPAN = 0.05;
+//: Widest slice (rad) of nearly parallel walls, whose cells are sectors.
+constexpr double SECTOR_SPAN = 0.02;
 //: Convex pieces one slice may split into when blocked regions are subtracted.
 constexpr size_t MAX_PIECES = 64;
 //: Pieces left by blocking go on as one child when their hull is at most this much larger than they are.
 constexpr double HULL_SLACK = 1.25;
+//: A slice ends a region (and is halved further) when the on-edge strips cut at least this share of its cell.
+constexpr double END_CUT = 0.02;
 
 struct BeamSpec {
     Pt s;           // origin, body frame (m)
@@ -754,7 +758,9 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
     blockers.clear();
     for (int r = 0; r < R.n; ++r) {
         double span = R.hi[r] - R.lo[r];
-        int pieces = std::max(1, static_cast<int>(std::ceil(span / P.max_span - 1e-12)));
+        // (Sector cells grow with their slice faster than swept parallelograms: narrower slices.)
+        double widest = sector_mode ? std::min(P.max_span, SECTOR_SPAN) : P.max_span;
+        int pieces = std::max(1, static_cast<int>(std::ceil(span / widest - 1e-12)));
         double w = span / pieces;
         for (int q = 0; q < pieces; ++q) {
             Cell c;
@@ -787,11 +793,13 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
         }
         // A slice where a hit leaves its edge ends a region: it is refined like a partly blocked one.
         bool at_end = false;
+        double end_cut = 0;
         if (!sector_mode) {
             double before = area(cell);
             cell = strip_clip(cell, B1, ei, cur.ta, cur.tb);
             if (cell.n) cell = strip_clip(cell, B2, ej, cur.ta, cur.tb);
-            at_end = cell.n == 0 || area(cell) < before * (1 - 1e-9);
+            end_cut = cell.n == 0 ? 1.0 : 1.0 - area(cell) / std::max(before, 1e-300);
+            at_end = end_cut > END_CUT;
         } else {
             at_end = true;  // (sector cells carry their ends inside)
         }
@@ -865,6 +873,7 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
                 continue;
             }
             double dt = part.tb - part.ta;
+            // Halved where a region ends or is blocked in part, block_depth times.
             bool refine = (active || at_end) && part.depth < P.block_depth && dt > P.min_span * 2;
             if (K > 2 && dt > BRANCH_SPAN * (1 + 1e-9)) refine = true;
             if (refine && n_slices >= P.budget) {
