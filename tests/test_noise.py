@@ -310,3 +310,49 @@ def test_bounds_covering_the_map_finish_soundly(maps):
     res = locate(ws, rig, d, noise=Noise(abs=1.0))
     assert NR.inside(_cells(res), np.array([pose]))[0]
     assert res.stats["seconds"] < 60
+
+
+# ----------------------------------------------------------------------
+# the command line
+def test_cli_locate_with_noise_writes_regions(tmp_path):
+    out, gj, png = tmp_path / "r.json", tmp_path / "r.geojson", tmp_path / "r.png"
+    p = subprocess.run(
+        [sys.executable, "-m", "rangeloc", "locate", str(SQ5), "--alpha", "45", "--d1", "1", "--d2", "1.41421",
+         "--noise", "0.02", "--noise-rel", "0.01", "--angle-noise", "0.3", "--json", str(out), "--geojson", str(gj), "--plot", str(png)],
+        capture_output=True, text=True,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "regions" in p.stdout and "area (cm^2)" in p.stdout
+    doc = json.loads(out.read_text())
+    assert doc["query"]["noise"] == {"abs": 0.02, "rel": 0.01, "angle": math.radians(0.3)}
+    assert doc["loci"] and all(l["kind"] == "region" for l in doc["loci"])
+    fc = json.loads(gj.read_text())
+    assert len(fc["features"]) == len(doc["loci"])
+    for f, reg in zip(fc["features"], doc["loci"]):
+        assert f["geometry"]["type"] in ("Polygon", "MultiPolygon")
+        assert shapely.geometry.shape(f["geometry"]).area == pytest.approx(reg["area"], rel=1e-9, abs=1e-15)
+        assert f["properties"]["theta"] == reg["theta"]
+    assert png.stat().st_size > 10_000
+
+
+def test_cli_three_readings_with_noise_prints_clusters_and_extents(tmp_path):
+    rig = tmp_path / "rig.json"
+    rig.write_text(json.dumps({"beams": [{"origin": [0, 0], "angle_deg": 0}, {"origin": [0, 0], "angle_deg": 100}, {"origin": [0, 0], "angle_deg": 215}]}))
+    sim = subprocess.run(
+        [sys.executable, "-m", "rangeloc", "simulate", str(SQ5), "--rig", str(rig), "--pose", "-1.1,0.7,23", "--noise", "0.01", "--seed", "2", "--json"],
+        capture_output=True, text=True,
+    )
+    assert sim.returncode == 0, sim.stderr
+    s = json.loads(sim.stdout)
+    noise = Noise(**s["noise"])
+    # The perturbed readings lie within the bounds of the true ones.
+    for r, t in zip(s["readings"], s["true"]):
+        assert abs(t - r) <= noise.bound(r) + 1e-12
+    p = subprocess.run(
+        [sys.executable, "-m", "rangeloc", "locate", str(SQ5), "--rig", str(rig), "--readings", ",".join(map(str, s["readings"])), "--noise", "0.01"],
+        capture_output=True, text=True,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "extent x / y (cm)" in p.stdout and "position (m)" in p.stdout
+    # The true pose's row: its position within the extent printed.
+    assert "(-1.1" in p.stdout or "(-1.09" in p.stdout
