@@ -137,7 +137,9 @@ def locate(
     tightness : float, optional
         With noise: the chord error each cell may add, relative to the cell's
         width across the band of poses (default 0.05).  Smaller is tighter
-        and slower (the number of cells grows about as 1 / sqrt(tightness)).
+        and slower: below the default, slices where a region ends or is
+        blocked in part are also halved once more per halving of the value
+        (up to five times more).
 
     Returns
     -------
@@ -521,10 +523,13 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     margin = tol.NOISE_MARGIN * max(ws.scale, 1.0, float(np.abs(ws.a).max()))
     budget = max(1, NOISE_BUDGET // max(1, THREADS * CHUNKS_PER_THREAD))
 
+    # A tighter setting also halves the slices where regions end or are blocked more often.
+    depth = NOISE_BLOCK_DEPTH + min(5, max(0, int(round(math.log2(NOISE_TIGHTNESS / tightness)))))
+
     def run(a, b):
         return noise_cells(
             i[a:b], j[a:b], ws, grid, pieces, beams, k1, k2, kappa=tightness, max_span=NOISE_MAX_SPAN, min_span=NOISE_MIN_SPAN,
-            block_depth=NOISE_BLOCK_DEPTH, margin=margin, budget=budget,
+            block_depth=depth, margin=margin, budget=budget,
         )
 
     parts = _in_chunks(len(i), run, MIN_CHUNK_PAIRS)
