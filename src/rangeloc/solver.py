@@ -38,6 +38,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from . import conditioning
 from . import tolerance as tol
 from .errors import InputError
 from .noise import Noise
@@ -175,6 +176,8 @@ def locate(
     stats["seconds"] = time.perf_counter() - t0
     stats["edges"] = workspace.n_edges
     stats["loci"] = len(loci)
+    if query.noise is None:  # (with noise the bounds, not rounding, set the answer's accuracy)
+        stats["conditioning"] = conditioning.estimate(workspace, query, base, blocks)
     return Result(query, loci, stats)
 
 

@@ -30,6 +30,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .. import conditioning
     from ..solver import locate
 
     rig = rig_from_args(args)
@@ -38,6 +39,9 @@ def run(args: argparse.Namespace) -> int:
     workspace = load_map(args.map)
     options = {} if args.tightness is None else {"tightness": args.tightness}
     result = locate(workspace, rig, readings, noise=noise, **options)
+    caution = conditioning.warning(result.stats["conditioning"]) if "conditioning" in result.stats else None
+    if caution:  # one line, not an error: the answer stands, with the accuracy it says
+        print(f"rangeloc: warning: {caution}", file=sys.stderr)
     # With the JSON on stdout the table goes to stderr, so stdout stays parseable.
     table_out = sys.stderr if args.json == "-" else sys.stdout
     s = result.stats
