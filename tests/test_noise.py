@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 import noise_reference as NR
 import strategies as S
 from conftest import MAPS
-from rangeloc import InputError, Rig, Workspace, locate, simulate
+from rangeloc import InputError, Rig, load_workspace, locate, simulate
 from rangeloc.noise import Noise
 
 SQ1 = MAPS / "paper" / "square1.geojson"
@@ -46,7 +46,7 @@ SETTINGS = dict(
 
 @pytest.fixture(scope="module")
 def maps():
-    return {p: Workspace.load(p) for p in (SQ1, SQ5)}
+    return {p: load_workspace(p) for p in (SQ1, SQ5)}
 
 
 def _cells(result):
