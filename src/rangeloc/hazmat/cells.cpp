@@ -931,9 +931,8 @@ void bind_cells(nb::module_& m) {
     using F2 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
     m.def(
         "noise_cells",
-        [](IVec pi, IVec pj, Mat2 a, Mat2 b, Mat2 normals, Mat2 directions, Vec lengths, double gx0, double gy0, double inv, int64_t nx,
-           int64_t ny, IVec start, IVec items, IVec ob_start, Mat2 ob_xy, double ox0, double oy0, double oinv, int64_t onx, int64_t ony,
-           IVec ostart, IVec oitems, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
+        [](IVec pi, IVec pj, Mat2 a, Mat2 b, Mat2 normals, Mat2 directions, Vec lengths, const EdgeGrid& grid, IVec ob_start, Mat2 ob_xy,
+           const EdgeGrid& ob_grid, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
            double kappa, double max_span, double min_span, int64_t block_depth, double margin, int64_t budget) {
             int K = static_cast<int>(phi.shape(0));
             if (K > MAX_BEAMS) throw nb::value_error("noise_cells: too many beams");
@@ -958,9 +957,9 @@ void bind_cells(nb::module_& m) {
                 }
             }
             Walls W{Points(a), Points(b), Points(normals), Points(directions), lengths.data()};
-            GridView g{gx0, gy0, inv, nx, ny, start.data(), items.data()};
+            GridView g = grid.view();
             Obstacles obs{static_cast<int64_t>(ob_start.shape(0)) - 1, ob_start.data(), ob_xy.data()};
-            GridView og{ox0, oy0, oinv, onx, ony, ostart.data(), oitems.data()};
+            GridView og = ob_grid.view();
             Params P{kappa, max_span, min_span, static_cast<int>(block_depth), margin, budget};
             CellMaker maker(W, g, obs, og, beams.data(), K, static_cast<int>(k1), static_cast<int>(k2), P);
             {
@@ -984,8 +983,7 @@ void bind_cells(nb::module_& m) {
             out["coarse"] = maker.coarse;
             return out;
         },
-        "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "gx0"_a, "gy0"_a, "inv"_a, "nx"_a, "ny"_a, "start"_a,
-        "items"_a, "ob_start"_a, "ob_xy"_a, "ox0"_a, "oy0"_a, "oinv"_a, "onx"_a, "ony"_a, "ostart"_a, "oitems"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
+        "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "grid"_a, "ob_start"_a, "ob_xy"_a, "ob_grid"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
         "min_span"_a, "block_depth"_a, "margin"_a, "budget"_a,
         "Bounded-noise cells of the edge pairs (i, j): see rangeloc.hazmat.cells.");
 }

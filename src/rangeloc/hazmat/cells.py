@@ -142,7 +142,7 @@ def noise_cells(
     G, nG = hit_sets(beams)
     return _core.noise_cells(
         np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64),
-        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, *grid.args, pieces.start, pieces.xy, *pieces.grid.args,
+        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, grid, pieces.start, pieces.xy, pieces.grid,
         np.ascontiguousarray(beams.s, dtype=float), np.ascontiguousarray(beams.phi, dtype=float),
         np.ascontiguousarray(beams.lo, dtype=float), np.ascontiguousarray(beams.hi, dtype=float),
         np.ascontiguousarray(beams.angle, dtype=float), np.ascontiguousarray(beams.gbar, dtype=float),
