@@ -20,6 +20,7 @@ from rangeloc.cli import main
 from rangeloc.io.maps import load_workspace
 from rangeloc.io.rigsets import load_rig_set, rig_from_shorthand
 from rangeloc.loci import LociList, Result
+from rangeloc.noise import Noise
 from rangeloc.study import (
     COLUMNS,
     ellipse_arc_lengths,
@@ -128,17 +129,18 @@ def test_found_fails_when_the_true_locus_is_missing(ws):
     rig = Rig.rotating(math.radians(90))
     pose = (-1.3, 0.55, 0.4)
     res = locate(ws, rig, simulate(ws, rig, pose))
-    n, length, found = pose_metrics(res, pose, ws.scale)
+    n, length, area, found = pose_metrics(res, pose, ws.scale)
+    assert area == 0.0
     # Locus.length integrates numerically (1e-7 relative on nearly flat ellipses); this is closed form.
     assert found and n == len(res.loci) and length == pytest.approx(sum(L.length for L in res.loci), rel=1e-9)
     # Without the loci through the true pose, the check must say so.
     dist = [distance_to_loci([L], np.array([pose]), 1e-7, 1e-7)[0] for L in res.loci]
     rest = [L for L, d in zip(res.loci, dist) if d > 1e-7]
     assert 0 < len(rest) < len(res.loci)
-    n2, _, found2 = pose_metrics(Result(res.query, LociList.of(rest), {}), pose, ws.scale)
+    n2, _, _, found2 = pose_metrics(Result(res.query, LociList.of(rest), {}), pose, ws.scale)
     assert n2 == len(rest) and not found2
     # A pose 1 mm off the true one is on no locus either (position checked, not only heading).
-    assert not pose_metrics(Result(res.query, LociList.of(rest), {}), (pose[0] + 1e-3, pose[1], pose[2]), ws.scale)[2]
+    assert not pose_metrics(Result(res.query, LociList.of(rest), {}), (pose[0] + 1e-3, pose[1], pose[2]), ws.scale).found
 
 
 def test_found_for_isolated_poses(ws):
@@ -146,8 +148,39 @@ def test_found_for_isolated_poses(ws):
     pose = (-1.3, 0.55, 0.4)
     res = locate(ws, rig, simulate(ws, rig, pose))
     assert {L.kind for L in res.loci} == {"point"}
-    assert pose_metrics(res, pose, ws.scale)[2]
-    assert not pose_metrics(res, (pose[0], pose[1], pose[2] + 1e-4), ws.scale)[2]
+    assert pose_metrics(res, pose, ws.scale).found
+    assert not pose_metrics(res, (pose[0], pose[1], pose[2] + 1e-4), ws.scale).found
+
+
+def test_found_for_regions(ws):
+    """With bounded noise the answer is regions: found when a cell holds the pose, area their union's."""
+    rig = Rig.rotating(math.radians(90))
+    pose = (-1.3, 0.55, 0.4)
+    noise = Noise(abs=0.01)
+    res = locate(ws, rig, simulate(ws, rig, pose), noise=noise)
+    m = pose_metrics(res, pose, ws.scale)
+    polys = [shapely.Polygon(c["polygon"]) for r in res.to_json()["loci"] for c in r["cells"]]
+    assert m.found and m.n_loci == len(res.loci) and m.length == 0.0
+    assert m.area == pytest.approx(shapely.area(shapely.union_all(polys)), rel=1e-9)
+    # 5 cm off the true position (five times the bound): outside every cell at that heading.
+    assert not pose_metrics(res, (pose[0] + 0.05, pose[1], pose[2]), ws.scale).found
+    assert not pose_metrics(res, (pose[0], pose[1], pose[2] + 0.3), ws.scale).found
+
+
+def test_noisy_study_holds_every_true_pose(ws, tmp_path):
+    """A study with bounded noise: every true pose inside its answer, ambiguity measured in area."""
+    rigs = [("a90", Rig.rotating(math.radians(90))), ("a90x2", rig_from_shorthand(math.radians(90), alpha2=math.radians(90)))]
+    res = study(ws, rigs, 1.0, 2, Noise(abs=0.01), out=tmp_path / "n", chunk=CHUNK)
+    t = res.table
+    assert res.not_found == 0 and res.noisy and t.num_rows > 0
+    assert np.all(t.column("found").to_numpy()) and np.all(t.column("area").to_numpy() > 0)
+    assert np.all(t.column("length").to_numpy() == 0.0)
+    for r in res.summary["rigs"]:
+        assert r["ambiguity"]["measure"] == "area" and r["ambiguity"]["unit"] == "m2"
+        # 1 cm bounds on a 5 m map: regions of a few square centimetres to decimetres, never the map.
+        assert 0 < r["ambiguity"]["median"] < 0.25 * ws.geometry.area
+    assert res.summary["noise"] == Noise(abs=0.01).to_json()
+    assert np.isfinite(res.medians("a90")).any()
 
 
 @pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")  # quad at its rounding floor on flat ellipses
@@ -437,7 +470,7 @@ def test_named_rigs_defaults_and_errors():
         (["--alpha", 90, "--grid", 0], "--grid must be a positive step"),
         (["--alpha", 90, "--grid", -0.5], "--grid must be a positive step"),
         (["--alpha", 90, "--grid", 50], "no grid position"),
-        (["--alpha", 90, "--grid", 0.5, "--noise", "0.01,0,0"], "bounded noise"),
+        (["--alpha", 90, "--grid", 0.5, "--noise", "-0.01,0,0"], "finite non-negative"),
         (["--alpha", 90, "--grid", 0.5, "--headings", 0], "must be at least 1"),
         (["--alpha", 90, "--rig", "x.yaml", "--grid", 0.5], "--rig replaces"),
         (["--grid", 0.5], "give the turn of beam 2"),

@@ -30,7 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 #: Colour map of the ambiguity: dark = little, bright = much.
 CMAP = "viridis"
 
-_LABEL = {"length": "total locus length (m)", "n_loci": "poses explaining the readings"}
+_LABEL = {"length": "total locus length (m)", "n_loci": "poses explaining the readings", "area": "area of the regions (m2)"}
 
 
 def _norm(values: np.ndarray):
@@ -74,7 +74,7 @@ def render_localizability(
     axes = np.atleast_1d(fig.subplots(rows, columns, squeeze=False)).ravel()
     grid = result.grid
     medians = {n: result.medians(n) for n in names}
-    measures = {n: ambiguity_measure(rig_of[n])[0] for n in names}
+    measures = {n: ambiguity_measure(rig_of[n], result.noisy)[0] for n in names}
     norms = {m: _norm(np.concatenate([medians[n].ravel() for n in names if measures[n] == m])) for m in set(measures.values())}
     summaries = {r["name"]: r for r in result.summary["rigs"]}
     step = grid.step

@@ -236,6 +236,23 @@ class RegionBlock(LocusBlock):
 
         return shapely.area(self.unions()) if len(self) else np.zeros(0)
 
+    def contains(self, pose: Sequence[float], slack: float = 0.0) -> np.ndarray:
+        """Which regions hold pose (x, y, theta) in a cell, within ``slack`` (metres and radians): bool (r,)."""
+        import shapely
+
+        x, y, th = (float(v) for v in pose)
+        a, b = self.cell_theta[:, 0], self.cell_theta[:, 1]
+        # Heading in [a - slack, b + slack] on the circle (b - a may reach 2 pi).
+        on = np.mod(th - a + slack, TWO_PI) <= (b - a) + 2.0 * slack
+        on |= (b - a) >= TWO_PI - 2.0 * slack
+        out = np.zeros(len(self), dtype=bool)
+        cells = np.flatnonzero(on)
+        if len(cells):
+            near = shapely.dwithin(self.polygons()[cells], shapely.points(x, y), slack) if slack > 0 else \
+                shapely.intersects_xy(self.polygons()[cells], x, y)
+            out[np.unique(self.cell_region[cells[near]])] = True
+        return out
+
     def arrays(self) -> dict[str, np.ndarray]:
         out = {
             "edges": self.edges, "theta": self.theta, "area": self.area, "witness": self.witness,

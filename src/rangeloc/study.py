@@ -54,10 +54,16 @@ Bounded noise
 -------------
 ``noise`` (a :class:`rangeloc.noise.Noise`) is threaded to every query
 (:class:`rangeloc.loci.Query` carries it).  With noise the answers are
-regions, and the metrics become the number of regions (pose clusters,
-``n_loci``) and their area (an ``area`` column instead of ``length``).  This
-version of the solver answers exact readings only, so :func:`study` refuses
-a non-zero noise with an :class:`~rangeloc.errors.InputError`.
+regions (:class:`rangeloc.regions.Region`), and the metrics become:
+``n_loci`` the number of regions (pose clusters, for three or more
+readings), ``area`` (m^2) the xy-area of the union of all their cells (the
+ambiguity, for any number of beams), ``length`` 0, and ``found`` whether a
+cell contains the true pose (it must: the regions are guaranteed to hold
+every pose whose readings are within the bounds).  Each pose is queried
+with its exact simulated readings, the centre of the bounds: the answer is
+the set of poses a robot reading exactly those values could be at, given
+that its sensor may be off by the bounds.  A pose is uniquely localized when
+the answer is one region.
 
 Chunks and resume
 -----------------
@@ -84,7 +90,7 @@ import weakref
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import shapely
@@ -118,7 +124,7 @@ MAX_GRID_CELLS = 10**8
 #: Not-found poses listed by name in the summary, per rig.
 LISTED_MISSES = 20
 
-COLUMNS = ("rig", "x", "y", "theta", "readings", "n_loci", "length", "found")
+COLUMNS = ("rig", "x", "y", "theta", "readings", "n_loci", "length", "area", "found")
 
 
 # ----------------------------------------------------------------------
@@ -289,21 +295,14 @@ def named_rigs(rigs: Rig | Mapping[str, Rig] | Sequence[Rig | tuple[str, Rig]]) 
 
 
 def check_noise(noise: Noise | None) -> Noise | None:
-    """The noise of a study's queries: ``None`` for exact readings.
+    """The noise of a study's queries: ``None`` for exact readings (or all-zero bounds).
 
     Raises
     ------
     InputError
-        A non-zero noise: its answers are regions, which this version of the
-        solver does not compute.
+        Negative or non-finite bounds (see :class:`rangeloc.noise.Noise`).
     """
-    noise = as_noise(noise)
-    if noise is not None:
-        raise InputError(
-            "studies with bounded noise need the solver's region answers, which this version does not compute: "
-            "study exact readings (no --noise)"
-        )
-    return noise
+    return as_noise(noise)
 
 
 def worker_version() -> str:
@@ -353,13 +352,23 @@ def ellipse_arc_lengths(basis: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np
     return np.sqrt(top) * (ellipeinc(hi - phi, m) - ellipeinc(lo - phi, m))
 
 
-def pose_metrics(result: Result, pose: Sequence[float], scale: float) -> tuple[int, float, bool]:
-    """``(n_loci, length, found)`` of one answer, for its true pose.
+class PoseMetrics(NamedTuple):
+    """What a study keeps of one answer (see :func:`pose_metrics`)."""
+
+    n_loci: int
+    length: float
+    area: float
+    found: bool
+
+
+def pose_metrics(result: Result, pose: Sequence[float], scale: float) -> PoseMetrics:
+    """``(n_loci, length, area, found)`` of one answer, for its true pose.
 
     Parameters
     ----------
     result : Result
-        The answer of exact readings (arcs, segments, isolated poses).
+        The answer: arcs, segments, isolated poses (exact readings) or
+        regions (bounded noise).
     pose : (x, y, theta)
         The true pose, metres and radians.
     scale : float
@@ -369,27 +378,28 @@ def pose_metrics(result: Result, pose: Sequence[float], scale: float) -> tuple[i
     -------
     n_loci : int
     length : float
-        Total length of the loci's position curves, metres.
+        Total length of the loci's position curves, metres (0 for regions).
+    area : float
+        xy-area of the union of the regions' cells, m^2 (0 for exact answers).
     found : bool
         The true pose lies on a locus: heading within ``tol.TRUE_POSE`` rad
         of its range and position within ``tol.TRUE_POSE * max(scale, 1)`` m
         (plus the rounding of far-away ellipse parameters) at that heading;
-        or it is an isolated pose within the same bounds.
-
-    Notes
-    -----
-    Answers of bounded-noise queries are regions: their metrics will be the
-    number of regions (pose clusters) for ``n_loci``, their total area for
-    an ``area`` column in place of ``length``, and ``found`` when a region
-    contains the true pose -- a branch per region kind here, beside the
-    exact kinds below.
+        or it is an isolated pose within the same bounds; or a region's cell
+        contains it (within the same bounds).
     """
     x, y, th = (float(v) for v in pose)
     slack = tol.TRUE_POSE
     reach = tol.TRUE_POSE * max(float(scale), 1.0)
-    length = 0.0
+    length = area = 0.0
     found = False
+    for block in result.loci.blocks:
+        if block.kind == "region" and len(block):
+            area += float(shapely.area(shapely.union_all(block.polygons())))
+            found = found or bool(block.contains((x, y, th), slack=max(slack, reach)).any())
     for kind, cols in result.arrays().items():
+        if kind == "region":
+            continue
         if kind == "arc":
             lo, hi = cols["theta"][:, 0], cols["theta"][:, 1]
             length += float(ellipse_arc_lengths(cols["basis"], lo, hi).sum())
@@ -417,7 +427,7 @@ def pose_metrics(result: Result, pose: Sequence[float], scale: float) -> tuple[i
                 found = bool(np.any((np.hypot(q[:, 0] - x, q[:, 1] - y) <= reach) & (dth <= slack)))
         else:
             raise TypeError(f"a study does not know answers of kind {kind!r}")
-    return len(result.loci), length, found
+    return PoseMetrics(len(result.loci), length, area, found)
 
 
 def study_rows(
@@ -429,7 +439,8 @@ def study_rows(
     least ``clearance`` metres from the walls (the grid sees to beam 1's
     origin).  Returns columns
     ``x``, ``y``, ``theta``, ``readings`` (n, K), ``n_loci``, ``length``,
-    ``found`` as numpy arrays.
+    ``area``, ``found`` as numpy arrays.  With ``noise`` each pose's exact
+    readings are located with those bounds.
     """
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     K = len(rig)
@@ -437,6 +448,7 @@ def study_rows(
     readings = np.zeros((len(poses), K))
     n_loci = np.zeros(len(poses), dtype=np.int64)
     length = np.zeros(len(poses))
+    area = np.zeros(len(poses))
     found = np.zeros(len(poses), dtype=bool)
     scale = workspace.scale
     # An offset beam may start outside free space where beam 1 does not.
@@ -450,7 +462,7 @@ def study_rows(
         d = simulate(workspace, rig, pose)
         readings[i] = d
         result = locate(workspace, rig, Query(rig, tuple(d.tolist()), noise))
-        n_loci[i], length[i], found[i] = pose_metrics(result, pose, scale)
+        n_loci[i], length[i], area[i], found[i] = pose_metrics(result, pose, scale)
     return {
         "x": poses[keep, 0],
         "y": poses[keep, 1],
@@ -458,6 +470,7 @@ def study_rows(
         "readings": readings[keep],
         "n_loci": n_loci[keep],
         "length": length[keep],
+        "area": area[keep],
         "found": found[keep],
     }
 
@@ -499,6 +512,7 @@ def _schema():
             ("readings", pa.list_(pa.float64())),
             ("n_loci", pa.int64()),
             ("length", pa.float64()),
+            ("area", pa.float64()),
             ("found", pa.bool_()),
         ]
     )
@@ -518,6 +532,7 @@ def _chunk_table(name: str, rows: dict[str, np.ndarray]) -> "pa.Table":
         readings,
         pa.array(rows["n_loci"]),
         pa.array(rows["length"]),
+        pa.array(rows["area"]),
         pa.array(rows["found"]),
     ]
     return pa.Table.from_arrays(cols, schema=_schema())
@@ -677,7 +692,12 @@ class Study:
 
     def medians(self, rig: str) -> np.ndarray:
         """Per grid cell, the median ambiguity of ``rig`` over the headings: (rows, columns), NaN where no pose."""
-        return position_medians(self.table, self.grid, rig, _rig_by_name(self.rigs, rig))
+        return position_medians(self.table, self.grid, rig, _rig_by_name(self.rigs, rig), self.noisy)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the readings were studied with bounded noise (answers are regions)."""
+        return self.summary.get("noise") is not None
 
 
 def _rig_by_name(rigs: list[tuple[str, Rig]], name: str) -> Rig:
@@ -712,8 +732,8 @@ def study(
     headings : int
         Headings per position.
     noise : Noise, optional
-        Bounds of the readings' errors, threaded to every query.  Only exact
-        readings are studied in this version (a non-zero noise raises).
+        Bounds of the readings' errors, threaded to every query: answers are
+        regions, measured by their area (see "Bounded noise" above).
     client : dask.distributed.Client, optional
         Run the chunks as tasks on that client's cluster (the map is sent to
         each worker once); default: in this process.
@@ -913,16 +933,20 @@ def _progress(progress, total: int) -> Callable[[int | None], None]:
 
 # ----------------------------------------------------------------------
 # summary and ranking
-def ambiguity_measure(rig: Rig) -> tuple[str, str]:
+def ambiguity_measure(rig: Rig, noisy: bool = False) -> tuple[str, str]:
     """(column, unit) of the ambiguity of a rig's answers: ``("length", "m")`` for
-    two beams (curves), ``("n_loci", "poses")`` for three or more (isolated poses)."""
+    two beams (curves), ``("n_loci", "poses")`` for three or more (isolated poses),
+    ``("area", "m2")`` with bounded noise (regions), whatever the beams."""
+    if noisy:
+        return ("area", "m2")
     return ("length", "m") if len(rig) == 2 else ("n_loci", "poses")
 
 
-def uniquely_localized(rig: Rig, n_loci: np.ndarray, length: np.ndarray) -> np.ndarray:
-    """Which answers localize uniquely: one locus (two beams), one isolated pose (three or more)."""
+def uniquely_localized(rig: Rig, n_loci: np.ndarray, length: np.ndarray, noisy: bool = False) -> np.ndarray:
+    """Which answers localize uniquely: one locus (two beams), one isolated pose
+    (three or more), one region (bounded noise)."""
     one = np.asarray(n_loci) == 1
-    return one if len(rig) == 2 else one & (np.asarray(length) == 0.0)
+    return one if (noisy or len(rig) == 2) else one & (np.asarray(length) == 0.0)
 
 
 def _stats(values: np.ndarray) -> dict:
@@ -943,15 +967,16 @@ def summarize(table: "pa.Table", rigs: list[tuple[str, Rig]], grid: PoseGrid, wo
     theta]).  Top level: the map, grid, noise and the total ``not_found``.
     """
     names = np.asarray(table.column("rig").to_numpy(zero_copy_only=False))
-    cols = {k: table.column(k).to_numpy() for k in ("x", "y", "theta", "n_loci", "length", "found")}
+    cols = {k: table.column(k).to_numpy() for k in ("x", "y", "theta", "n_loci", "length", "area", "found")}
+    noisy = noise is not None
     per_rig = []
     misses = 0
     for name, rig in rigs:
         sel = names == name
         n_loci, length, found = cols["n_loci"][sel], cols["length"][sel], cols["found"][sel]
-        measure, unit = ambiguity_measure(rig)
-        amb = length if measure == "length" else n_loci
-        unique = uniquely_localized(rig, n_loci, length)
+        measure, unit = ambiguity_measure(rig, noisy)
+        amb = cols[measure][sel]
+        unique = uniquely_localized(rig, n_loci, length, noisy)
         lost = np.flatnonzero(~found)
         misses += len(lost)
         pose_cols = np.column_stack([cols["x"][sel], cols["y"][sel], cols["theta"][sel]])
@@ -966,6 +991,7 @@ def summarize(table: "pa.Table", rigs: list[tuple[str, Rig]], grid: PoseGrid, wo
                 "unique": int(unique.sum()),
                 "n_loci": _stats(n_loci),
                 "length": _stats(length),
+                "area": _stats(cols["area"][sel]),
                 "not_found": int(len(lost)),
                 "not_found_poses": pose_cols[lost[:LISTED_MISSES]].tolist(),
             }
@@ -1034,6 +1060,9 @@ def percent(fraction: float | None) -> str:
     return "-" if fraction is None else f"{100 * fraction:.3g} %"
 
 
+#: The ambiguity measures in words (tables and figures).
+MEASURE_LABELS = {"length": "total locus length (m)", "n_loci": "poses found (count)", "area": "area of the regions (m2)"}
+
 RANKING_HEADER = ["rank", "rig", "beams", "ambiguity", "median", "p95", "uniquely localized", "loci (median)", "poses", "not found"]
 
 
@@ -1045,7 +1074,7 @@ def ranking_cells(rows: list[dict]) -> list[list[str]]:
 
     out = []
     for r in rows:
-        measure = "total locus length (m)" if r["measure"] == "length" else "poses found (count)"
+        measure = MEASURE_LABELS[r["measure"]]
         unique = percent(r["uniquely_localized"])
         out.append(
             [str(r["rank"]), r["rig"], str(r["beams"]), measure, num(r["median"]), num(r["p95"]), unique, num(r["loci_median"]),
@@ -1080,7 +1109,7 @@ def write_ranking(rows: list[dict], out: str | Path) -> tuple[Path, Path]:
     return csv_path, md_path
 
 
-def position_medians(table: "pa.Table", grid: PoseGrid, name: str, rig: Rig) -> np.ndarray:
+def position_medians(table: "pa.Table", grid: PoseGrid, name: str, rig: Rig, noisy: bool = False) -> np.ndarray:
     """Per grid cell, the median ambiguity of rig ``name`` over its headings.
 
     Returns an array (rows, columns) of the grid's shape, row 0 at the
@@ -1088,7 +1117,7 @@ def position_medians(table: "pa.Table", grid: PoseGrid, name: str, rig: Rig) -> 
     """
     names = np.asarray(table.column("rig").to_numpy(zero_copy_only=False))
     sel = names == name
-    measure, _ = ambiguity_measure(rig)
+    measure, _ = ambiguity_measure(rig, noisy)
     x = table.column("x").to_numpy()[sel]
     y = table.column("y").to_numpy()[sel]
     amb = table.column(measure).to_numpy()[sel].astype(float)

@@ -49,7 +49,7 @@ def register(sub) -> None:
     g.add_argument("--grid", type=number, required=True, metavar="STEP", help="grid step, metres")
     g.add_argument("--headings", type=_positive_int, default=16, metavar="N", help="headings per position (default 16)")
     g.add_argument("--clearance", type=number, default=0.0, metavar="M", help="leave out positions nearer than M metres to a wall (e.g. the robot's radius)")
-    g.add_argument("--noise", type=numbers(3), metavar="ABS,REL,DEG", help="bounded noise of the readings (metres, fraction, degrees); this version studies exact readings only and refuses a non-zero noise")
+    g.add_argument("--noise", type=numbers(3), metavar="ABS,REL,DEG", help="bounded noise of the readings (metres, fraction, degrees): answers are regions, the ambiguity their area (m2)")
     x = p.add_argument_group("execution (default: one local worker process per core)")
     how = x.add_mutually_exclusive_group()
     how.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://HOST:PORT)")
@@ -127,9 +127,7 @@ def _check_workers(client, where: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..study import check_output, percent, pose_grid, rank, study, write_ranking
-
-    from ..study import check_noise
+    from ..study import check_noise, check_output, percent, pose_grid, rank, study, write_ranking
 
     rigs = _rigs(args)
     noise = check_noise(_noise(args))
