@@ -284,7 +284,7 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
 
 
 def _candidate_pairs(
-    ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2: int, spread: float = 0.0, facing: bool = True,
+    ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2: int, spread: float = 0.0, face_angle: float = 0.0,
     limit: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Ordered edge pairs (i, j) that can carry a locus, sorted by (i, j).
@@ -294,9 +294,13 @@ def _candidate_pairs(
     bounded-noise solver's hit points move), and each ray must reach its wall
     against the free-side normal: -n . R(theta) e_k >= 0.  With
     d = H_k2 - H_k1 = R(theta) w that is d . R(omega - phi_k) (-n) >= 0
-    (omega: the direction of w), a condition on the pair alone; ``facing``
-    False skips it (the direction of w is not known well enough).  With a
-    ``limit``, more pairs than that raise :class:`InputError`.
+    (omega: the direction of w), a condition on the pair alone.  When
+    omega - phi_k is known only within ``face_angle`` radians (bounded noise:
+    the hit points move, beams turn), the condition relaxes soundly to
+    d . R(omega - phi_k) (-n) >= -|d| sin(face_angle): a direction within
+    face_angle of one that faces the wall makes an angle of at most
+    pi / 2 + face_angle with it; at face_angle >= pi / 2 it is skipped.
+    With a ``limit``, more pairs than that raise :class:`InputError`.
     """
     w = g[k2] - g[k1]
     D = float(np.hypot(*w))
@@ -310,7 +314,11 @@ def _candidate_pairs(
     m1, m2 = turned(omega - phi[k1]), turned(omega - phi[k2])
     grid = edge_grid(ws)
     slack = 1e-9 * max(D, 1.0) + spread
-    face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0) if facing else math.inf
+    face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
+    if face_angle >= 0.5 * math.pi:
+        face_slack = math.inf
+    elif face_angle > 0.0:
+        face_slack += (D + slack) * math.sin(face_angle)
 
     def run(lo, hi):
         return candidate_pairs(ws.a, ws.b, D, slack, m1, m2, face_slack, grid, lo, hi)
@@ -457,8 +465,8 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
        their nominal directions.
     2. *Pairs.*  The base beams' hit points are |g2 - g1| apart, within the
        largest change of either over its hit set: the exact pair search with
-       that spread (and without its facing pre-test, which assumes a known
-       direction of g2 - g1).
+       that spread, and its facing pre-test relaxed by how far the direction
+       of g2 - g1 and the beams' turns can move.
     3. *Cells.*  Per pair, heading slices and convex polygons that hold every
        feasible pose with hits on that pair (:mod:`rangeloc.hazmat.cells`):
        the sweep of the parallelogram of positions, clipped to the on-edge
@@ -498,7 +506,10 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
 
     spread = radius(k1) + radius(k2)
     g = query.hits_body
-    i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, facing=False, limit=NOISE_MAX_PAIRS)
+    D = float(np.hypot(*(g[k2] - g[k1])))
+    # The direction of g2 - g1 turns by at most asin(spread / D); the beams by their angle noise.
+    face_angle = math.asin(spread / D) + float(max(ang[k1], ang[k2])) if spread < D else math.inf
+    i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, face_angle=face_angle, limit=NOISE_MAX_PAIRS)
     stats["pairs"] = int(len(i))
     grid = edge_grid(ws)
     pieces = convex_pieces(ws)
