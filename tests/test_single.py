@@ -198,6 +198,9 @@ def test_polygons_valid_and_within_tolerance_of_the_exact_curves(square5, readin
         poly = a.polygon()
         assert poly.is_valid, shapely.is_valid_reason(poly)
         assert a.area == pytest.approx(poly.area)
+        # rings as documented: closed, exterior counter-clockwise, holes clockwise
+        assert all(np.array_equal(r[0], r[-1]) for r in a.rings)
+        assert [shapely.LinearRing(r).is_ccw for r in a.rings] == [True] + [False] * (len(a.rings) - 1)
         for c in a.curves:
             assert c["kind"] in ("line", "circle", "conchoid") and c["ring"] < len(a.rings)
             exact_pts.append(curve_points(c, 200))
@@ -390,8 +393,8 @@ def test_rig_single_and_rejections(square5):
     assert len(rig) == 1 and rig.angles.tolist() == [0.0]
     with pytest.raises(InputError, match="readings"):
         locate(square5, rig, [1.0, 2.0])
-    with pytest.raises(InputError, match="single reading"):
-        locate(square5, Rig.rotating(1.0), [1.0, 1.0], noise=Noise(abs=0.1))
+    with pytest.raises(InputError, match="tightness applies to two or more readings"):
+        locate(square5, rig, [1.0], noise=Noise(abs=0.1), tightness=0.01)
     with pytest.raises(InputError, match="single reading"):
         locate(square5, Rig.rotating(1.0), [1.0, 1.0], tolerance=1e-3)
     with pytest.raises(InputError, match="two-dimensional"):
@@ -450,6 +453,29 @@ def test_cli_single_reading(capsys, square5, tmp_path):
     assert doc["query"]["noise"]["abs"] == 0.01
 
 
+def test_noise_one_reading_areas_two_readings_regions(capsys, square5, tmp_path):
+    """One set of noise flags: a single reading's answer is areas, two readings' answer is regions (rangeloc.regions)."""
+    from rangeloc.cli import main
+
+    pose = (0.0, -1.5, math.radians(30.0))
+    one = simulate(square5, Rig.single(), pose)
+    two = simulate(square5, Rig.rotating(math.radians(90.0)), pose)
+    noise = Noise(abs=0.02)
+    areas = locate(square5, Rig.single(), one, noise=noise)
+    assert areas.loci and {l.kind for l in areas.loci} == {"area"}
+    assert any(a.contains(pose[:2]) for a in areas.loci)
+    regions = locate(square5, Rig.rotating(math.radians(90.0)), two, noise=noise)
+    assert regions.loci and {l.kind for l in regions.loci} == {"region"}
+    src = tmp_path / "square5.geojson"
+    src.write_text(json.dumps(square5.to_geojson()))
+    for argv, kind in ((["--d1", repr(float(one[0]))], "area"), (["--alpha", "90", "--d1", repr(float(two[0])), "--d2", repr(float(two[1]))], "region")):
+        out = tmp_path / f"{kind}.json"
+        assert main(["locate", str(src), *argv, "--noise", "0.02", "--json", str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc["loci"] and {l["kind"] for l in doc["loci"]} == {kind} and doc["query"]["noise"]["abs"] == 0.02
+    capsys.readouterr()
+
+
 @pytest.mark.parametrize(
     "argv,message",
     [
@@ -460,7 +486,8 @@ def test_cli_single_reading(capsys, square5, tmp_path):
         (("--d1", "1", "--noise", "-0.1"), "noise abs must be a finite non-negative"),
         (("--d1", "1", "--noise-rel", "1.5"), "relative noise must be below 1"),
         (("--d1", "1", "--tolerance", "0"), "--tolerance must be a positive distance"),
-        (("--d1", "1", "--alpha", "30", "--d2", "1", "--noise", "0.1"), "single reading"),
+        (("--d1", "1", "--noise", "0.1", "--tightness", "0.01"), "--tightness applies to two or more readings"),
+        (("--d1", "1", "--noise", "0.1", "--angle-noise", "1"), "a single reading (--d1 alone) has none"),
         (("--d1", "1", "--alpha", "30", "--d2", "1", "--tolerance", "0.01"), "single reading"),
         (("--d1", "-1"), "reading d1 must be a positive distance"),
     ],

@@ -42,6 +42,7 @@ import numpy as np
 from . import conditioning
 from . import tolerance as tol
 from .errors import InputError
+from .noise import Noise
 from .hazmat import trig
 from .hazmat.blocking import trim_blocked
 from .hazmat.curves import stage1
@@ -51,12 +52,25 @@ from .hazmat.pairs import candidate_pairs
 from .hazmat.raycast import first_hits, hit_path_edges, ray_first_hits
 from .areas import single_reading_area
 from .loci import ArcBlock, LociList, LocusBlock, PointBlock, Query, Result, SegmentBlock
-from .noise import Noise
 from .rig import Rig
 from .traits import ArcFamily, SegmentFamily
 from .workspace import Workspace
 
 TWO_PI = 2.0 * math.pi
+
+#: Bounded noise: default chord error of a cell relative to its width across the band of poses.
+NOISE_TIGHTNESS = 0.05
+#: Bounded noise: the widest heading slice (rad) and the narrowest.
+NOISE_MAX_SPAN = 0.25
+NOISE_MIN_SPAN = 1e-6
+#: Bounded noise: halvings of slices that an edge blocks in part, beyond the chord target.
+NOISE_BLOCK_DEPTH = 1
+#: Bounded noise: heading slices examined per query before refinement stops (the answer
+#: stays sound, only coarser: ``stats["coarse"]``).
+NOISE_BUDGET = 4_000_000
+#: Bounded noise: candidate edge pairs per query, at most (bounds so wide that more pairs
+#: qualify make the answer cover most of the map: refused with a message naming this limit).
+NOISE_MAX_PAIRS = 4_000_000
 
 #: Candidate pieces per batch in the three-or-more-readings search (bounds peak memory).
 ISOLATE_CHUNK = 16384
@@ -90,7 +104,13 @@ def _in_chunks(n: int, fn: Callable[[int, int], object], min_chunk: int = MIN_CH
 
 
 def locate(
-    workspace: Workspace, rig: Rig, readings: Sequence[float], noise: Noise | None = None, tolerance: float | None = None
+    workspace: Workspace,
+    rig: Rig,
+    readings: Sequence[float],
+    noise: Noise | None = None,
+    *,
+    tightness: float = NOISE_TIGHTNESS,
+    tolerance: float | None = None,
 ) -> Result:
     """Every pose of ``rig`` in ``workspace`` that explains ``readings``.
 
@@ -102,47 +122,61 @@ def locate(
     readings : sequence of float
         One distance per beam, metres, finite and positive.
     noise : Noise, optional
-        Bounds of the readings' errors (single readings only, for now).
+        Error bounds of the readings (metres, fraction, radians).  Without
+        noise (or with every bound zero) the answer is exact curves and
+        points; with noise it is regions that hold every pose whose true
+        readings lie within the bounds (see :mod:`rangeloc.regions`).  A
+        single reading's answer is an area either way (its heading is free:
+        the angle bound does not apply to it).
+    tightness : float, optional
+        Two or more readings with noise: the chord error each cell may add,
+        relative to the cell's width across the band of poses (default
+        0.05).  Smaller is tighter and slower: below the default, slices
+        where a region ends or is blocked in part are also halved once more
+        per halving of the value (up to five times more).
     tolerance : float, optional
-        A single reading's answer is a region: the largest Hausdorff
-        distance (metres) between its polygons and the exact boundary
-        (default :data:`rangeloc.tolerance.AREA_TOLERANCE`).
+        A single reading's answer is a region of positions: the largest
+        Hausdorff distance (metres) between its polygons and the exact
+        boundary (default :data:`rangeloc.tolerance.AREA_TOLERANCE`).
 
     Returns
     -------
     Result
         ``.loci`` holds :class:`~rangeloc.loci.EllipticArc` and
         :class:`~rangeloc.loci.Segment` pieces (two readings, or more readings
-        that do not isolate the pose), :class:`~rangeloc.loci.IsolatedPose`
-        (three or more readings) or :class:`~rangeloc.areas.Area` faces (one
-        reading).  An empty list is a valid answer.
+        that do not isolate the pose) and :class:`~rangeloc.loci.IsolatedPose`
+        (three or more readings); with noise, :class:`~rangeloc.regions.Region`
+        objects; for one reading (with or without noise)
+        :class:`~rangeloc.areas.Area` faces.  An empty list is a valid answer.
 
     Raises
     ------
     InputError
-        Wrong number of readings, a non-positive or non-finite reading, noise
-        with two or more beams, or a query of two or more beams whose answer
-        is two-dimensional (every pair of beams ends at the same body-frame
-        point).
+        Wrong number of readings, a non-positive or non-finite reading, a
+        query whose answer is two-dimensional (every pair of beams ends at the
+        same body-frame point), invalid noise bounds, bounds so wide that the
+        candidate edge pairs exceed ``NOISE_MAX_PAIRS``, a tolerance with two
+        or more beams, or a tightness with one.
     """
     t0 = time.perf_counter()
-    if isinstance(readings, Query):
-        query = readings
-    else:
-        query = Query(rig, tuple(readings), noise)
+    query = readings if isinstance(readings, Query) else Query(rig, tuple(readings), noise)
     stats: dict = {}
     K = len(rig)
     if K == 1:
+        if tightness != NOISE_TIGHTNESS:
+            raise InputError("tightness applies to two or more readings with noise (a single reading has a tolerance)")
         block, area_stats = single_reading_area(workspace, query, tolerance, run=_in_chunks, threads=THREADS)
         stats.update(area_stats)
         blocks: list[LocusBlock] = [block]
     else:
-        if query.noise is not None:
-            raise InputError("bounded noise is answered for a single reading only (give one beam)")
         if tolerance is not None:
             raise InputError("a tolerance applies to a single reading's area only (give one beam)")
         base = _base_pair(query, workspace)
-        if K == 2:
+        if query.noise is not None:
+            if not (tightness > 0 and math.isfinite(tightness)):
+                raise InputError(f"tightness must be a positive number, got {tightness!r}")
+            blocks = _noisy_regions(workspace, query, base, stats, float(tightness))
+        elif K == 2:
             blocks = _two_beam_loci(workspace, query, base, stats)
         else:
             blocks = _isolate(workspace, query, base, stats)
@@ -150,7 +184,9 @@ def locate(
     stats["seconds"] = time.perf_counter() - t0
     stats["edges"] = workspace.n_edges
     stats["loci"] = len(loci)
-    if K >= 2:  # a single reading's area is as accurate as its tolerance says
+    # A single reading's area is as accurate as its tolerance says; with noise
+    # the bounds, not rounding, set the answer's accuracy.
+    if K >= 2 and query.noise is None:
         stats["conditioning"] = conditioning.estimate(workspace, query, base, blocks)
     return Result(query, loci, stats)
 
@@ -269,14 +305,24 @@ def _candidates(ws: Workspace, query: Query, base: tuple[int, int], stats: dict)
     return arcs, segs
 
 
-def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2: int) -> tuple[np.ndarray, np.ndarray]:
+def _candidate_pairs(
+    ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2: int, spread: float = 0.0, face_angle: float = 0.0,
+    limit: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Ordered edge pairs (i, j) that can carry a locus, sorted by (i, j).
 
     Hit k1 on edge i and hit k2 on edge j are ``D = |g_k2 - g_k1|`` apart
-    (min distance <= D <= max distance), and each ray must reach its wall
+    (min distance <= D <= max distance, within ``spread`` metres more: the
+    bounded-noise solver's hit points move), and each ray must reach its wall
     against the free-side normal: -n . R(theta) e_k >= 0.  With
     d = H_k2 - H_k1 = R(theta) w that is d . R(omega - phi_k) (-n) >= 0
-    (omega: the direction of w), a condition on the pair alone.
+    (omega: the direction of w), a condition on the pair alone.  When
+    omega - phi_k is known only within ``face_angle`` radians (bounded noise:
+    the hit points move, beams turn), the condition relaxes soundly to
+    d . R(omega - phi_k) (-n) >= -|d| sin(face_angle): a direction within
+    face_angle of one that faces the wall makes an angle of at most
+    pi / 2 + face_angle with it; at face_angle >= pi / 2 it is skipped.
+    With a ``limit``, more pairs than that raise :class:`InputError`.
     """
     w = g[k2] - g[k1]
     D = float(np.hypot(*w))
@@ -289,13 +335,33 @@ def _candidate_pairs(ws: Workspace, g: np.ndarray, phi: np.ndarray, k1: int, k2:
 
     m1, m2 = turned(omega - phi[k1]), turned(omega - phi[k2])
     grid = edge_grid(ws)
-    slack = 1e-9 * max(D, 1.0)
+    slack = 1e-9 * max(D, 1.0) + spread
     face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0)
+    if face_angle >= 0.5 * math.pi:
+        face_slack = math.inf
+    elif face_angle > 0.0:
+        face_slack += (D + slack) * math.sin(face_angle)
 
     def run(lo, hi):
         return candidate_pairs(ws.a, ws.b, D, slack, m1, m2, face_slack, grid, lo, hi)
 
-    parts = [ij for _, ij in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS)]
+    if limit is None:
+        parts = [ij for _, ij in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS)]
+    else:
+        # In rounds of rows, so that the count can stop a query before its memory grows.
+        parts, count, step = [], 0, THREADS * CHUNKS_PER_THREAD * MIN_CHUNK_PAIRS
+        for lo in range(0, len(ws.a), step):
+            hi = min(lo + step, len(ws.a))
+            got = [ij for _, ij in _in_chunks(hi - lo, lambda a, b: run(lo + a, lo + b), MIN_CHUNK_PAIRS)]
+            count += sum(len(p[0]) for p in got)
+            if count > limit:
+                raise InputError(
+                    f"the noise bounds are too wide for this map: more than {limit:,} candidate edge pairs "
+                    f"(solver.NOISE_MAX_PAIRS) could explain the readings; narrow the bounds"
+                )
+            parts.extend(got)
+    if not parts:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     if len(parts) == 1:
         return parts[0]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
@@ -409,6 +475,115 @@ def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query) -> Segmen
     start = fam.p0[g] + kept.lo[:, None] * fam.tau[g]
     end = fam.p0[g] + kept.hi[:, None] * fam.tau[g]
     return SegmentBlock(query, fam.edges[g], fam.theta[g], start, end)
+
+
+# ----------------------------------------------------------------------
+# bounded noise
+def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: dict, tightness: float) -> list[LocusBlock]:
+    """Regions holding every pose whose true readings lie within the noise bounds.
+
+    1. *Bounds.*  Beam k's true distance lies in [lo_k, hi_k] (the noise
+       interval of its reading); beams 2..K point within ``noise.angle`` of
+       their nominal directions.
+    2. *Pairs.*  The base beams' hit points are |g2 - g1| apart, within the
+       largest change of either over its hit set: the exact pair search with
+       that spread, and its facing pre-test relaxed by how far the direction
+       of g2 - g1 and the beams' turns can move.
+    3. *Cells.*  Per pair, heading slices and convex polygons that hold every
+       feasible pose with hits on that pair (:mod:`rangeloc.hazmat.cells`):
+       the sweep of the parallelogram of positions, clipped to the on-edge
+       strips, dropped where an edge provably blocks a beam's first lo_k
+       metres for every pose, halved down to the chord-error target; further
+       beams (K >= 3) each clipped to an edge they can hit at a distance in
+       their bounds.
+    4. *Regions.*  Two readings: one region per pair and run of consecutive
+       slices; three or more: the clusters of overlapping cells
+       (:func:`rangeloc.regions.group_cells`), with a least-squares pose and a
+       bounding box.  Each region gets a witness: a pose inside reading within
+       the bounds (searched, verified by ray casting).
+
+    Soundness: every step above only enlarges the set; see the module
+    docstring of :mod:`rangeloc.hazmat.cells` for the argument of each.
+    """
+    from .hazmat.cells import BeamBounds, noise_cells
+    from .obstacles import convex_pieces
+    from .regions import build_regions
+
+    noise = query.noise
+    rig = query.rig
+    K = len(rig)
+    if K > 16:
+        raise InputError(f"bounded-noise queries take at most 16 beams, the rig has {K}")
+    d = np.asarray(query.readings)
+    lo = np.array([noise.interval(v)[0] for v in d])
+    hi = np.array([noise.interval(v)[1] for v in d])
+    ang = np.full(K, noise.angle)
+    ang[0] = 0.0  # beam 1's direction is the heading itself
+    beams = BeamBounds(rig.origins, rig.angles, lo, hi, ang, query.hits_body)
+    k1, k2 = base
+    # How far each base beam's hit point can move from its nominal place (body frame).
+    def radius(k):
+        reach = max(hi[k] - d[k], d[k] - lo[k])
+        return reach + hi[k] * 2.0 * math.sin(0.5 * ang[k])
+
+    spread = radius(k1) + radius(k2)
+    g = query.hits_body
+    D = float(np.hypot(*(g[k2] - g[k1])))
+    # The direction of g2 - g1 turns by at most asin(spread / D); the beams by their angle noise.
+    face_angle = math.asin(spread / D) + float(max(ang[k1], ang[k2])) if spread < D else math.inf
+    i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, face_angle=face_angle, limit=NOISE_MAX_PAIRS)
+    stats["pairs"] = int(len(i))
+    grid = edge_grid(ws)
+    pieces = convex_pieces(ws)
+    margin = tol.NOISE_MARGIN * max(ws.scale, 1.0, float(np.abs(ws.a).max()))
+    budget = max(1, NOISE_BUDGET // max(1, THREADS * CHUNKS_PER_THREAD))
+
+    # A tighter setting also halves the slices where regions end or are blocked more often.
+    depth = NOISE_BLOCK_DEPTH + min(5, max(0, int(round(math.log2(NOISE_TIGHTNESS / tightness)))))
+
+    def run(a, b):
+        return noise_cells(
+            i[a:b], j[a:b], ws, grid, pieces, beams, k1, k2, kappa=tightness, max_span=NOISE_MAX_SPAN, min_span=NOISE_MIN_SPAN,
+            block_depth=depth, margin=margin, budget=budget,
+        )
+
+    parts = _in_chunks(len(i), run, MIN_CHUNK_PAIRS)
+    cells = {
+        "row": np.concatenate([p["row"] + a for a, p in parts]) if parts else np.zeros(0, np.int64),
+        "edges": np.concatenate([p["edges"] for _, p in parts]) if parts else np.zeros((0, K), np.int64),
+        "lo": np.concatenate([p["lo"] for _, p in parts]) if parts else np.zeros(0),
+        "hi": np.concatenate([p["hi"] for _, p in parts]) if parts else np.zeros(0),
+    }
+    xy, starts, offset = [], [np.zeros(1, np.int64)], 0
+    for _, p in parts:
+        xy.append(p["xy"])
+        starts.append(p["start"][1:] + offset)
+        offset += len(p["xy"])
+    cells["xy"] = np.concatenate(xy) if xy else np.zeros((0, 2))
+    cells["start"] = np.concatenate(starts)
+    for key in ("slices", "killed", "empty"):
+        stats[f"noise_{key}"] = int(sum(p[key] for _, p in parts))
+    stats["cells"] = int(len(cells["lo"]))
+    stats["coarse"] = bool(any(p["coarse"] for _, p in parts))
+    block = build_regions(ws, query, cells, lo, hi, cast=_cast_rays)
+    return [block] if len(block) else []
+
+
+def _cast_rays(ws: Workspace, origins: np.ndarray, dirs: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First wall along each ray up to its reach: (distance, edge), (inf, -1) if none (on the kernel threads)."""
+    grid = edge_grid(ws)
+    pad = tol.BOX_MARGIN * max(ws.scale, 1.0)
+    o = np.ascontiguousarray(origins, dtype=float)
+    u = np.ascontiguousarray(dirs, dtype=float)
+    r = np.ascontiguousarray(reach, dtype=float)
+
+    def run(lo, hi):
+        return ray_first_hits(o[lo:hi], u[lo:hi], r[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, grid)
+
+    parts = _in_chunks(len(o), run)
+    if not parts:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
+    return np.concatenate([p[0] for _, p in parts]), np.concatenate([p[1] for _, p in parts])
 
 
 # ----------------------------------------------------------------------

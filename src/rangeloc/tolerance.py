@@ -166,6 +166,12 @@ MIN_MAP_SIZE = 1.0e-6
 #: length overflows for subnormal lengths).  Below MIN_PIECE's resolution.
 SHORT_EDGE = 1.0e-12
 
+#: Bounded-noise cells are grown by this, relative to the larger of the map's
+#: scale and its largest coordinate, and an edge must clear a cell by as much
+#: to prove that it blocks every pose of the cell: rounding of the cells'
+#: construction never shrinks them.
+NOISE_MARGIN = 1e-11
+
 # ----------------------------------------------------------------------
 # single readings: areas (rangeloc.areas)
 

@@ -4,19 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 from ..errors import InputError
-from .common import (
-    add_noise_arguments,
-    add_rig_arguments,
-    load_map,
-    loci_table,
-    noise_from_args,
-    numbers,
-    readings_from_args,
-    rig_from_args,
-)
+from .common import add_noise_arguments, add_rig_arguments, load_map, loci_table, noise_from_args, numbers, readings_from_args, rig_from_args
 
 
 def register(sub) -> None:
@@ -46,13 +38,20 @@ def run(args: argparse.Namespace) -> int:
     rig = rig_from_args(args)
     readings = readings_from_args(args, len(rig))
     noise = noise_from_args(args)
-    if len(rig) > 1 and (noise is not None or args.tolerance is not None):
-        given = "--noise/--noise-rel" if noise is not None else "--tolerance"
-        raise InputError(f"{given} applies to a single reading (--d1 alone) only, for now")
+    single = len(rig) == 1
+    if single and args.tightness is not None:
+        raise InputError("--tightness applies to two or more readings with noise; a single reading's area takes --tolerance")
+    if single and args.angle_noise is not None:
+        raise InputError("--angle-noise bounds the directions of beams 2.. relative to beam 1: a single reading (--d1 alone) has none")
+    if not single and args.tolerance is not None:
+        raise InputError("--tolerance applies to a single reading (--d1 alone) only; two or more readings with noise take --tightness")
     if args.tolerance is not None and not args.tolerance > 0:
         raise InputError(f"--tolerance must be a positive distance in metres, got {args.tolerance:g}")
     workspace = load_map(args.map)
-    result = locate(workspace, rig, readings, noise=noise, tolerance=args.tolerance)
+    options = {} if args.tightness is None else {"tightness": args.tightness}
+    if args.tolerance is not None:
+        options["tolerance"] = args.tolerance
+    result = locate(workspace, rig, readings, noise=noise, **options)
     caution = conditioning.warning(result.stats["conditioning"]) if "conditioning" in result.stats else None
     if caution:  # one line, not an error: the answer stands, with the accuracy it says
         print(f"rangeloc: warning: {caution}", file=sys.stderr)
@@ -62,10 +61,13 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{workspace.source}: {workspace.n_edges} edges; readings "
         + ", ".join(f"d{k + 1}={d:g}" for k, d in enumerate(readings))
-        + (f" ± {noise.bound(readings[0]):g} m" if noise is not None else "")
-        + f"; {len(result.loci)} loci in {1000 * s['seconds']:.1f} ms",
+        + (f" ± {noise.bound(readings[0]):g} m" if noise and single else "")
+        + (f"; noise +-({noise.abs:g} m + {noise.rel:g} d), angle +-{math.degrees(noise.angle):g} deg" if noise and not single else "")
+        + f"; {len(result.loci)} {'areas' if single else 'regions' if noise else 'loci'} in {1000 * s['seconds']:.1f} ms",
         file=table_out,
     )
+    if noise is not None and s.get("coarse"):
+        print("rangeloc: note: the refinement budget ran out; the regions are sound but coarser", file=sys.stderr)
     if result.loci:
         print(loci_table(result), file=table_out)
     if args.json:

@@ -23,6 +23,7 @@ void bind_blocking(nb::module_& m);
 void bind_areas(nb::module_& m);
 void bind_raycast(nb::module_& m);
 void bind_records(nb::module_& m);
+void bind_cells(nb::module_& m);
 }  // namespace rangeloc
 
 using namespace rangeloc;
@@ -53,4 +54,5 @@ NB_MODULE(_core, m) {
     bind_areas(m);
     bind_raycast(m);
     bind_records(m);
+    bind_cells(m);
 }

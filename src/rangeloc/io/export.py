@@ -13,7 +13,10 @@ for inspection tools that take planar coordinates):
 * an :class:`~rangeloc.areas.Area` (one reading) becomes a Polygon (its
   exterior and holes, within the area's ``tolerance`` of the exact boundary),
   with ``area`` (m^2) and ``tolerance`` (m) among its properties and its
-  witness heading as ``theta``.
+  witness heading as ``theta``;
+* a bounded-noise :class:`~rangeloc.regions.Region` becomes the Polygon (or
+  MultiPolygon) of its cells' union, with its ``area`` (m^2) and, for three
+  or more readings, its least-squares ``pose``.
 
 The heading is not a coordinate: each feature's properties give ``kind``,
 ``edges`` (workspace edge indices, beam by beam), ``theta`` (the heading
@@ -91,6 +94,16 @@ def locus_to_feature(locus: Locus, index: int | None = None, max_error: float = 
         length = float(locus.length)
         props["area"] = float(locus.area)
         props["tolerance"] = float(locus.tolerance)
+    elif locus.kind == "region":
+        import shapely.geometry
+
+        geometry = shapely.geometry.mapping(locus.union())
+        geometry = json.loads(json.dumps(geometry))  # tuples to lists: plain JSON
+        lo, hi = (float(v) for v in locus.theta)
+        length = 0.0
+        props["area"] = float(locus.area)
+        if locus.pose_fit is not None:
+            props["pose"] = [float(v) for v in locus.pose_fit]
     else:
         # A locus kind this exporter does not know: its own samples, as drawn elsewhere.
         poses = np.asarray(locus.sample())
