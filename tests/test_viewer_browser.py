@@ -479,6 +479,74 @@ def test_third_reading(page, server):
     assert console_problems(page, allow=("status of 422",)) == []
 
 
+def test_single_reading_draws_the_areas_and_a_heading_fan(page, server, ws):
+    """Without the second reading the page draws the library's areas; hovering one shows the headings that read d1."""
+    require_browser()
+    import shapely
+
+    from rangeloc import Rig, simulate
+
+    s0 = seq(page)
+    page.find_element("id", "second").click()
+    wait_idle(page, after_seq=s0)
+    time.sleep(0.1)
+    wait_idle(page)
+    body = page.execute_script("return window.rangeloc.locateBody()")
+    assert set(body) == {"d1"}
+    assert not page.find_element("id", "d2").is_displayed()
+    areas = api(server, "/api/locate", body).json()["loci"]
+    drawn = drawn_loci(page)
+    assert len(drawn) == len(areas) > 0 and {g["kind"] for g in drawn} == {"area"}
+    polys = [shapely.Polygon(a["coordinates"][0], a["coordinates"][1:]) for a in areas]
+    # the robot's one reading is the query: it stands in a drawn area, and the page says so
+    rx, ry, _ = robot_pose(page)
+    assert any(p.contains(shapely.Point(rx, ry)) for p in polys)
+    assert page.find_element("id", "robot-check").text.startswith("yes")
+    # a point well inside an area, away from the robot, where that area is on top
+    target = None
+    for i, p in enumerate(polys):
+        core = p.buffer(-0.05)
+        if core.is_empty:
+            continue
+        q = core.representative_point()
+        if math.dist((q.x, q.y), (rx, ry)) < 0.4:
+            continue
+        sx, sy = to_screen(page, q.x, q.y)
+        on_top = page.execute_script(
+            "const e = document.elementFromPoint(arguments[0], arguments[1]);"
+            "const g = e && e.closest('g.locus'); return g ? +g.dataset.index : null",
+            sx,
+            sy,
+        )
+        if on_top == i:
+            target = (i, sx, sy)
+            break
+    assert target is not None
+    i, sx, sy = target
+    move_mouse_to(page, sx, sy).perform()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and page.execute_script("return document.getElementById('witness-layer').dataset.fan") is None:
+        time.sleep(0.05)
+    lines = page.execute_script(
+        "return [...document.querySelectorAll('#witness-layer line.fan')].map(l => ['x1', 'y1', 'x2', 'y2'].map(a => +l.getAttribute(a)))"
+    )
+    assert len(lines) == int(page.execute_script("return document.getElementById('witness-layer').dataset.fan")) > 0
+    qx, qy = lines[0][:2]
+    assert polys[i].contains(shapely.Point(qx, qy))
+    expected = api(server, "/api/headings", {"position": [qx, qy], "d1": body["d1"]}).json()
+    assert len(expected["headings"]) == len(lines)
+    for x1, y1, x2, y2 in lines:
+        assert (x1, y1) == (qx, qy)
+        assert math.hypot(x2 - qx, y2 - qy) == pytest.approx(body["d1"], abs=1e-9)
+        # each ray of the fan reads d1 from the hovered point
+        assert simulate(ws, Rig.single(), (qx, qy, math.atan2(y2 - qy, x2 - qx)))[0] == pytest.approx(body["d1"], abs=1e-6)
+    info = page.find_element("id", "info").text
+    assert f"#{i}" in info and "headings" in info
+    screenshot(page, "viewer-single-reading")
+    assert console_problems(page) == []
+    assert_only_local_requests(page, server)
+
+
 def test_local_two_wall_view(page, server):
     require_browser()
     s0 = seq(page)
