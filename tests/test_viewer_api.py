@@ -150,6 +150,36 @@ def test_locate_beams_form_equals_flat_form(client):
     assert len(flat["loci"]) > 0
 
 
+def test_locate_with_noise_matches_library_and_holds_the_truth(client5, square5):
+    """Bounded noise through the API: the library's regions, and the true pose in a cell."""
+    from rangeloc.noise import Noise
+
+    rig = Rig.rotating(math.radians(90))
+    pose = (0.4, -1.35, math.radians(30))
+    d = simulate(square5, rig, pose)
+    body = {"d1": float(d[0]), "alpha": 90, "d2": float(d[1]), "noise": {"abs": 0.01, "rel": 0.005, "angle_deg": 0.5}}
+    r = post(client5, "/api/locate", body)
+    assert r.status_code == 200, r.text
+    got = r.json()
+    assert got["query"]["noise"] == {"abs": 0.01, "rel": 0.005, "angle": pytest.approx(math.radians(0.5))}
+    want = locate(square5, rig, d, noise=Noise(abs=0.01, rel=0.005, angle=math.radians(0.5))).to_json()
+    assert [L["cells"] for L in got["loci"]] == [L["cells"] for L in want["loci"]]
+    assert {L["kind"] for L in got["loci"]} == {"region"}
+
+    def holds(cell, x, y, th):
+        a, b = cell["theta"]
+        if a + (th - a) % (2 * math.pi) > b + 1e-12:
+            return False
+        from shapely.geometry import Point, Polygon
+
+        return Polygon(cell["polygon"]).covers(Point(x, y))
+
+    assert any(holds(c, *pose) for L in got["loci"] for c in L["cells"])
+    # All-zero bounds are exact readings: curves, as without the field.
+    exact = post(client5, "/api/locate", {**body, "noise": {"abs": 0.0}}).json()
+    assert {L["kind"] for L in exact["loci"]} <= {"arc", "segment"} and exact["query"].get("noise") is None
+
+
 def test_locate_empty_answer_is_fine(client):
     # Opposite rays 6 m end to end: longer than the 5.66 m diagonal of the room.
     r = post(client, "/api/locate", {"d1": 3, "alpha": 180, "d2": 3})
@@ -364,6 +394,12 @@ LOCATE_BAD = {
     "beam 1 turned": {"beams": [{"angle_deg": 10}, {"angle_deg": 90}], "readings": [1, 1]},
     "too many beams": {"beams": [{"angle_deg": 0}] + [{"angle_deg": k} for k in range(1, 17)], "readings": [1.0] * 17},
     "absurdly many beams": {"beams": [{"angle_deg": k * 0.001} for k in range(300)], "readings": [1.0] * 300},
+    "negative noise": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"abs": -0.01}},
+    "relative noise 1": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"rel": 1.0}},
+    "angle noise 90": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"angle_deg": 90}},
+    "noise string": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"abs": "0.01"}},
+    "noise unknown field": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"abs": 0.01, "sigma": 0.01}},
+    "noise not an object": {"d1": 1, "alpha": 90, "d2": 1, "noise": 0.01},
 }
 
 

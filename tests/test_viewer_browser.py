@@ -195,7 +195,7 @@ def assert_matches_api(driver, server) -> dict:
     for g, l in zip(drawn, loci):
         assert g["kind"] == l["kind"]
         assert g["edges"] == ",".join(map(str, l["edges"]))
-        if l["kind"] == "arc":
+        if l["kind"] in ("arc", "region"):
             assert (g["lo"], g["hi"]) == (l["theta"][0], l["theta"][1])
         else:
             assert g["theta"] == l["theta"]
@@ -477,6 +477,49 @@ def test_third_reading(page, server):
     screenshot(page, "viewer-three-readings")
     # A 422 shows up in the console as a failed resource; nothing else may.
     assert console_problems(page, allow=("status of 422",)) == []
+
+
+def test_bounded_noise_draws_regions_holding_the_robot(page, server):
+    require_browser()
+    s0 = seq(page)
+    page.find_element("id", "noise").click()
+    assert page.find_element("id", "nabs").is_displayed()
+    wait_idle(page, after_seq=s0)
+    wait_idle(page)
+    body = page.execute_script("return window.rangeloc.locateBody()")
+    assert body["noise"] == {"abs": 0.02, "rel": 0, "angle_deg": 0}
+    result = assert_matches_api(page, server)
+    assert {l["kind"] for l in result["loci"]} == {"region"}
+    cells = page.execute_script("return [...document.querySelectorAll('#loci-layer g.locus')].map((g) => +g.dataset.cells)")
+    assert cells == [len(l["cells"]) for l in result["loci"]]
+    # The robot's exact readings are within the bounds: a region holds it, and the page says which.
+    check = page.find_element("id", "robot-check").text
+    assert check.startswith("yes: region #"), check
+    assert "regions" in status_text(page)
+    screenshot(page, "viewer-noise")
+    # Wider bounds: more area.
+    area = lambda: page.execute_script(  # noqa: E731
+        "return [...document.querySelectorAll('#loci-layer g.locus')].reduce((a, g) => a + +g.dataset.area, 0)"
+    )
+    before = area()
+    num = page.find_element("id", "nabs-num")
+    s0 = seq(page)
+    num.clear()
+    num.send_keys("0.05")
+    wait_idle(page, after_seq=s0)
+    time.sleep(0.1)
+    wait_idle(page)
+    assert page.execute_script("return window.rangeloc.locateBody()")["noise"]["abs"] == 0.05
+    assert_matches_api(page, server)
+    assert area() > before
+    assert page.find_element("id", "robot-check").text.startswith("yes: region #")
+    # Off again: curves.
+    s0 = seq(page)
+    page.find_element("id", "noise").click()
+    wait_idle(page, after_seq=s0)
+    assert "noise" not in page.execute_script("return window.rangeloc.locateBody()")
+    assert {l["kind"] for l in assert_matches_api(page, server)["loci"]} <= {"arc", "segment"}
+    assert console_problems(page) == []
 
 
 def test_local_two_wall_view(page, server):

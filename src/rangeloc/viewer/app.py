@@ -11,7 +11,9 @@ Routes
     The colour scheme shared with the figures (:data:`rangeloc.style.COLORS`).
 ``POST /api/locate``
     ``{"d1", "alpha", "d2"[, "t"][, "alpha2", "d3"]}`` (metres, degrees) or
-    ``{"beams": [{"origin", "angle_deg"}], "readings"}`` -> ``rangeloc-loci/1``.
+    ``{"beams": [{"origin", "angle_deg"}], "readings"}`` -> ``rangeloc-loci/1``;
+    with ``"noise": {"abs", "rel", "angle_deg"}`` (metres, fraction, degrees)
+    the loci are bounded-noise regions.
 ``POST /api/simulate``
     The same rig fields and ``"pose": [x, y, theta_deg]`` -> readings, rays.
 ``POST /api/local``
@@ -448,11 +450,11 @@ def create_app(
         schemas.check_sizes(rig, readings, workspace.scale, limits.reading_factor, limits.max_beams)
         return rig
 
-    def _locate_json(rig: Rig, readings: list[float], render: Callable) -> bytes:
+    def _locate_json(rig: Rig, readings: list[float], render: Callable, noise=None) -> bytes:
         # Solving, building the answer and serializing it all happen here, on a
         # solver thread: the event loop only parses requests and sends bytes.
         t0 = time.perf_counter()
-        out = render(locate(workspace, rig, readings))
+        out = render(locate(workspace, rig, readings, noise=noise))
         if "stats" in out:
             out["stats"]["server_seconds"] = time.perf_counter() - t0
         return dump_json(out)
@@ -460,7 +462,8 @@ def create_app(
     async def _locate(req: schemas.LocateRequest, render: Callable) -> Response:
         readings = req.values()
         rig = _checked(req, readings)
-        return _json_bytes(await runner.run(_locate_json, rig, readings, render))
+        noise = None if req.noise is None else req.noise.noise()
+        return _json_bytes(await runner.run(_locate_json, rig, readings, render, noise))
 
     @app.post("/api/locate", response_class=JSONResponse, responses=_ERRORS)
     async def post_locate(req: schemas.LocateRequest):

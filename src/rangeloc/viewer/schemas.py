@@ -21,6 +21,7 @@ from typing import Annotated, Optional
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..errors import InputError
+from ..noise import Noise, as_noise
 from ..rig import Beam, Rig
 
 #: Angles beyond this many degrees are certainly a mistake (and lose precision).
@@ -88,8 +89,23 @@ class RigIn(_Strict):
         return Rig.from_beams([((0.0, 0.0), 0.0), (t, alpha), (t, alpha + math.radians(self.alpha2))])
 
 
+class NoiseIn(_Strict):
+    """Bounded noise of the readings (:class:`rangeloc.noise.Noise`): ``abs``
+    metres, ``rel`` a fraction of the reading, ``angle_deg`` degrees of turn
+    error of beams 2..K."""
+
+    abs: Annotated[float, Field(allow_inf_nan=False, ge=0)] = 0.0
+    rel: Annotated[float, Field(allow_inf_nan=False, ge=0, lt=1)] = 0.0
+    angle_deg: Annotated[float, Field(allow_inf_nan=False, ge=0, lt=90)] = 0.0
+
+    def noise(self) -> Noise | None:
+        """The noise model, ``None`` for all-zero bounds (exact readings)."""
+        return as_noise(Noise(abs=self.abs, rel=self.rel, angle=math.radians(self.angle_deg)))
+
+
 class LocateRequest(RigIn):
-    """Body of ``POST /api/locate``."""
+    """Body of ``POST /api/locate``: a rig, its readings and optionally their ``noise`` bounds
+    (the answer is then regions guaranteed to hold every pose whose readings are within them)."""
 
     model_config = ConfigDict(json_schema_extra={"examples": [
         {"d1": 1.0, "alpha": 45.0, "d2": 1.2},
@@ -97,12 +113,14 @@ class LocateRequest(RigIn):
         {"d1": 1.0, "alpha": 90.0, "d2": 1.0, "alpha2": 90.0, "d3": 1.5},
         {"beams": [{"origin": [0.0, 0.0], "angle_deg": 0.0}, {"origin": [0.0, 0.0], "angle_deg": 120.0}],
          "readings": [0.9, 1.1]},
+        {"d1": 1.0, "alpha": 45.0, "d2": 1.2, "noise": {"abs": 0.02, "rel": 0.0, "angle_deg": 0.5}},
     ]})
 
     d1: Optional[Reading] = None
     d2: Optional[Reading] = None
     d3: Optional[Reading] = None
     readings: Optional[Annotated[list[Reading], Field(max_length=_HARD_MAX_BEAMS)]] = None
+    noise: Optional[NoiseIn] = None
 
     @model_validator(mode="after")
     def _consistent(self) -> "LocateRequest":

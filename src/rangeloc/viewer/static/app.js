@@ -8,7 +8,8 @@
  * (/api/style), so a serialised SVG looks like the page.
  *
  * Test hooks: every drawn locus is a <g class="locus"> in #loci-layer with
- * data-index, data-kind, data-edges and its parameters; window.rangeloc
+ * data-index, data-kind, data-edges and its parameters (bounded-noise regions:
+ * data-kind="region", data-area, data-cells, one filled path of their cells); window.rangeloc
  * exposes the state, the request bodies, idle() and the export functions.
  */
 (() => {
@@ -23,7 +24,8 @@
     map: null,
     colors: null,
     mode: 'map',
-    params: { d1: 1, alpha: 90, d2: 1, tx: 0, ty: 0, third: false, alpha2: 90, d3: 1, beta: 60 },
+    params: { d1: 1, alpha: 90, d2: 1, tx: 0, ty: 0, third: false, alpha2: 90, d3: 1, beta: 60,
+      noise: false, nabs: 0.02, nrel: 0, nang: 0 }, // noise: abs in m, rel in %, angle in degrees
     view: { k: 1, cx: 0, cy: 0, W: 800, H: 600 },
     result: null, // last rangeloc-loci/1 answer drawn
     resultBody: null, // the request that produced it
@@ -148,6 +150,12 @@
     if (L.kind === 'segment') {
       const s = param === undefined ? 0.5 : param;
       return [L.start[0] + s * (L.end[0] - L.start[0]), L.start[1] + s * (L.end[1] - L.start[1]), L.theta];
+    }
+    if (L.kind === 'region') {
+      if (L.witness) return [L.witness.position[0], L.witness.position[1], L.witness.theta];
+      const c = L.cells[0], n = c.polygon.length;
+      const m = c.polygon.reduce((acc, q) => [acc[0] + q[0] / n, acc[1] + q[1] / n], [0, 0]);
+      return [m[0], m[1], (c.theta[0] + c.theta[1]) / 2];
     }
     return [L.position[0], L.position[1], L.theta];
   }
@@ -277,8 +285,9 @@
   }
 
   // ------------------------------------------------------------ params
-  const PARAMS = ['d1', 'alpha', 'd2', 'tx', 'ty', 'alpha2', 'd3', 'beta'];
-  const DIGITS = { d1: 4, d2: 4, d3: 4, tx: 4, ty: 4, alpha: 2, alpha2: 2, beta: 2 };
+  const PARAMS = ['d1', 'alpha', 'd2', 'tx', 'ty', 'alpha2', 'd3', 'beta', 'nabs', 'nrel', 'nang'];
+  const NOISE_PARAMS = ['nabs', 'nrel', 'nang'];
+  const DIGITS = { d1: 4, d2: 4, d3: 4, tx: 4, ty: 4, alpha: 2, alpha2: 2, beta: 2, nabs: 4, nrel: 2, nang: 2 };
 
   function setupParams() {
     const sc = S.map.scale;
@@ -287,6 +296,7 @@
       d1: [dStep, sc, dStep], d2: [dStep, sc, dStep], d3: [dStep, sc, dStep],
       tx: [-sc / 4, sc / 4, dStep], ty: [-sc / 4, sc / 4, dStep],
       alpha: [-180, 180, 0.1], alpha2: [-180, 180, 0.1], beta: [1, 179, 0.1],
+      nabs: [0, +(sc / 20).toPrecision(2), dStep / 10], nrel: [0, 10, 0.1], nang: [0, 5, 0.05],
     };
     for (const name of PARAMS) {
       const [lo, hi, step] = ranges[name];
@@ -294,6 +304,7 @@
       range.min = lo; range.max = hi; range.step = step;
       num.step = 'any';
       if (name.startsWith('d')) { num.min = 0; num.max = S.map.limits.max_reading; }
+      if (NOISE_PARAMS.includes(name)) { num.min = 0; if (name !== 'nabs') num.max = ranges[name][1]; }
       range.addEventListener('input', () => setParam(name, +range.value, 'range', true));
       num.addEventListener('input', () => {
         const v = num.valueAsNumber;
@@ -304,6 +315,11 @@
       S.params.third = $('third').checked;
       $('third-box').hidden = !S.params.third;
       onRigChange();
+    });
+    $('noise').addEventListener('change', () => {
+      S.params.noise = $('noise').checked;
+      $('noise-box').hidden = !S.params.noise;
+      if (S.mode !== 'local') queryRun();
     });
     $('follow').addEventListener('change', () => {
       if ($('follow').checked) simRun(true);
@@ -322,6 +338,8 @@
     S.params[name] = value;
     showParam(name, from);
     if (name === 'beta') { localRun(); return; }
+    // The bounds change the answer only, not the robot's readings.
+    if (NOISE_PARAMS.includes(name)) { if (S.mode !== 'local' && S.params.noise) queryRun(); return; }
     if (user && /^d\d$/.test(name) && $('follow').checked) {
       // The user now sets the readings: the robot keeps its pose but stops driving them.
       $('follow').checked = false;
@@ -349,6 +367,7 @@
     const p = S.params;
     const b = { ...rigFields(), d1: p.d1, d2: p.d2 };
     if (p.third) b.d3 = p.d3;
+    if (p.noise) b.noise = { abs: p.nabs, rel: p.nrel / 100, angle_deg: p.nang };
     return b;
   }
 
@@ -385,7 +404,8 @@
       const roundMs = performance.now() - t0;
       S.result = res; S.resultBody = body; S.error = null;
       const n = res.loci.length;
-      S.timing = { what: `${n} ${n === 1 ? 'locus' : 'loci'}`, roundMs, solverMs: 1000 * res.stats.seconds };
+      const what = res.query.noise ? `${n} ${n === 1 ? 'region' : 'regions'}` : `${n} ${n === 1 ? 'locus' : 'loci'}`;
+      S.timing = { what, roundMs, solverMs: 1000 * res.stats.seconds };
       if (S.selected && S.selected.source === 'loci') S.selected = null;
       drawLoci();
     } catch (e) {
@@ -413,6 +433,7 @@
     loci.forEach((L, i) => {
       const g = el('g', { class: 'locus', 'data-index': i, 'data-kind': L.kind, 'data-edges': L.edges.join(',') }, layer);
       let d;
+      if (L.kind === 'region') { drawRegion(g, L); return; }
       if (L.kind === 'arc') {
         g.dataset.thetaLo = L.theta[0]; g.dataset.thetaHi = L.theta[1];
         d = arcPathD(L.center, L.basis, L.theta[0], L.theta[1]);
@@ -444,8 +465,40 @@
 
   function setLocusEmphasis(index, on) {
     const g = $('loci-layer').querySelector(`g.locus[data-index="${index}"] .curve`);
-    if (g && g.tagName === 'path') g.setAttribute('stroke-width', on ? 4.5 : 2.5);
+    if (!g || g.tagName !== 'path') return;
+    if (g.dataset.region) g.setAttribute('fill-opacity', on ? 0.65 : 0.35);
+    else g.setAttribute('stroke-width', on ? 4.5 : 2.5);
   }
+
+  // ------------------------------------------------------------ regions (bounded noise)
+  /** A region: its cells' polygons as one path, filled (nonzero: counter-clockwise cells fill their union evenly). */
+  function drawRegion(g, L) {
+    const C = S.colors;
+    g.dataset.thetaLo = L.theta[0]; g.dataset.thetaHi = L.theta[1];
+    g.dataset.area = L.area; g.dataset.cells = L.cells.length;
+    const d = L.cells.map((c) => 'M' + c.polygon.map((q) => `${q[0]} ${q[1]}`).join('L') + 'Z').join('');
+    // No outline: the cells' own edges would stripe the union.
+    el('path', { d, class: 'curve hit', 'data-region': 1, fill: C.locus, 'fill-opacity': 0.35, 'fill-rule': 'nonzero',
+      stroke: 'none', 'pointer-events': 'all' }, g);
+  }
+
+  /** Is (x, y) inside the polygon (crossing number)? */
+  function inPolygon(poly, x, y) {
+    let inside = false;
+    for (let i = 0, j = poly.length - 1; i < poly.length; j = i++) {
+      const [xi, yi] = poly[i], [xj, yj] = poly[j];
+      if ((yi > y) !== (yj > y) && x < ((xj - xi) * (y - yi)) / (yj - yi) + xi) inside = !inside;
+    }
+    return inside;
+  }
+
+  /** Does a cell of region L hold pose (x, y, th): heading in its slice, position in its polygon? */
+  function inRegion(L, x, y, th) {
+    return L.cells.some((c) => c.theta[0] + wrap2pi(th - c.theta[0]) <= c.theta[1] + 1e-9 && inPolygon(c.polygon, x, y));
+  }
+
+  /** An area in m² or, below a square decimetre, cm². */
+  const areaText = (a) => (a < 0.01 ? `${fmt(a * 1e4, 2)} cm²` : `${fmt(a, 4)} m²`);
 
   // ------------------------------------------------------------ witness
   function clearWitness() {
@@ -454,12 +507,13 @@
   }
 
   /** Draw a witness: sensor(s), rays and hit points, heading arrow. */
-  function drawWitness(pose, beams) {
+  function drawWitness(pose, beams, hits) {
     clearWitness();
     const layer = $('witness-layer');
     const C = S.colors;
     const [x, y, th] = pose;
-    const w = witnessAt(beams, x, y, th);
+    // (A region's witness reads within the bounds, not the nominal readings: its own hits.)
+    const w = hits || witnessAt(beams, x, y, th);
     for (const b of w) {
       el('line', { x1: b.origin[0], y1: b.origin[1], x2: b.hit[0], y2: b.hit[1], ...lineAttrs(C.witness, 2) }, layer);
     }
@@ -508,7 +562,28 @@
     return `${fmt(a, digits)}° → ${fmt(b % 360, digits)}° (+${fmt(b - a, digits)}°)`;
   }
 
+  function regionInfo(L, index) {
+    const beams = S.result.query.beams;
+    const pose = locusPose(L);
+    const rows = [['region', `#${index} · ${L.cells.length} cells`, 'kind'], ['edges', L.edges.join(', ')],
+      ['θ range', thetaRange(L.theta, 2)], ['area', areaText(L.area)]];
+    if (L.pose) {
+      const [lo, hi] = L.bbox;
+      rows.push(['fit', `${ptText(L.pose)} at ${fmt(deg(L.pose[2]), 2)}°`],
+        ['give or take', `±${fmt(50 * (hi[0] - lo[0]), 1)} × ±${fmt(50 * (hi[1] - lo[1]), 1)} cm, ±${fmt(deg(hi[2] - lo[2]) / 2, 2)}°`]);
+    }
+    if (!L.witness) {
+      rows.push(['witness', 'none found (kept: no part of it is proven infeasible)']);
+      return { rows, pose, beams: [] };
+    }
+    rows.push(['witness', `${ptText(pose)} at ${fmt(deg(pose[2]), 2)}°`]);
+    const w = L.witness.hits.map((hit, k) => ({ origin: L.witness.origins ? L.witness.origins[k] : [pose[0], pose[1]], hit }));
+    w.forEach((b, k) => rows.push([`hit ${k + 1}`, `${ptText(b.hit)} reads ${fmt(L.witness.readings[k], 4)} m`]));
+    return { rows, pose, beams, hits: w };
+  }
+
   function locusInfo(L, index, param) {
+    if (L.kind === 'region') return regionInfo(L, index);
     const pose = locusPose(L, param);
     const beams = S.result.query.beams;
     const w = witnessAt(beams, pose[0], pose[1], pose[2]);
@@ -524,8 +599,8 @@
   function showLocus(index, param, pinned) {
     const L = S.result && S.result.loci[index];
     if (!L) return;
-    const { rows, pose, beams } = locusInfo(L, index, param);
-    drawWitness(pose, beams);
+    const { rows, pose, beams, hits } = locusInfo(L, index, param);
+    drawWitness(pose, beams, hits);
     showInfo(rows);
     highlightEdges(L.edges);
     $('from-locus').disabled = !(S.selected && S.selected.source === 'loci' && L.edges.length >= 2);
@@ -570,9 +645,9 @@
     }
     showLocus(index, param, false);
     const pose = locusPose(L, param);
-    const range = L.kind === 'arc' ? `θ ${thetaRange(L.theta, 1)}` : `θ = ${fmt(deg(L.theta), 1)}°`;
-    showTip(ev.clientX, ev.clientY, [`${L.kind} #${index} · edges ${L.edges.join(', ')}`, range,
-      `pose ${ptText(pose)}, ${fmt(deg(pose[2]), 1)}°`]);
+    const range = L.kind === 'arc' || L.kind === 'region' ? `θ ${thetaRange(L.theta, 1)}` : `θ = ${fmt(deg(L.theta), 1)}°`;
+    const last = L.kind === 'region' ? `area ${areaText(L.area)}, ${L.cells.length} cells` : `pose ${ptText(pose)}, ${fmt(deg(pose[2]), 1)}°`;
+    showTip(ev.clientX, ev.clientY, [`${L.kind} #${index} · edges ${L.edges.join(', ')}`, range, last]);
   }
   function onLocusLeave() {
     hideTip();
@@ -660,6 +735,10 @@
     if (!same) return { match: false, why: 'readings changed' };
     for (let i = 0; i < S.result.loci.length; i++) {
       const L = S.result.loci[i];
+      if (L.kind === 'region') {
+        if (inRegion(L, r.x, r.y, th)) return { match: true, index: i, kind: 'region' };
+        continue;
+      }
       let pose = null;
       if (L.kind === 'arc') {
         let t = L.theta[0] + wrap2pi(th - L.theta[0]);
@@ -674,7 +753,7 @@
       }
       if (Math.hypot(pose[0] - r.x, pose[1] - r.y) <= tolP) return { match: true, index: i };
     }
-    return { match: false, why: 'not on any locus' };
+    return { match: false, why: S.result.query.noise ? 'in no region' : 'not on any locus' };
   }
 
   function updateRobotCheck() {
@@ -683,7 +762,7 @@
     out.className = '';
     if (!res) { out.textContent = '–'; delete out.dataset.index; return; }
     if (res.match) {
-      out.textContent = `yes: locus #${res.index}`;
+      out.textContent = `yes: ${res.kind || 'locus'} #${res.index}`;
       out.className = 'ok';
       out.dataset.index = res.index;
     } else {
@@ -942,7 +1021,11 @@
     const features = result.loci.map((L, i) => {
       const props = { index: i, kind: L.kind, edges: L.edges, theta: L.theta, witness: L.witness };
       let geometry;
-      if (L.kind === 'arc') geometry = { type: 'LineString', coordinates: sampledArc(L, 0.5 * DEG) };
+      if (L.kind === 'region') {
+        // Each cell a polygon, closed; the server's /api/geojson gives their union.
+        geometry = { type: 'MultiPolygon', coordinates: L.cells.map((c) => [[...c.polygon, c.polygon[0]]]) };
+        props.area = L.area;
+      } else if (L.kind === 'arc') geometry = { type: 'LineString', coordinates: sampledArc(L, 0.5 * DEG) };
       else if (L.kind === 'segment') geometry = { type: 'LineString', coordinates: [L.start, L.end] };
       else geometry = { type: 'Point', coordinates: L.position };
       if (L.kind === 'arc') { props.center = L.center; props.basis = L.basis; }
@@ -1043,6 +1126,7 @@
     item('', C.free, 'free space');
     item('line', C.wall, 'walls');
     item('line', C.locus, 'loci');
+    item('', C.locus, 'regions (bounded noise)');
     item('dot', C.point, 'isolated poses');
     item('line', C.witness, 'witness rays');
     item('dot', C.truth, 'true robot');
