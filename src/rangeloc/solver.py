@@ -62,7 +62,7 @@ NOISE_TIGHTNESS = 0.05
 NOISE_MAX_SPAN = 0.25
 NOISE_MIN_SPAN = 1e-6
 #: Bounded noise: halvings of slices that an edge blocks in part, beyond the chord target.
-NOISE_BLOCK_DEPTH = 1
+NOISE_BLOCK_DEPTH = 2
 #: Bounded noise: heading slices examined per query before refinement stops (the answer
 #: stays sound, only coarser: ``stats["coarse"]``).
 NOISE_BUDGET = 4_000_000
