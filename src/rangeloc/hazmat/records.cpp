@@ -116,7 +116,6 @@ nb::list records(nb::list key_list, nb::list columns, size_t n) {
             Py_DECREF(out);
             throw nb::python_error();
         }
-        PyObject_GC_UnTrack(d);  // (see nested(): a record of numbers and records holds no cycle)
         PyList_SET_ITEM(out, static_cast<Py_ssize_t>(r), d);
         for (size_t k = 0; k < cols.size(); ++k) {
             PyObject* v = value(cols[k], r);
@@ -127,6 +126,9 @@ nb::list records(nb::list key_list, nb::list columns, size_t n) {
             }
             Py_DECREF(v);
         }
+        // After the items, not before: inserting a container re-tracks a dict.  A new
+        // record of numbers, lists and other records holds no cycle (see nested()).
+        PyObject_GC_UnTrack(d);
     }
     return nb::steal<nb::list>(out);
 }
