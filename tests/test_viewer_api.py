@@ -155,6 +155,21 @@ def test_headings_endpoint_rays_read_d1(client5, square5):
     assert_json_error(post(client5, "/api/headings", {"position": [0.0], "d1": 1.0}), 422)
 
 
+def test_headings_endpoint_with_noise_is_the_library_answer(client5, square5):
+    from rangeloc import Noise, headings
+
+    body = {"position": [0.0, -1.5], "d1": 1.0, "noise": {"abs": 0.05, "rel": 0.01}}
+    out = post(client5, "/api/headings", body).json()
+    expected = headings(square5, (0.0, -1.5), 1.0, Noise(abs=0.05, rel=0.01))
+    assert np.allclose(out["headings"], expected, rtol=0, atol=0) and len(expected) > 0
+    assert out["noise"] == {"abs": 0.05, "rel": 0.01, "angle": 0.0}
+    for (lo, hi), hit in zip(out["headings"], out["hits"]):
+        mid = 0.5 * (lo + hi)
+        d = simulate(square5, Rig.single(), (0.0, -1.5, mid))[0]
+        assert abs(d - 1.0) <= 0.05 + 0.01 + 1e-12 and math.hypot(hit[0], hit[1] + 1.5) == pytest.approx(d, abs=1e-12)
+    assert "single reading has none" in assert_json_error(post(client5, "/api/headings", {**body, "noise": {"angle_deg": 1.0}}), 422)
+
+
 def test_locate_two_sensor_rig(client5, square5):
     body = {"d1": 0.8, "alpha": 75, "d2": 1.1, "t": [0.05, -0.1]}
     r = post(client5, "/api/locate", body)
@@ -179,6 +194,36 @@ def test_locate_beams_form_equals_flat_form(client):
     ).json()
     assert flat["loci"] == beams["loci"] == radians["loci"]
     assert len(flat["loci"]) > 0
+
+
+def test_locate_with_noise_matches_library_and_holds_the_truth(client5, square5):
+    """Bounded noise through the API: the library's regions, and the true pose in a cell."""
+    from rangeloc.noise import Noise
+
+    rig = Rig.rotating(math.radians(90))
+    pose = (0.4, -1.35, math.radians(30))
+    d = simulate(square5, rig, pose)
+    body = {"d1": float(d[0]), "alpha": 90, "d2": float(d[1]), "noise": {"abs": 0.01, "rel": 0.005, "angle_deg": 0.5}}
+    r = post(client5, "/api/locate", body)
+    assert r.status_code == 200, r.text
+    got = r.json()
+    assert got["query"]["noise"] == {"abs": 0.01, "rel": 0.005, "angle": pytest.approx(math.radians(0.5))}
+    want = locate(square5, rig, d, noise=Noise(abs=0.01, rel=0.005, angle=math.radians(0.5))).to_json()
+    assert [L["cells"] for L in got["loci"]] == [L["cells"] for L in want["loci"]]
+    assert {L["kind"] for L in got["loci"]} == {"region"}
+
+    def holds(cell, x, y, th):
+        a, b = cell["theta"]
+        if a + (th - a) % (2 * math.pi) > b + 1e-12:
+            return False
+        from shapely.geometry import Point, Polygon
+
+        return Polygon(cell["polygon"]).covers(Point(x, y))
+
+    assert any(holds(c, *pose) for L in got["loci"] for c in L["cells"])
+    # All-zero bounds are exact readings: curves, as without the field.
+    exact = post(client5, "/api/locate", {**body, "noise": {"abs": 0.0}}).json()
+    assert {L["kind"] for L in exact["loci"]} <= {"arc", "segment"} and exact["query"].get("noise") is None
 
 
 def test_locate_empty_answer_is_fine(client):
@@ -397,6 +442,12 @@ LOCATE_BAD = {
     "beam 1 turned": {"beams": [{"angle_deg": 10}, {"angle_deg": 90}], "readings": [1, 1]},
     "too many beams": {"beams": [{"angle_deg": 0}] + [{"angle_deg": k} for k in range(1, 17)], "readings": [1.0] * 17},
     "absurdly many beams": {"beams": [{"angle_deg": k * 0.001} for k in range(300)], "readings": [1.0] * 300},
+    "negative noise": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"abs": -0.01}},
+    "relative noise 1": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"rel": 1.0}},
+    "angle noise 90": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"angle_deg": 90}},
+    "noise string": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"abs": "0.01"}},
+    "noise unknown field": {"d1": 1, "alpha": 90, "d2": 1, "noise": {"abs": 0.01, "sigma": 0.01}},
+    "noise not an object": {"d1": 1, "alpha": 90, "d2": 1, "noise": 0.01},
 }
 
 

@@ -195,7 +195,7 @@ def assert_matches_api(driver, server) -> dict:
     for g, l in zip(drawn, loci):
         assert g["kind"] == l["kind"]
         assert g["edges"] == ",".join(map(str, l["edges"]))
-        if l["kind"] == "arc":
+        if l["kind"] in ("arc", "region"):
             assert (g["lo"], g["hi"]) == (l["theta"][0], l["theta"][1])
         else:
             assert g["theta"] == l["theta"]
@@ -543,8 +543,72 @@ def test_single_reading_draws_the_areas_and_a_heading_fan(page, server, ws):
     info = page.find_element("id", "info").text
     assert f"#{i}" in info and "headings" in info
     screenshot(page, "viewer-single-reading")
+    # With noise a single reading still gives areas (no smaller), and its bounds have no turn error.
+    total = sum(a["area"] for a in areas)
+    s0 = seq(page)
+    page.find_element("id", "noise").click()
+    wait_idle(page, after_seq=s0)
+    time.sleep(0.1)
+    wait_idle(page)
+    assert not page.find_element("id", "nang").is_displayed()
+    body = page.execute_script("return window.rangeloc.locateBody()")
+    assert body == {"d1": body["d1"], "noise": {"abs": 0.02, "rel": 0}}
+    noisy = api(server, "/api/locate", body).json()["loci"]
+    drawn = drawn_loci(page)
+    assert len(drawn) == len(noisy) > 0 and {g["kind"] for g in drawn} == {"area"}
+    noisy_polys = [shapely.Polygon(a["coordinates"][0], a["coordinates"][1:]) for a in noisy]
+    assert shapely.union_all(polys).difference(shapely.union_all(noisy_polys).buffer(1e-3)).area < 1e-6  # no smaller
+    assert sum(a["area"] for a in noisy) >= total - 1e-6
+    assert page.find_element("id", "robot-check").text.startswith("yes")
+    fan = api(server, "/api/headings", {**body, "position": [qx, qy]}).json()
+    assert len(fan["headings"]) > 0
+    for (lo, hi), (hx, hy) in zip(fan["headings"], fan["hits"]):
+        assert lo <= hi
+        assert abs(math.hypot(hx - qx, hy - qy) - body["d1"]) <= 0.02 + 1e-9
     assert console_problems(page) == []
     assert_only_local_requests(page, server)
+
+def test_bounded_noise_draws_regions_holding_the_robot(page, server):
+    require_browser()
+    s0 = seq(page)
+    page.find_element("id", "noise").click()
+    assert page.find_element("id", "nabs").is_displayed()
+    wait_idle(page, after_seq=s0)
+    wait_idle(page)
+    body = page.execute_script("return window.rangeloc.locateBody()")
+    assert body["noise"] == {"abs": 0.02, "rel": 0, "angle_deg": 0}
+    result = assert_matches_api(page, server)
+    assert {l["kind"] for l in result["loci"]} == {"region"}
+    cells = page.execute_script("return [...document.querySelectorAll('#loci-layer g.locus')].map((g) => +g.dataset.cells)")
+    assert cells == [len(l["cells"]) for l in result["loci"]]
+    # The robot's exact readings are within the bounds: a region holds it, and the page says which.
+    check = page.find_element("id", "robot-check").text
+    assert check.startswith("yes: region #"), check
+    assert "regions" in status_text(page)
+    screenshot(page, "viewer-noise")
+    # Wider bounds: more area.
+    area = lambda: page.execute_script(  # noqa: E731
+        "return [...document.querySelectorAll('#loci-layer g.locus')].reduce((a, g) => a + +g.dataset.area, 0)"
+    )
+    before = area()
+    num = page.find_element("id", "nabs-num")
+    s0 = seq(page)
+    num.clear()
+    num.send_keys("0.05")
+    wait_idle(page, after_seq=s0)
+    time.sleep(0.1)
+    wait_idle(page)
+    assert page.execute_script("return window.rangeloc.locateBody()")["noise"]["abs"] == 0.05
+    assert_matches_api(page, server)
+    assert area() > before
+    assert page.find_element("id", "robot-check").text.startswith("yes: region #")
+    # Off again: curves.
+    s0 = seq(page)
+    page.find_element("id", "noise").click()
+    wait_idle(page, after_seq=s0)
+    assert "noise" not in page.execute_script("return window.rangeloc.locateBody()")
+    assert {l["kind"] for l in assert_matches_api(page, server)["loci"]} <= {"arc", "segment"}
+    assert console_problems(page) == []
 
 
 def test_local_two_wall_view(page, server):

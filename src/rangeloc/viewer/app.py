@@ -11,12 +11,15 @@ Routes
     The colour scheme shared with the figures (:data:`rangeloc.style.COLORS`).
 ``POST /api/locate``
     ``{"d1", "alpha", "d2"[, "t"][, "alpha2", "d3"]}`` (metres, degrees) or
-    ``{"beams": [{"origin", "angle_deg"}], "readings"}`` -> ``rangeloc-loci/1``.
+    ``{"beams": [{"origin", "angle_deg"}], "readings"}`` -> ``rangeloc-loci/1``;
+    with ``"noise": {"abs", "rel", "angle_deg"}`` (metres, fraction, degrees)
+    the loci are bounded-noise regions.
 ``POST /api/simulate``
     The same rig fields and ``"pose": [x, y, theta_deg]`` -> readings, rays.
 ``POST /api/headings``
-    ``{"position": [x, y], "d1"}`` -> the headings whose first hit reads d1
-    there (``rangeloc-headings/1``: radians, degrees and each ray's hit).
+    ``{"position": [x, y], "d1"[, "noise": {"abs", "rel"}]}`` -> the headings
+    whose first hit reads d1 there, within the bounds (``rangeloc-headings/1``:
+    intervals in radians and degrees, and the hit of each one's middle ray).
 ``POST /api/local``
     ``{"d1", "alpha", "d2"[, "t"], "m2" | "wall_angle_deg"}`` -> both ellipses
     of the two-wall quartic (``rangeloc-local/1``).
@@ -65,6 +68,7 @@ from starlette.datastructures import Headers
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..areas import headings
+from ..hazmat.raycast import first_hits
 from ..errors import InputError
 from ..rig import Rig
 from ..solver import beam_rays, locate, simulate
@@ -452,11 +456,11 @@ def create_app(
         schemas.check_sizes(rig, readings, workspace.scale, limits.reading_factor, limits.max_beams)
         return rig
 
-    def _locate_json(rig: Rig, readings: list[float], render: Callable) -> bytes:
+    def _locate_json(rig: Rig, readings: list[float], render: Callable, noise=None) -> bytes:
         # Solving, building the answer and serializing it all happen here, on a
         # solver thread: the event loop only parses requests and sends bytes.
         t0 = time.perf_counter()
-        out = render(locate(workspace, rig, readings))
+        out = render(locate(workspace, rig, readings, noise=noise))
         if "stats" in out:
             out["stats"]["server_seconds"] = time.perf_counter() - t0
         return dump_json(out)
@@ -464,7 +468,8 @@ def create_app(
     async def _locate(req: schemas.LocateRequest, render: Callable) -> Response:
         readings = req.values()
         rig = _checked(req, readings)
-        return _json_bytes(await runner.run(_locate_json, rig, readings, render))
+        noise = None if req.noise is None else req.noise.noise()
+        return _json_bytes(await runner.run(_locate_json, rig, readings, render, noise))
 
     @app.post("/api/locate", response_class=JSONResponse, responses=_ERRORS)
     async def post_locate(req: schemas.LocateRequest):
@@ -495,13 +500,21 @@ def create_app(
 
     def _headings(req: schemas.HeadingsRequest) -> dict:
         x, y = (float(v) for v in req.position)
-        iv = headings(workspace, (x, y), req.d1)
-        th = iv[:, 0]
-        hits = np.column_stack([x + req.d1 * np.cos(th), y + req.d1 * np.sin(th)])
+        noise = None if req.noise is None else req.noise.noise()
+        iv = headings(workspace, (x, y), req.d1, noise)
+        if noise is None:  # each interval is one heading, reading d1 exactly
+            th = iv[:, 0]
+            dist = np.full(len(th), float(req.d1))
+        else:  # the middle of each interval, and the distance it reads (within the bounds)
+            th = 0.5 * (iv[:, 0] + iv[:, 1])
+            dirs = np.column_stack([np.cos(th), np.sin(th)])
+            dist, _ = first_hits(np.tile([x, y], (len(th), 1)), dirs, workspace.a, workspace.b)
+        hits = np.column_stack([x + dist * np.cos(th), y + dist * np.sin(th)])
         return {
             "format": "rangeloc-headings/1",
             "position": [x, y],
             "reading": req.d1,
+            "noise": None if noise is None else noise.to_json(),
             "headings": iv.tolist(),
             "headings_deg": np.degrees(iv).tolist(),
             "hits": hits.tolist(),
