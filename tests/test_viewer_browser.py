@@ -497,6 +497,7 @@ def test_single_reading_draws_the_areas_and_a_heading_fan(page, server, ws):
     areas = api(server, "/api/locate", body).json()["loci"]
     drawn = drawn_loci(page)
     assert len(drawn) == len(areas) > 0 and {g["kind"] for g in drawn} == {"area"}
+    assert f"{len(areas)} area" in status_text(page)
     polys = [shapely.Polygon(a["coordinates"][0], a["coordinates"][1:]) for a in areas]
     # the robot's one reading is the query: it stands in a drawn area, and the page says so
     rx, ry, _ = robot_pose(page)

@@ -416,7 +416,8 @@
       const roundMs = performance.now() - t0;
       S.result = res; S.resultBody = body; S.error = null;
       const n = res.loci.length;
-      const what = res.query.noise ? `${n} ${n === 1 ? 'region' : 'regions'}` : `${n} ${n === 1 ? 'locus' : 'loci'}`;
+      const [one, many] = res.query.beams.length === 1 ? ['area', 'areas'] : res.query.noise ? ['region', 'regions'] : ['locus', 'loci'];
+      const what = `${n} ${n === 1 ? one : many}`;
       S.timing = { what, roundMs, solverMs: 1000 * res.stats.seconds };
       if (S.selected && S.selected.source === 'loci') S.selected = null;
       drawLoci();
