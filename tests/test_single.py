@@ -451,6 +451,15 @@ def test_cli_single_reading(capsys, square5, tmp_path):
     doc = json.loads((tmp_path / "a.json").read_text())
     assert doc["loci"] and all(l["kind"] == "area" for l in doc["loci"])
     assert doc["query"]["noise"]["abs"] == 0.01
+    # simulate's hint (--readings D) is a single reading for locate too: the same answer
+    assert main(["simulate", str(src), "--pose", "0,-1.5,30"]) == 0
+    hint = capsys.readouterr().out.strip().splitlines()[-1]
+    assert hint.startswith("--readings ")
+    assert main(["locate", str(src), *hint.split(), "--json", str(tmp_path / "b.json")]) == 0
+    capsys.readouterr()
+    got = json.loads((tmp_path / "b.json").read_text())
+    expected = locate(square5, Rig.single(), simulate(square5, Rig.single(), (0.0, -1.5, math.radians(30.0))))
+    assert [l["area"] for l in got["loci"]] == pytest.approx([a.area for a in expected.loci], rel=1e-6) and got["loci"]  # (12 digits)
 
 
 def test_noise_one_reading_areas_two_readings_regions(capsys, square5, tmp_path):
@@ -481,6 +490,7 @@ def test_noise_one_reading_areas_two_readings_regions(capsys, square5, tmp_path)
     [
         (("--d1", "1", "--d2", "1"), "give the turn of beam 2 with --alpha"),
         (("--d1", "1", "--t", "0.1,0"), "give the turn of beam 2 with --alpha"),
+        (("--readings", "1,2"), "give the turn of beam 2 with --alpha"),
         (("--alpha", "30", "--d1", "1"), "missing reading --d2 for a rig of 2 beams"),
         ((), "missing reading --d1 for a rig of 1 beam"),
         (("--d1", "1", "--noise", "-0.1"), "noise abs must be a finite non-negative"),

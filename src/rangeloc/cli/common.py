@@ -111,7 +111,8 @@ def rig_from_args(args: argparse.Namespace):
     if args.alpha is None:
         more = [name for name, v in (("--t", args.t), ("--alpha2", args.alpha2), ("--d2", getattr(args, "d2", None)),
                                      ("--d3", getattr(args, "d3", None))) if v is not None]
-        if more or getattr(args, "readings", None) is not None:
+        readings = getattr(args, "readings", None)
+        if more or (readings is not None and len(readings) != 1):  # one --readings value is a single reading too
             raise InputError("give the turn of beam 2 with --alpha DEG (or a rig file with --rig)")
         return Rig.single()
     t = args.t if args.t is not None else (0.0, 0.0)
