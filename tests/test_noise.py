@@ -356,3 +356,52 @@ def test_cli_three_readings_with_noise_prints_clusters_and_extents(tmp_path):
     assert "extent x / y (cm)" in p.stdout and "position (m)" in p.stdout
     # The true pose's row: its position within the extent printed.
     assert "(-1.1" in p.stdout or "(-1.09" in p.stdout
+
+
+# ----------------------------------------------------------------------
+# clustering of cells (three or more readings)
+def _square(x, y, h=0.5):
+    return [[x - h, y - h], [x + h, y - h], [x + h, y + h], [x - h, y + h]]
+
+
+def test_clusters_are_the_overlap_components_and_stay_bounded():
+    """group_cells against a brute-force reference; past its pair budget, runs of slices."""
+    from rangeloc.regions import group_cells
+
+    rng = np.random.default_rng(5)
+    n = 60
+    centres = rng.uniform(0, 6, (n, 2))
+    lo = np.sort(rng.uniform(0, 2 * math.pi, n))
+    hi = lo + rng.uniform(0.05, 0.6, n)
+    row = np.repeat(np.arange(n // 3), 3)
+    polys = [_square(*c) for c in centres]
+    cells = {
+        "row": row, "lo": lo, "hi": hi,
+        "start": np.concatenate([[0], np.cumsum([4] * n)]), "xy": np.concatenate(polys).astype(float),
+    }
+
+    def overlap(a, b):
+        def on(t, s, e):  # heading t in [s, e] on the circle
+            return (t - s) % (2 * math.pi) <= e - s
+        th = on(lo[a], lo[b], hi[b]) or on(lo[b], lo[a], hi[a])
+        return th and shapely.Polygon(polys[a]).intersects(shapely.Polygon(polys[b]))
+
+    # Reference: components by breadth-first search over the overlap relation.
+    ref, label = np.full(n, -1), 0
+    for s in range(n):
+        if ref[s] >= 0:
+            continue
+        ref[s], todo = label, [s]
+        while todo:
+            a = todo.pop()
+            for b in range(n):
+                if ref[b] < 0 and overlap(a, b):
+                    ref[b] = label
+                    todo.append(b)
+        label += 1
+    got = group_cells(cells, 3)
+    assert got.tolist() == ref.tolist()
+    assert 1 < got.max() + 1 < n  # (the case has both merged and lone cells)
+    # Over budget: the two-reading grouping, runs of consecutive slices of one pair.
+    coarse = group_cells(cells, 3, max_pairs=n)
+    assert coarse.tolist() == group_cells(cells, 2).tolist()

@@ -343,20 +343,18 @@ def _covering_arc(lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
     return start, end
 
 
-def _union_find(n: int, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    parent = np.arange(n)
+def _components(n: int, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Connected components of the graph on n nodes with edges (left, right): labels 0..c-1,
+    numbered in order of each component's first node."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
 
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    for a, b in zip(left.tolist(), right.tolist()):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    return np.array([find(x) for x in range(n)], dtype=np.int64)
+    graph = coo_matrix((np.ones(len(left), dtype=np.int8), (left, right)), shape=(n, n))
+    _, raw = connected_components(graph, directed=False)
+    _, first = np.unique(raw, return_index=True)
+    order = np.empty(len(first), dtype=np.int64)
+    order[np.argsort(first)] = np.arange(len(first))
+    return order[raw]
 
 
 def _theta_overlap(lo1, hi1, lo2, hi2, slack: float = 1e-12) -> np.ndarray:
@@ -365,30 +363,56 @@ def _theta_overlap(lo1, hi1, lo2, hi2, slack: float = 1e-12) -> np.ndarray:
     return (d <= (hi1 - lo1) + slack) | (TWO_PI - d <= (hi2 - lo2) + slack)
 
 
-def group_cells(cells: dict, K: int) -> np.ndarray:
+#: Three or more readings: cells are clustered by their overlaps (exactly) as long as the
+#: overlapping bounding boxes number at most this; beyond, as for two readings (runs of
+#: consecutive slices of one edge pair), which bounds time and memory when wide bounds make
+#: hundreds of thousands of cells that all overlap.  Either grouping keeps every cell: the
+#: guarantee does not depend on it, only how the cells are presented.
+CLUSTER_MAX_PAIRS = 4_000_000
+
+
+def _slice_runs(cells: dict) -> np.ndarray:
+    row, lo, hi = cells["row"], cells["lo"], cells["hi"]
+    new = np.ones(len(lo), dtype=bool)
+    new[1:] = (row[1:] != row[:-1]) | (lo[1:] > hi[:-1] + 1e-12)
+    return np.cumsum(new) - 1
+
+
+def group_cells(cells: dict, K: int, max_pairs: int = CLUSTER_MAX_PAIRS) -> np.ndarray:
     """Region label of each cell.
 
     Two readings: a region is a run of consecutive slices of one edge pair.
-    Three or more: the clusters of cells that overlap in heading and position.
+    Three or more: the clusters of cells that overlap in heading and position
+    -- or, when more than ``max_pairs`` pairs of cells have overlapping
+    bounding boxes, the runs of two readings (see :data:`CLUSTER_MAX_PAIRS`).
     Returns labels 0..r-1 in the cells' order (sorted first by pair and heading).
     """
     n = len(cells["lo"])
     if n == 0:
         return np.zeros(0, dtype=np.int64)
     if K == 2:
-        row, lo, hi = cells["row"], cells["lo"], cells["hi"]
-        new = np.ones(n, dtype=bool)
-        new[1:] = (row[1:] != row[:-1]) | (lo[1:] > hi[:-1] + 1e-12)
-        return np.cumsum(new) - 1
+        return _slice_runs(cells)
     import shapely
 
     polys = _cell_polygons(cells)
     tree = shapely.STRtree(polys)
-    left, right = tree.query(polys, predicate="intersects")
-    keep = (left < right) & _theta_overlap(cells["lo"][left], cells["hi"][left], cells["lo"][right], cells["hi"][right])
-    roots = _union_find(n, left[keep], right[keep])
-    _, labels = np.unique(roots, return_inverse=True)
-    return labels.astype(np.int64)
+    # In chunks of cells, so that the candidates are counted before they fill memory.
+    step = max(64, max_pairs // n)
+    lefts, rights, total = [], [], 0
+    for a in range(0, n, step):
+        part, other = tree.query(polys[a : a + step])
+        part = part + a
+        total += len(part)
+        if total > max_pairs:
+            return _slice_runs(cells)
+        keep = part < other
+        lefts.append(part[keep])
+        rights.append(other[keep])
+    left, right = np.concatenate(lefts), np.concatenate(rights)
+    keep = _theta_overlap(cells["lo"][left], cells["hi"][left], cells["lo"][right], cells["hi"][right])
+    left, right = left[keep], right[keep]
+    keep = shapely.intersects(polys[left], polys[right])
+    return _components(n, left[keep], right[keep])
 
 
 def _cell_polygons(cells: dict):
