@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -67,7 +66,9 @@ class Workspace:
     ------
     MapError
         If the geometry is invalid: fewer than 3 vertices, non-finite
-        coordinates, zero-length edges, self-intersecting rings, holes outside
+        coordinates or coordinates beyond ``tolerance.MAX_COORDINATE``, a
+        map smaller than ``tolerance.MIN_MAP_SIZE``, zero-length edges or
+        edges shorter than ``tolerance.SHORT_EDGE`` of the map's size, self-intersecting rings, holes outside
         or crossing their exterior, overlapping holes or polygons.
     """
 
@@ -85,6 +86,7 @@ class Workspace:
         if not rings:
             raise self._error("no polygon")
         self.rings: list[list[np.ndarray]] = rings
+        self._check_size(rings)
         self._build_edges()
         self._validate()
 
@@ -104,6 +106,13 @@ class Workspace:
         if bad.any():
             k = int(np.argmax(bad))
             raise self._error(f"{name}: vertex {k} has a non-finite coordinate {tuple(arr[k].tolist())}")
+        far = np.abs(arr).max(axis=1) > tol.MAX_COORDINATE
+        if far.any():  # checked here already: nothing below may overflow
+            k = int(np.argmax(far))
+            raise self._error(
+                f"{name}: vertex {k} at {_pt(arr[k])} is beyond the {tol.MAX_COORDINATE:g} m from (0, 0) "
+                "that the solver's tolerances hold for; shift the map nearer the origin"
+            )
         if len(arr) >= 2 and np.array_equal(arr[0], arr[-1]):
             arr = arr[:-1]
         if len(arr) < 3:
@@ -116,6 +125,36 @@ class Workspace:
                 f"{name}: zero-length edge {k} (vertex {k} repeats vertex {(k + 1) % len(arr)} at {_pt(arr[k])})"
             )
         return arr
+
+    def _check_size(self, rings: list[list[np.ndarray]]) -> None:
+        """Refuse maps and edges too small for the tolerances (before anything divides by a length)."""
+        pts = np.vstack([r for poly in rings for r in poly])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        size = float(np.hypot(*(hi - lo)))
+        if not size >= tol.MIN_MAP_SIZE:
+            raise self._error(
+                f"the map is only {size:.3g} m across, below the {tol.MIN_MAP_SIZE:g} m the solver's tolerances hold for"
+            )
+        reach = tol.max_coordinate(size)
+        for pi, poly in enumerate(rings):
+            for ri, ring in enumerate(poly):
+                name = f"polygon {pi} " + ("exterior ring" if ri == 0 else f"hole {ri - 1}")
+                far = np.abs(ring).max(axis=1) > reach
+                if far.any():
+                    k = int(np.argmax(far))
+                    raise self._error(
+                        f"{name}: vertex {k} at {_pt(ring[k])} is beyond the {reach:.3g} m from (0, 0) that the "
+                        f"solver's tolerances hold for in a map {size:.3g} m across (at most {tol.MAX_COORDINATE_RATIO:g} "
+                        "times its size); shift the map nearer the origin"
+                    )
+                length = np.hypot(*(np.roll(ring, -1, axis=0) - ring).T)
+                short = length < tol.SHORT_EDGE * size
+                if short.any():
+                    k = int(np.argmax(short))
+                    raise self._error(
+                        f"{name}: edge {k} (from vertex {k} at {_pt(ring[k])}) is {length[k]:.3g} m long, "
+                        f"too short to have a direction in a map {size:.3g} m across"
+                    )
 
     def _build_edges(self) -> None:
         a_list, b_list, n_list, ring_of_edge, infos = [], [], [], [], []
@@ -182,7 +221,7 @@ class Workspace:
                     if inter.area > 0 or holes[i].contains(holes[j]) or holes[j].contains(holes[i]):
                         where = shapely.get_coordinates(inter.representative_point())[0]
                         raise self._error(f"polygon {pi}: holes {i} and {j} overlap near {_pt(where)}")
-            full = Polygon(poly[0], poly[1:])
+            full = _polygon(poly)
             reason = shapely.is_valid_reason(full)
             if reason != "Valid Geometry":
                 raise self._error(f"polygon {pi} is invalid: {self._reason(reason)}")
@@ -194,11 +233,10 @@ class Workspace:
                 if i < j and shapely.intersection(polys[i], polys[j]).area > 0:
                     where = shapely.get_coordinates(shapely.intersection(polys[i], polys[j]).representative_point())[0]
                     raise self._error(f"polygons {i} and {j} overlap near {_pt(where)}")
-        self.geometry: Polygon | MultiPolygon = polys[0] if len(polys) == 1 else MultiPolygon(polys)
+        self.geometry: Polygon | MultiPolygon = _free_space(polys)
         reason = shapely.is_valid_reason(self.geometry)
         if reason != "Valid Geometry":
             raise self._error(f"invalid geometry: {self._reason(reason)}")
-        shapely.prepare(self.geometry)
 
     @staticmethod
     def _reason(reason: str) -> str:
@@ -229,25 +267,16 @@ class Workspace:
             inter = shapely.intersection(segs[i], segs[j])
             if adjacent and inter.geom_type == "Point":
                 continue
-            where = shapely.get_coordinates(inter)[0]
-            raise self._error(f"{name} intersects itself near {_pt(where)} (edges {i} and {j})")
+            pts = shapely.get_coordinates(inter)
+            if len(pts) == 0:
+                # GEOS's predicate saw the edges touch, its overlay rounded the meeting away:
+                # they are within rounding of each other, which is where to point.
+                pts = shapely.get_coordinates(shapely.shortest_line(segs[i], segs[j]))
+            raise self._error(f"{name} intersects itself near {_pt(pts[0])} (edges {i} and {j})")
         raise self._error(f"{name} is not a simple ring")
 
     # ------------------------------------------------------------------
     # constructors
-    @classmethod
-    def load(cls, path: str | Path, **options) -> "Workspace":
-        """Load a map file of any supported format.
-
-        Formats: GeoJSON (Polygon, MultiPolygon, Feature, FeatureCollection),
-        FDML scene JSON (``scene_boundary``, optional ``holes``), the paper's
-        text format (``.txt``), ``.poly`` point lists, and ROS map_server
-        occupancy grids (``.yaml``, converted with ``options``).
-        """
-        from .io.maps import load_workspace  # I/O lives above the core
-
-        return load_workspace(path, **options)
-
     @classmethod
     def from_shapely(cls, geometry, source: str | None = None) -> "Workspace":
         """Build from a shapely Polygon or MultiPolygon (coordinates in metres)."""
@@ -307,6 +336,41 @@ class Workspace:
             return {"type": "Polygon", "coordinates": polys[0]}
         return {"type": "MultiPolygon", "coordinates": polys}
 
+    def __reduce__(self):
+        """Pickle the rings and the source only.
+
+        Everything else is derived from the rings and rebuilt where the
+        pickle is loaded: the edge arrays and the free-space geometry at once,
+        the indexes (the STR tree, the kernels' edge grid and any other cached
+        or compiled object) lazily on first use.  So a pickle is about the
+        size of the coordinates, and a study sends a map to each worker
+        cheaply.  The rings were validated when this workspace was built and
+        are not validated again.
+        """
+        return (_rebuild, (self.rings, self.source))
+
     def __repr__(self) -> str:
         holes = sum(len(p) - 1 for p in self.rings)
         return f"Workspace({self.source!r}, polygons={len(self.rings)}, holes={holes}, edges={self.n_edges})"
+
+
+def _polygon(rings: list[np.ndarray]) -> Polygon:
+    """The shapely polygon of one polygon's rings (exterior first, then its holes)."""
+    return Polygon(rings[0], rings[1:])
+
+
+def _free_space(polys: list[Polygon]) -> Polygon | MultiPolygon:
+    """Free space as one prepared shapely geometry (prepared: fast point containment)."""
+    geometry = polys[0] if len(polys) == 1 else MultiPolygon(polys)
+    shapely.prepare(geometry)
+    return geometry
+
+
+def _rebuild(rings: list[list[np.ndarray]], source: str) -> Workspace:
+    """A workspace from rings that were validated before (the inverse of :meth:`Workspace.__reduce__`)."""
+    ws = Workspace.__new__(Workspace)
+    ws.source = source
+    ws.rings = [[np.asarray(r, dtype=float) for r in poly] for poly in rings]
+    ws._build_edges()
+    ws.geometry = _free_space([_polygon(poly) for poly in ws.rings])
+    return ws
