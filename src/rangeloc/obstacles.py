@@ -20,7 +20,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon, box
 
-from .hazmat import kernels
+from .hazmat.grid import EdgeGrid
 
 #: The frame around the map reaches this far beyond its bounding box, relative to its size.
 FRAME = 0.1
@@ -139,6 +139,6 @@ def convex_pieces(ws) -> ConvexPieces:
     lo = np.array([p.min(axis=0) for p in parts]) if parts else np.zeros((0, 2))
     hi = np.array([p.max(axis=0) for p in parts]) if parts else np.zeros((0, 2))
     # A grid over segments lists those whose bounding box meets a cell: over the boxes' diagonals, the pieces'.
-    got = ConvexPieces(start, xy, kernels.EdgeGrid(np.ascontiguousarray(lo), np.ascontiguousarray(hi)))
+    got = ConvexPieces(start, xy, EdgeGrid(np.ascontiguousarray(lo), np.ascontiguousarray(hi)))
     _CACHE[ws] = got
     return got

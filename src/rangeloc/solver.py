@@ -42,9 +42,13 @@ from . import conditioning
 from . import tolerance as tol
 from .errors import InputError
 from .noise import Noise
-from .hazmat import kernels, trig
+from .hazmat import trig
+from .hazmat.blocking import trim_blocked
+from .hazmat.curves import stage1
+from .hazmat.grid import edge_grid
 from .hazmat.intervals import IntervalSet
-from .hazmat.raycast import first_hits
+from .hazmat.pairs import candidate_pairs
+from .hazmat.raycast import first_hits, hit_path_edges, ray_first_hits
 from .loci import ArcBlock, LociList, LocusBlock, PointBlock, Query, Result, SegmentBlock
 from .rig import Rig
 from .traits import ArcFamily, SegmentFamily
@@ -95,22 +99,6 @@ def _in_chunks(n: int, fn: Callable[[int, int], object], min_chunk: int = MIN_CH
             _pool = ThreadPoolExecutor(THREADS, thread_name_prefix="rangeloc-kernel")
     futures = [(int(lo), _pool.submit(fn, int(lo), int(hi))) for lo, hi in zip(bounds[:-1], bounds[1:])]
     return [(lo, f.result()) for lo, f in futures]
-
-
-def _until_done(lo: int, hi: int, cap: int, call: Callable[[int, int, int], tuple[object, int]]) -> list[tuple[int, object]]:
-    """Rows [lo, hi) through a kernel with fixed-size output: [(start, result), ...].
-
-    ``call(start, hi, cap)`` runs the kernel on rows [start, hi) with room for
-    ``cap`` outputs and returns (result, next row); a kernel whose output is
-    full stops early, and the next call has twice the room.
-    """
-    out = []
-    while lo < hi:
-        result, nxt = call(lo, hi, cap)
-        out.append((lo, result))
-        lo = nxt
-        cap *= 2
-    return out
 
 
 def locate(
@@ -317,27 +305,21 @@ def _candidate_pairs(
         return np.ascontiguousarray(np.column_stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1]]))
 
     m1, m2 = turned(omega - phi[k1]), turned(omega - phi[k2])
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     slack = 1e-9 * max(D, 1.0) + spread
     face_slack = tol.BOX_MARGIN * max(ws.scale, 1.0) if facing else math.inf
 
-    def call(start, hi, cap):
-        i, j, nxt = kernels.candidate_pairs(
-            ws.a, ws.b, D, slack, m1, m2, face_slack, *grid.args, grid.cell_boxes, grid.block_boxes, grid.blocks_x, grid.BLOCK, start, hi, cap
-        )
-        return (i, j), nxt
-
     def run(lo, hi):
-        return _until_done(lo, hi, 16 * (hi - lo) + 64, call)
+        return candidate_pairs(ws.a, ws.b, D, slack, m1, m2, face_slack, grid, lo, hi)
 
     if limit is None:
-        parts = [ij for _, chunk in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS) for _, ij in chunk]
+        parts = [ij for _, ij in _in_chunks(len(ws.a), run, MIN_CHUNK_PAIRS)]
     else:
         # In rounds of rows, so that the count can stop a query before its memory grows.
         parts, count, step = [], 0, THREADS * CHUNKS_PER_THREAD * MIN_CHUNK_PAIRS
         for lo in range(0, len(ws.a), step):
             hi = min(lo + step, len(ws.a))
-            got = [ij for _, chunk in _in_chunks(hi - lo, lambda a, b: run(lo + a, lo + b), MIN_CHUNK_PAIRS) for _, ij in chunk]
+            got = [ij for _, ij in _in_chunks(hi - lo, lambda a, b: run(lo + a, lo + b), MIN_CHUNK_PAIRS)]
             count += sum(len(p[0]) for p in got)
             if count > limit:
                 raise InputError(
@@ -347,13 +329,15 @@ def _candidate_pairs(
             parts.extend(got)
     if not parts:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if len(parts) == 1:
+        return parts[0]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def _stage1(ws, i, j, g, phi, k1, k2) -> tuple[dict, dict]:
     """Curves of the pairs (i, j): ellipses of non-parallel pairs, segments of
     parallel ones, trimmed by the six on-edge and facing conditions (kernel
-    :func:`rangeloc.hazmat.kernels.stage1`).
+    :func:`rangeloc.hazmat.curves.stage1`).
 
     Returns two dicts of arrays: ``i``, ``j``, ``lo``, ``hi`` and ``geo``
     (arcs: center, u, v; segments: p0, tau, theta).
@@ -363,9 +347,9 @@ def _stage1(ws, i, j, g, phi, k1, k2) -> tuple[dict, dict]:
     seg_min = tol.MIN_PIECE * max(ws.scale, 1.0)
 
     def run(lo, hi):
-        return kernels.stage1(
+        return stage1(
             i[lo:hi], j[lo:hi], ws.normals, ws.offsets, ws.directions, ws.a, ws.midpoints, ws.lengths, ws.direction_error,
-            g1, g2, float(phi[k1]), float(phi[k2]), seg_min, kernels.TOL,
+            g1, g2, float(phi[k1]), float(phi[k2]), seg_min,
         )
 
     parts = _in_chunks(len(i), run)
@@ -409,7 +393,7 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     3. the other pieces get the exact blocked intervals of all their
        status-changing edges, and keep what no edge blocks.
 
-    One piece at a time, start to finish, in :func:`rangeloc.hazmat.kernels.trim_blocked`.
+    One piece at a time, start to finish, in :func:`rangeloc.hazmat.blocking.trim_blocked`.
     """
     m = len(fam)
     geo, lo_all, hi_all = _kernel_rows(fam)
@@ -422,23 +406,18 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
     # any order).
     length = np.hypot(*(fam.g_body - fam.s_body)[list(beams)].T)
     beam_arr = np.asarray(beams, dtype=np.int64)[np.argsort(-length, kind="stable")]
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     margin = tol.BOX_MARGIN * max(ws.scale, 1.0)
 
-    def call(start, hi, cap):
-        r = kernels.trim_blocked(
-            bool(fam.periodic), geo[start:hi], lo_all[start:hi], hi_all[start:hi], hit_edges[start:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
-            ws.a, ws.b, ws.normals, ws.offsets, *grid.args, margin, kernels.TOL, cap,
-        )
-        return r, start + r[6]
-
     def run(lo, hi):
-        # Kept parts are usually fewer than pieces.
-        return _until_done(lo, hi, 2 * (hi - lo) + 64, call)
+        return trim_blocked(
+            bool(fam.periodic), geo[lo:hi], lo_all[lo:hi], hi_all[lo:hi], hit_edges[lo:hi], MAX_SPAN, s_body, g_body, angles, beam_arr,
+            ws.a, ws.b, ws.normals, ws.offsets, grid, margin,
+        )
 
-    parts = [(start, r) for _, chunk in _in_chunks(m, run) for start, r in chunk]
-    if not parts:
+    if m == 0:
         return IntervalSet.empty()
+    parts = _in_chunks(m, run)
     row = np.concatenate([p[0] + start for start, p in parts])
     lo = np.concatenate([p[1] for _, p in parts])
     hi = np.concatenate([p[2] for _, p in parts])
@@ -518,7 +497,7 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     g = query.hits_body
     i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, facing=False, limit=NOISE_MAX_PAIRS)
     stats["pairs"] = int(len(i))
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     pieces = convex_pieces(ws)
     margin = tol.NOISE_MARGIN * max(ws.scale, 1.0, float(np.abs(ws.a).max()))
     budget = max(1, NOISE_BUDGET // max(1, THREADS * CHUNKS_PER_THREAD))
@@ -553,14 +532,14 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
 
 def _cast_rays(ws: Workspace, origins: np.ndarray, dirs: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """First wall along each ray up to its reach: (distance, edge), (inf, -1) if none (on the kernel threads)."""
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     pad = tol.BOX_MARGIN * max(ws.scale, 1.0)
     o = np.ascontiguousarray(origins, dtype=float)
     u = np.ascontiguousarray(dirs, dtype=float)
     r = np.ascontiguousarray(reach, dtype=float)
 
     def run(lo, hi):
-        return kernels.ray_first_hits(o[lo:hi], u[lo:hi], r[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, *grid.args)
+        return ray_first_hits(o[lo:hi], u[lo:hi], r[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, grid)
 
     parts = _in_chunks(len(o), run)
     if not parts:
@@ -595,7 +574,7 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
             ident_rows, ident_edges = [], []
             geo, lo_all, hi_all = _kernel_rows(cont)
             g_body = np.ascontiguousarray(cont.g_body, dtype=float)
-            grid = kernels.edge_grid(ws)
+            grid = edge_grid(ws)
             # Pieces in chunks: (piece, edge) rows near the hit paths are many (bounds peak memory).
             for lo in range(0, len(cont), ISOLATE_CHUNK):
                 hi_c = min(lo + ISOLATE_CHUNK, len(cont))
@@ -603,9 +582,9 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
                 margin = 1e-9 * max(ws.scale, 1.0)
 
                 def run(a, b, lo=lo):
-                    return kernels.hit_path_edges(
+                    return hit_path_edges(
                         bool(cont.periodic), geo[lo + a : lo + b], lo_all[lo + a : lo + b], hi_all[lo + a : lo + b],
-                        float(g_body[k, 0]), float(g_body[k, 1]), margin, ws.a, ws.b, *grid.args,
+                        float(g_body[k, 0]), float(g_body[k, 1]), margin, ws.a, ws.b, grid,
                     )
 
                 parts = _in_chunks(hi_c - lo, run)
@@ -686,7 +665,7 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     d = np.asarray(query.readings)
     edges_all = np.full((n_all, K), -1, dtype=np.int64)
     alive = np.arange(n_all)
-    grid = kernels.edge_grid(ws)
+    grid = edge_grid(ws)
     pad = tol.BOX_MARGIN * max(ws.scale, 1.0)
     for k in order if order is not None else range(K):
         if len(alive) == 0:
@@ -699,7 +678,7 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
         reach = np.full(len(o), d[k] * (1 + 1e-6) + 1e-9 * ws.scale)
 
         def run(lo, hi):
-            return kernels.ray_first_hits(o[lo:hi], dirs[lo:hi], reach[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, *grid.args)
+            return ray_first_hits(o[lo:hi], dirs[lo:hi], reach[lo:hi], pad, tol.RAY_PARAM, ws.a, ws.b, grid)
 
         parts = _in_chunks(len(o), run)
         dist = np.concatenate([p[0] for _, p in parts])
