@@ -34,6 +34,7 @@ import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -101,6 +102,33 @@ def _in_chunks(n: int, fn: Callable[[int, int], object], min_chunk: int = MIN_CH
     return [(lo, f.result()) for lo, f in futures]
 
 
+@dataclass(frozen=True)
+class PoseWindow:
+    """Poses whose position lies within ``radius`` metres of (x, y) and whose
+    heading lies within ``half_angle`` radians of ``theta`` (beam 1's).
+
+    A bounded-noise query restricted to a window (``locate(..., window=...)``)
+    skips the edge pairs that no pose of the window can hit: its regions hold
+    every pose *of the window* whose true readings lie within the bounds
+    (cells may reach outside the window; nothing inside it is left out).
+    """
+
+    x: float
+    y: float
+    theta: float
+    radius: float
+    half_angle: float
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "theta", "radius", "half_angle"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v):
+                raise InputError(f"window {name} must be finite, got {v!r}")
+            object.__setattr__(self, name, v)
+        if self.radius < 0 or self.half_angle < 0:
+            raise InputError("a window's radius and half angle must be >= 0")
+
+
 def locate(
     workspace: Workspace,
     rig: Rig,
@@ -108,6 +136,7 @@ def locate(
     noise: Noise | None = None,
     *,
     tightness: float = NOISE_TIGHTNESS,
+    window: PoseWindow | None = None,
 ) -> Result:
     """Every pose of ``rig`` in ``workspace`` that explains ``readings``.
 
@@ -143,17 +172,24 @@ def locate(
         Wrong number of readings, a non-positive or non-finite reading, a
         query whose answer is two-dimensional (every pair of beams ends at the
         same body-frame point), invalid noise bounds, or bounds so wide that
-        the candidate edge pairs exceed ``NOISE_MAX_PAIRS``.
+        the candidate edge pairs exceed ``NOISE_MAX_PAIRS``; a ``window``
+        without noise bounds.
+    window : PoseWindow, optional
+        With noise: answer only for the poses of this window (see
+        :class:`PoseWindow`): much faster on large maps when the pose is
+        roughly known.
     """
     t0 = time.perf_counter()
     query = readings if isinstance(readings, Query) else Query(rig, tuple(readings), noise)
     stats: dict = {}
     K = len(rig)
     base = _base_pair(query, workspace)
+    if window is not None and query.noise is None:
+        raise InputError("a pose window restricts bounded-noise queries only: give noise bounds")
     if query.noise is not None:
         if not (tightness > 0 and math.isfinite(tightness)):
             raise InputError(f"tightness must be a positive number, got {tightness!r}")
-        blocks = _noisy_regions(workspace, query, base, stats, float(tightness))
+        blocks = _noisy_regions(workspace, query, base, stats, float(tightness), window)
     elif K == 2:
         blocks = _two_beam_loci(workspace, query, base, stats)
     else:
@@ -446,7 +482,37 @@ def _segment_loci(fam: SegmentFamily, kept: IntervalSet, query: Query) -> Segmen
 
 # ----------------------------------------------------------------------
 # bounded noise
-def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: dict, tightness: float) -> list[LocusBlock]:
+def _window_pairs(ws: Workspace, query: Query, base: tuple[int, int], lo: np.ndarray, hi: np.ndarray, ang: np.ndarray,
+                  window: PoseWindow) -> tuple[np.ndarray, np.ndarray]:
+    """Edge pairs (i, j), sorted, that the base beams of some pose of ``window`` can hit within their bounds.
+
+    For a pose (p, theta) of the window, beam k's true hit
+    p + R(theta)(s_k + t u(phi_k + delta)), t in [lo_k, hi_k], |delta| <= ang_k,
+    lies within |p - p_w| + |s_k| dtheta + |t - d_k| + hi_k (dtheta + ang_k)
+    of the window's nominal hit p_w + R(theta_w)(s_k + d_k u(phi_k)) (chords
+    are shorter than arcs): only edges that near it can be hit.
+    """
+    d = np.asarray(query.readings)
+    c, s_ = math.cos(window.theta), math.sin(window.theta)
+    g = query.hits_body
+    ab = ws.b - ws.a
+    sel = []
+    for k in base:
+        h = np.array([window.x + c * g[k, 0] - s_ * g[k, 1], window.y + s_ * g[k, 0] + c * g[k, 1]])
+        spin = min(window.half_angle + ang[k], math.pi)
+        rho = window.radius + (float(np.hypot(*query.rig.origins[k])) + hi[k]) * spin + max(hi[k] - d[k], d[k] - lo[k])
+        rho += tol.BOX_MARGIN * max(ws.scale, 1.0)
+        # Distance from h to each edge (segment).
+        t = np.clip(np.einsum("ij,ij->i", h - ws.a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+        near = np.hypot(*(ws.a + t[:, None] * ab - h).T) <= rho
+        sel.append(np.flatnonzero(near))
+    i = np.repeat(sel[0], len(sel[1]))
+    j = np.tile(sel[1], len(sel[0]))
+    return i.astype(np.int64), j.astype(np.int64)
+
+
+def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: dict, tightness: float,
+                   window: PoseWindow | None = None) -> list[LocusBlock]:
     """Regions holding every pose whose true readings lie within the noise bounds.
 
     1. *Bounds.*  Beam k's true distance lies in [lo_k, hi_k] (the noise
@@ -495,7 +561,12 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
 
     spread = radius(k1) + radius(k2)
     g = query.hits_body
-    i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, facing=False, limit=NOISE_MAX_PAIRS)
+    if window is None:
+        i, j = _candidate_pairs(ws, g, rig.angles, k1, k2, spread=spread, facing=False, limit=NOISE_MAX_PAIRS)
+    else:
+        i, j = _window_pairs(ws, query, base, lo, hi, ang, window)
+        stats["window"] = {"x": window.x, "y": window.y, "theta": window.theta, "radius": window.radius,
+                           "half_angle": window.half_angle}
     stats["pairs"] = int(len(i))
     grid = edge_grid(ws)
     pieces = convex_pieces(ws)
