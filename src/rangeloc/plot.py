@@ -1005,3 +1005,39 @@ def plot_local(view: "LocalView", path: str | Path, *, dpi: float = 150, size: S
     """Save the local view (PNG, SVG or PDF by extension); see :func:`rangeloc.local.local_view`."""
     _format_of(path)
     save_figure(render_local(view, dpi=dpi, size=size, title=title), path)
+
+
+def plot_scan(workspace: "Workspace", scan, result, path: str | Path, *, dpi: float = 150,
+              size: Sequence[float] = (7.0, 7.0)) -> Path:
+    """Draw the map, the scan's end points at the best hypothesis (inliers and outliers) and each
+    hypothesis' pose and region (:func:`rangeloc.scan.localize_scan`)."""
+    dpi, size = _check_output(dpi, size)
+    _format_of(path)
+    fig = _new_figure(size, dpi)
+    ax = fig.add_subplot(1, 1, 1)
+    draw_workspace(ax, workspace)
+    _style_axes(ax)
+    regions = [h.region for h in result.hypotheses if h.region is not None]
+    if regions:
+        from .regions import RegionBlock
+
+        _draw_regions(ax, [RegionBlock.of(regions)])
+    if result.hypotheses:
+        best = result.hypotheses[0]
+        x, y, th = best.pose
+        ok = scan.valid
+        a = th + scan.angles[ok]
+        r = scan.ranges[ok]
+        pts = np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
+        inl = best.inlier_mask if best.inlier_mask is not None else np.ones(len(r), dtype=bool)
+        ax.scatter(pts[inl, 0], pts[inl, 1], s=2, color="#2a9d3f", zorder=6, label="inlier returns")
+        ax.scatter(pts[~inl, 0], pts[~inl, 1], s=3, color="#d62728", zorder=6, label="outlier returns")
+        for k, h in enumerate(result.hypotheses):
+            hx, hy, hth = h.pose
+            ax.annotate("", xy=(hx + 0.3 * math.cos(hth), hy + 0.3 * math.sin(hth)), xytext=(hx, hy),
+                        arrowprops={"arrowstyle": "->", "color": "black" if k == 0 else "#777777", "lw": 1.2}, zorder=7)
+            ax.text(hx, hy, f" {k + 1}", fontsize=7, zorder=7)
+        ax.legend(fontsize=7, loc="upper right")
+    ax.set_aspect("equal")
+    save_figure(fig, path, dpi)
+    return Path(path)

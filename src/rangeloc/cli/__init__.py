@@ -15,7 +15,7 @@ from importlib import import_module
 from ..errors import InputError
 
 #: Sub-command modules, in the order ``rangeloc --help`` lists them.
-COMMANDS = ["locate", "simulate", "demo", "convert", "figures", "view", "study"]
+COMMANDS = ["locate", "scan", "simulate", "demo", "convert", "figures", "view", "study"]
 
 
 class _Parser(argparse.ArgumentParser):
