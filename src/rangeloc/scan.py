@@ -50,6 +50,10 @@ n = ceil(ln(delta) / ln(1 - p q)) triples reach confidence 1 - delta
 (q = 0.5) n = 17, for delta = 1e-3.  Random outliers (independent per beam)
 are kinder: p = (1 - eps)^3 = 0.73.  eps >= 1/3 leaves no bound by thirds:
 triples are then drawn uniformly from all chosen beams, p ~ (1 - eps)^3.
+Triples whose three walls are parallel (normals estimated from the
+neighbouring end points) are redrawn: their solution is a continuum, not a
+candidate; this conditioning leaves the bound for the clean triples' share
+only approximately (walls of all directions in every third).
 The search stops early once a hypothesis explains at least
 ``SCAN_EARLY_STOP * (1 - eps)`` of the returning beams (after at least
 ``SCAN_MIN_TRIPLES`` triples).
@@ -93,10 +97,15 @@ SCAN_EXACT_GATE = 1e-6
 SCAN_MIN_INCIDENCE = 0.3
 #: Fewer flat, non-grazing beams than this: every returning beam may be used in triples.
 SCAN_MIN_GOOD = 12
+#: A triple's walls must not all be parallel: some pair of normals at least this sine apart
+#: (redrawn at most SCAN_REDRAWS times).
+SCAN_MIN_CROSS = 0.25
+SCAN_REDRAWS = 20
 #: Beams that pre-score every candidate before the full verification.
 SCAN_PRESCORE_BEAMS = 32
-#: Gauss-Newton steps of the refinement.
-SCAN_REFINE_STEPS = 6
+#: Gauss-Newton steps per round of the refinement, and rounds (inlier set re-taken).
+SCAN_REFINE_STEPS = 10
+SCAN_REFINE_ROUNDS = 4
 #: Candidates closer than this many noise bounds (and this many bounds over the median range
 #: in heading) are one hypothesis.
 SCAN_MERGE = 5.0
@@ -401,10 +410,11 @@ def simulate_scan(
 
 # ----------------------------------------------------------------------
 # localization
-def _good_beams(scan: LaserScan, bound: np.ndarray) -> np.ndarray:
+def _good_beams(scan: LaserScan, bound: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Returning beams whose two neighbours on each side end on a line through
     its end point (a flat wall, not a corner) met at incidence at least
-    ``SCAN_MIN_INCIDENCE``: indices into the scan."""
+    ``SCAN_MIN_INCIDENCE``: indices into the scan, and the (n, 2) unit normals
+    of those lines in the scan frame (nan for the other beams)."""
     r, a, ok = scan.ranges, scan.angles, scan.valid
     n = len(r)
     pts = np.column_stack([np.where(ok, r, 0) * np.cos(a), np.where(ok, r, 0) * np.sin(a)])
@@ -422,8 +432,9 @@ def _good_beams(scan: LaserScan, bound: np.ndarray) -> np.ndarray:
     for q in nb:
         both &= ok[q]
     k = np.flatnonzero(both)
+    normals = np.full((n, 2), np.nan)
     if len(k) == 0:
-        return k
+        return k, normals
     P = np.stack([pts[q[k]] for q in nb] + [pts[k]], axis=1)  # (m, 5, 2)
     c = P.mean(axis=1, keepdims=True)
     Q = P - c
@@ -434,8 +445,10 @@ def _good_beams(scan: LaserScan, bound: np.ndarray) -> np.ndarray:
     u = np.column_stack([np.cos(a[k]), np.sin(a[k])])
     incidence = np.abs(np.einsum("mi,mi->m", u, normal))
     flat = resid <= 2.0 * bound[k] + 1e-9 * (1.0 + r[k])
-    good[k[flat & (incidence >= SCAN_MIN_INCIDENCE)]] = True
-    return np.flatnonzero(good)
+    sel = flat & (incidence >= SCAN_MIN_INCIDENCE)
+    good[k[sel]] = True
+    normals[k[sel]] = normal[sel]
+    return np.flatnonzero(good), normals
 
 
 def _triple_count(eps: float, q: float, confidence: float) -> int:
@@ -447,12 +460,25 @@ def _triple_count(eps: float, q: float, confidence: float) -> int:
     return int(min(max(n, SCAN_MIN_TRIPLES), SCAN_MAX_TRIPLES))
 
 
-def _draw_triple(chosen: np.ndarray, eps: float, rng: np.random.Generator) -> np.ndarray:
+def _draw_triple(chosen: np.ndarray, eps: float, rng: np.random.Generator, normals: np.ndarray) -> np.ndarray:
+    """One beam from each third of ``chosen`` (or three at random, eps >= 1/3), redrawn
+    (up to ``SCAN_REDRAWS`` times) while the three walls' normals are parallel: beams
+    that all hit parallel walls leave the position along them free (a continuum)."""
     m = len(chosen)
-    if eps < 1.0 / 3.0:
-        cuts = [0, m // 3, (2 * m) // 3, m]
-        return np.array([chosen[rng.integers(cuts[s], cuts[s + 1])] for s in range(3)])
-    return np.sort(rng.choice(chosen, size=3, replace=False))
+    for _ in range(SCAN_REDRAWS):
+        if eps < 1.0 / 3.0:
+            cuts = [0, m // 3, (2 * m) // 3, m]
+            trip = np.array([chosen[rng.integers(cuts[s], cuts[s + 1])] for s in range(3)])
+        else:
+            trip = np.sort(rng.choice(chosen, size=3, replace=False))
+        nv = normals[trip]
+        if np.isnan(nv).any():
+            return trip
+        cross = np.abs([nv[0, 0] * nv[1, 1] - nv[0, 1] * nv[1, 0], nv[0, 0] * nv[2, 1] - nv[0, 1] * nv[2, 0],
+                        nv[1, 0] * nv[2, 1] - nv[1, 1] * nv[2, 0]])
+        if cross.max() >= SCAN_MIN_CROSS:
+            return trip
+    return trip
 
 
 class _Scorer:
@@ -494,40 +520,72 @@ class _Scorer:
         return ok, res, e
 
     def refine(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """Gauss-Newton on the inliers: (pose, inlier mask, rms)."""
-        ws = self.ws
+        """Gauss-Newton on the inliers: (pose, inlier mask, rms).
+
+        Rounds of Gauss-Newton over a fixed inlier set (steps halved until the
+        set's sum of squares falls; hits re-cast at every trial), the set then
+        re-taken at the new pose, until it no longer changes (at most
+        ``SCAN_REFINE_ROUNDS`` rounds; the last round's set is kept, so the
+        pose is the least-squares pose of the inliers reported, of which a
+        beam at the edge of the gate may lie just outside it).
+        """
         best = pose.copy()
-        ok, res, e = self.inliers(best[None])
-        ok, res, e = ok[0], res[0], e[0]
-        cost = float(np.sum(res[ok] ** 2)) if ok.any() else math.inf
-        for _ in range(SCAN_REFINE_STEPS):
+        ok, res, e = (v[0] for v in self.inliers(best[None]))
+        for last in range(SCAN_REFINE_ROUNDS):
             if ok.sum() < 3:
                 break
-            k = np.flatnonzero(ok)
-            phi = best[2] + self.angle[k]
-            u = np.column_stack([np.cos(phi), np.sin(phi)])
-            up = np.column_stack([-np.sin(phi), np.cos(phi)])
-            nrm = ws.normals[e[k]]
-            nu = np.einsum("ij,ij->i", nrm, u)
-            t = self.range[k] + res[k]
-            J = np.column_stack([-nrm[:, 0] / nu, -nrm[:, 1] / nu, -t * np.einsum("ij,ij->i", nrm, up) / nu])
-            step, *_ = np.linalg.lstsq(J, -res[k], rcond=None)
-            improved = False
-            for scale in (1.0, 0.5, 0.25):
-                trial = best + scale * step
-                ok2, res2, e2 = self.inliers(trial[None])
-                ok2, res2, e2 = ok2[0], res2[0], e2[0]
-                # The same inlier set, or more; then the cost over the previous inliers.
-                if ok2.sum() >= ok.sum() and (ok2.sum() > ok.sum() or np.sum(res2[ok] ** 2) <= cost):
-                    best, ok, res, e = trial, ok2, res2, e2
-                    cost = float(np.sum(res[ok] ** 2))
-                    improved = True
-                    break
-            if not improved or np.abs(step).max() <= 1e-14 * max(ws.scale, 1.0):
+            best = self._gauss_newton(best, ok)
+            ok2, res, e = (v[0] for v in self.inliers(best[None]))
+            if np.array_equal(ok2, ok):
                 break
+            if last == SCAN_REFINE_ROUNDS - 1 and ok2.sum() >= 3:
+                # Still changing (beams at the gate's edge): a last round on the new set, which is kept,
+                # so that the pose is the least-squares pose of the inliers reported.
+                best = self._gauss_newton(best, ok2)
+                res = self.inliers(best[None])[1][0]
+            ok = ok2
+        with np.errstate(invalid="ignore"):
+            cost = float(np.sum(res[ok] ** 2)) if ok.any() else math.inf
         rms = math.sqrt(cost / ok.sum()) if ok.any() else math.inf
         best[2] = math.fmod(best[2] + 4 * TWO_PI, TWO_PI)
         return best, ok, rms
+
+    def _gauss_newton(self, pose: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """Least squares of predicted minus measured range over the beams ``ok`` (a fixed set)."""
+        ws = self.ws
+        k = np.flatnonzero(ok)
+
+        def residuals(p):
+            t, e = self.cast(p[None], k)
+            return t[0] - self.range[k], e[0]
+
+        best = pose.copy()
+        res, e = residuals(best)
+        cost = float(np.sum(res**2))
+        for _ in range(SCAN_REFINE_STEPS):
+            if not np.all(np.isfinite(res)):
+                break
+            phi = best[2] + self.angle[k]
+            u = np.column_stack([np.cos(phi), np.sin(phi)])
+            up = np.column_stack([-np.sin(phi), np.cos(phi)])
+            nrm = ws.normals[e]
+            nu = np.einsum("ij,ij->i", nrm, u)
+            t = self.range[k] + res
+            # t = n.(a - p) / n.u: dt/dp = -n / n.u, dt/dtheta = -t n.u_perp / n.u.
+            J = np.column_stack([-nrm[:, 0] / nu, -nrm[:, 1] / nu, -t * np.einsum("ij,ij->i", nrm, up) / nu])
+            step, *_ = np.linalg.lstsq(J, -res, rcond=None)
+            moved = False
+            for scale in (1.0, 0.5, 0.25, 0.125):
+                trial = best + scale * step
+                r2, e2 = residuals(trial)
+                c2 = float(np.sum(r2**2))
+                if np.isfinite(c2) and c2 <= cost:
+                    moved = c2 < cost
+                    best, res, e, cost = trial, r2, e2, c2
+                    break
+            if not moved or np.abs(step[:2]).max() <= 1e-15 * max(ws.scale, 1.0):
+                break
+        return best
 
 
 def localize_scan(
@@ -597,7 +655,7 @@ def localize_scan(
         gate = bound + 1e-9 * max(ws.scale, 1.0)
     scorer = _Scorer(ws, scan, gate)
     n_ret = len(scorer.beam)
-    good = _good_beams(scan, bound)
+    good, normals = _good_beams(scan, bound)
     chosen = good if len(good) >= SCAN_MIN_GOOD else scorer.beam
     # The worst case: every outlier among the chosen beams.
     eps = min(0.99, outliers * n_ret / max(1, len(chosen)))
@@ -616,7 +674,7 @@ def localize_scan(
     for it in range(n_triples):
         if it >= SCAN_MIN_TRIPLES and best_inliers >= need:
             break
-        trip = _draw_triple(chosen, eps, rng)
+        trip = _draw_triple(chosen, eps, rng, normals)
         stats["triples"] += 1
         a = angles[trip]
         rig = Rig.from_beams([((0.0, 0.0), 0.0), ((0.0, 0.0), float(a[1] - a[0])), ((0.0, 0.0), float(a[2] - a[0]))])
