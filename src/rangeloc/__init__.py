@@ -8,6 +8,8 @@ Public API (metres and radians everywhere)::
     result = locate(ws, rig, [d1, d2])    # result.loci, result.to_json()
     readings = simulate(ws, rig, (x, y, theta))
     rig = load_rig("rig.yaml")           # a rig file (rangeloc.io)
+    scan = load_scan("scan.yaml")        # a LaserScan (YAML, JSON; load_bag_scan for bags)
+    result = localize_scan(ws, scan, noise=Noise(abs=0.03), outliers=0.1)
 
 The loaders live in :mod:`rangeloc.io` (I/O depends on the model, never the
 reverse) and are imported on first use, so that ``import rangeloc.workspace``
@@ -16,7 +18,9 @@ does not load the readers.
 
 from .errors import InputError, MapError
 from .loci import EllipticArc, IsolatedPose, Locus, Query, Result, Segment, Witness
+from .noise import Noise
 from .rig import Beam, Rig
+from .scan import LaserScan, ScanHypothesis, ScanResult, localize_scan, simulate_scan
 from .solver import locate, simulate
 from .workspace import Workspace
 
@@ -25,22 +29,30 @@ __all__ = [
     "EllipticArc",
     "InputError",
     "IsolatedPose",
+    "LaserScan",
     "Locus",
     "MapError",
+    "Noise",
     "Query",
     "Result",
     "Rig",
+    "ScanHypothesis",
+    "ScanResult",
     "Segment",
     "Witness",
     "Workspace",
+    "load_bag_scan",
     "load_rig",
+    "load_scan",
     "load_workspace",
+    "localize_scan",
     "locate",
     "simulate",
+    "simulate_scan",
 ]
 
 #: Names served from :mod:`rangeloc.io`, imported on first access.
-_IO_NAMES = ("load_workspace", "load_rig")
+_IO_NAMES = ("load_workspace", "load_rig", "load_scan", "load_bag_scan")
 
 
 def __getattr__(name: str):
