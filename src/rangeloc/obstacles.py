@@ -35,7 +35,7 @@ class ConvexPieces:
 
     start: np.ndarray
     xy: np.ndarray
-    grid: object  # an edge grid over the pieces' bounding-box diagonals
+    grid: EdgeGrid  # an edge grid over the pieces' bounding-box diagonals
 
     def __len__(self) -> int:
         return len(self.start) - 1

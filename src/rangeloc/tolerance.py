@@ -107,12 +107,6 @@ IDENTICALLY_ZERO = 1e-10
 #: Newton polishing of isolated three-reading poses stops at this step size.
 POSE_POLISH = 1e-15
 
-#: Bounded-noise cells are grown by this, relative to the larger of the map's
-#: scale and its largest coordinate, and an edge must clear a cell by as much
-#: to prove that it blocks every pose of the cell: rounding of the cells'
-#: construction never shrinks them.
-NOISE_MARGIN = 1e-11
-
 #: A study's true pose counts as *found* when a returned locus passes within
 #: this of it: radians of heading, and metres of position (relative to the
 #: workspace scale) at that heading.  Loci are exact to rounding; a locus the
@@ -171,3 +165,9 @@ MIN_MAP_SIZE = 1.0e-6
 #: direction is lost in the rounding of its end points (and dividing by its
 #: length overflows for subnormal lengths).  Below MIN_PIECE's resolution.
 SHORT_EDGE = 1.0e-12
+
+#: Bounded-noise cells are grown by this, relative to the larger of the map's
+#: scale and its largest coordinate, and an edge must clear a cell by as much
+#: to prove that it blocks every pose of the cell: rounding of the cells'
+#: construction never shrinks them.
+NOISE_MARGIN = 1e-11
