@@ -693,7 +693,8 @@ def localize_scan(
         tv = time.perf_counter()
         ok_pre, _, _ = scorer.inliers(cand, pre)
         frac = ok_pre.mean(axis=1)
-        keep = frac >= 0.5 * (1.0 - outliers) * min(1.0, len(pre) / max(1, len(pre)))
+        # Half the inlier share expected of the truth on the pre-scoring beams.
+        keep = frac >= 0.5 * (1.0 - outliers)
         cand = cand[keep]
         stats["verified"] += len(cand)
         if len(cand):
