@@ -251,6 +251,16 @@ def test_yaml_as_ros2_topic_echo_prints_it(tmp_path):
     assert scan.intensities.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0] and scan.angles[-1] == pytest.approx(2.5)
 
 
+def test_yaml_as_rostopic_echo_prints_it(tmp_path):
+    # ROS 1's rostopic echo: flow sequences with bare inf and nan (strings to YAML 1.1).
+    p = tmp_path / "scan1.yaml"
+    p.write_text("header:\n  seq: 3\n  stamp:\n    secs: 1\n    nsecs: 2\n  frame_id: \"laser\"\nangle_min: -1.0\n"
+                 "angle_max: 1.0\nangle_increment: 0.5\ntime_increment: 0.0\nscan_time: 0.0\nrange_min: 0.1\n"
+                 "range_max: 10.0\nranges: [1.0, inf, nan, 2.0, 3.0]\nintensities: []\n---\n")
+    scan = load_scan(p)
+    assert scan.valid.tolist() == [True, False, False, True, True] and scan.ranges[3] == 2.0
+
+
 def test_yaml_inf_nan_only_is_refused(tmp_path, capsys):
     p = tmp_path / "scan.yaml"
     p.write_text(ECHO.replace("- 1.25", "- .nan"))
