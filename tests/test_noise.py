@@ -183,14 +183,9 @@ def noisy_cases(draw, kinds=S.MAP_KINDS, K: int = 2):
         rig = draw(S.rigs(size))
     else:
         a1, a2 = draw(S.alphas()), draw(S.alphas())
-
-        def apart(a: float, b: float) -> bool:
-            return abs(math.remainder(a - b, 2 * math.pi)) >= 1e-3
-
-        if not apart(a1, 0.0):
-            a1 += 0.5  # (S.alphas() allows tiny turns; no beam may repeat another)
-        # At most one of a1 + 1 and a1 + 2 is near beam 1, and neither is near beam 2.
-        a3 = next(a for a in (a1 + a2, a1 + 1.0, a1 + 2.0) if apart(a, 0.0) and apart(a, a1))
+        a3 = a1 + a2
+        if min(abs(math.remainder(a2, 2 * math.pi)), abs(math.remainder(a3, 2 * math.pi))) < 1e-3:
+            a3 = a1 + 1.0  # (the third beam must not repeat beam 1 or beam 2)
         rig = Rig.from_beams([((0.0, 0.0), 0.0), ((0.0, 0.0), a1), ((0.0, 0.0), a3)])
     noise = Noise(
         abs=draw(st.sampled_from([0.0, 1e-4, 1e-3, 3e-3, 1e-2])) * size,
