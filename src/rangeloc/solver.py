@@ -38,6 +38,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from . import conditioning
 from . import tolerance as tol
 from .errors import InputError
 from .noise import Noise
@@ -57,7 +58,7 @@ NOISE_TIGHTNESS = 0.05
 NOISE_MAX_SPAN = 0.25
 NOISE_MIN_SPAN = 1e-6
 #: Bounded noise: halvings of slices that an edge blocks in part, beyond the chord target.
-NOISE_BLOCK_DEPTH = 3
+NOISE_BLOCK_DEPTH = 1
 #: Bounded noise: heading slices examined per query before refinement stops (the answer
 #: stays sound, only coarser: ``stats["coarse"]``).
 NOISE_BUDGET = 4_000_000
@@ -137,7 +138,9 @@ def locate(
     tightness : float, optional
         With noise: the chord error each cell may add, relative to the cell's
         width across the band of poses (default 0.05).  Smaller is tighter
-        and slower (the number of cells grows about as 1 / sqrt(tightness)).
+        and slower: below the default, slices where a region ends or is
+        blocked in part are also halved once more per halving of the value
+        (up to five times more).
 
     Returns
     -------
@@ -173,6 +176,8 @@ def locate(
     stats["seconds"] = time.perf_counter() - t0
     stats["edges"] = workspace.n_edges
     stats["loci"] = len(loci)
+    if query.noise is None:  # (with noise the bounds, not rounding, set the answer's accuracy)
+        stats["conditioning"] = conditioning.estimate(workspace, query, base, blocks)
     return Result(query, loci, stats)
 
 
@@ -521,10 +526,13 @@ def _noisy_regions(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     margin = tol.NOISE_MARGIN * max(ws.scale, 1.0, float(np.abs(ws.a).max()))
     budget = max(1, NOISE_BUDGET // max(1, THREADS * CHUNKS_PER_THREAD))
 
+    # A tighter setting also halves the slices where regions end or are blocked more often.
+    depth = NOISE_BLOCK_DEPTH + min(5, max(0, int(round(math.log2(NOISE_TIGHTNESS / tightness)))))
+
     def run(a, b):
         return noise_cells(
             i[a:b], j[a:b], ws, grid, pieces, beams, k1, k2, kappa=tightness, max_span=NOISE_MAX_SPAN, min_span=NOISE_MIN_SPAN,
-            block_depth=NOISE_BLOCK_DEPTH, margin=margin, budget=budget,
+            block_depth=depth, margin=margin, budget=budget,
         )
 
     parts = _in_chunks(len(i), run, MIN_CHUNK_PAIRS)

@@ -107,6 +107,65 @@ IDENTICALLY_ZERO = 1e-10
 #: Newton polishing of isolated three-reading poses stops at this step size.
 POSE_POLISH = 1e-15
 
+#: A study's true pose counts as *found* when a returned locus passes within
+#: this of it: radians of heading, and metres of position (relative to the
+#: workspace scale) at that heading.  Loci are exact to rounding; a locus the
+#: solver missed is off by far more.  (Kept as loose as the tests' "on a
+#: locus" checks: end points at rounding-level tangencies are accurate to
+#: about sqrt(machine eps) only.)
+TRUE_POSE = 1e-7
+
+#: Study positions (and offset beam origins) nearer than this to a wall,
+#: relative to the workspace scale, are left out of a study: rounding can
+#: call such a point free while ray casting from it reads ~1e-15 m, and no
+#: robot stands a few micrometres from a wall.
+STUDY_CLEARANCE = 1e-6
+
+#: Largest coordinate magnitude (metres, |x| and |y| of every vertex and beam
+#: origin) for which the tolerances above hold.  Measured, not assumed
+#: (``python bench/coordinates.py``): random maps of the property tests
+#: (5 cm to 150 m) moved to growing distances from (0, 0), three true poses
+#: each, the true pose required on a returned locus within 1e-7 of the map's
+#: size and every locus to reproduce the readings.  All 960 checks pass at
+#: 5e5 m (worst miss 1.2e-8 of the map's size), all 576 at 1e5 m; at 1e6 m
+#: the first failure appears (1 in 192: a 5 cm map whose true pose lies
+#: 3.8 mm from every locus), and at 2e6 m and 4e6 m a few in 192 fail.
+#: Smaller maps reach less far: with maps of 1 mm, 2 of 192 checks fail at
+#: 1e4 m (true poses 0.08 and 0.24 mm from every locus) and none of 288 at
+#: 5e3 m; with maps of 0.1 mm none of 192 at 1e3 m; with maps of 5 cm none
+#: of 288 at 2.5e5 m.  Hence the second bound,
+#: MAX_COORDINATE_RATIO times the map's size (see :func:`max_coordinate`).
+#: Maps farther out are refused, naming the vertex, rather than answered
+#: wrongly: shift them to a local origin.
+MAX_COORDINATE = 5.0e5
+MAX_COORDINATE_RATIO = 5.0e6
+
+
+def max_coordinate(size: float) -> float:
+    """Largest coordinate magnitude (metres) the tolerances hold for in a map ``size`` metres across."""
+    return min(MAX_COORDINATE, MAX_COORDINATE_RATIO * size)
+
+#: A query is ill-conditioned when its conditioning estimate
+#: (:mod:`rangeloc.conditioning`: first-order errors of its poses, relative to
+#: the map's size, of its headings, and of the readings reproduced, relative
+#: to the shortest one) exceeds this: the answer is then only as good as the
+#: input allows, not as the tolerances above; ``rangeloc locate`` says so on
+#: stderr.  Equal to ``READING_REL``, the accuracy isolated poses are held to.
+CONDITIONING = READING_REL
+
+#: Smallest map (diagonal of its bounding box, metres) the tolerances hold
+#: for, measured like MAX_COORDINATE at the origin: every check passes for
+#: maps of 1 cm down to 1e-6 m (192 of 192), while maps of 1e-9 m and 1e-12 m
+#: give loci that do not reproduce their readings.  (Far from the origin the
+#: coordinates' rounding matters relative to the map's size: see
+#: MAX_COORDINATE, measured with maps of 5 cm and more.)
+MIN_MAP_SIZE = 1.0e-6
+
+#: An edge shorter than this fraction of its map's size is refused: its
+#: direction is lost in the rounding of its end points (and dividing by its
+#: length overflows for subnormal lengths).  Below MIN_PIECE's resolution.
+SHORT_EDGE = 1.0e-12
+
 #: Bounded-noise cells are grown by this, relative to the larger of the map's
 #: scale and its largest coordinate, and an edge must clear a cell by as much
 #: to prove that it blocks every pose of the cell: rounding of the cells'
