@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 import noise_reference as NR
-from rangeloc import Rig, Workspace, simulate
+from rangeloc import Rig, Workspace, load_workspace, simulate
 from rangeloc.hazmat.raycast import first_hits
 from rangeloc.noise import Noise
 
@@ -37,12 +37,12 @@ needs_codac = pytest.mark.skipif(not HAVE_CODAC, reason="codac is not installed 
 
 @pytest.fixture(scope="module")
 def square1(maps_dir) -> Workspace:
-    return Workspace.load(maps_dir / "paper" / "square1.geojson")
+    return load_workspace(maps_dir / "paper" / "square1.geojson")
 
 
 @pytest.fixture(scope="module")
 def square5(maps_dir) -> Workspace:
-    return Workspace.load(maps_dir / "paper" / "square5.geojson")
+    return load_workspace(maps_dir / "paper" / "square5.geojson")
 
 
 def _random_boxes(rng, ws, n: int) -> np.ndarray:

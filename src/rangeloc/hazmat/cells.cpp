@@ -958,9 +958,12 @@ void bind_cells(nb::module_& m) {
                 }
             }
             Walls W{Points(a), Points(b), Points(normals), Points(directions), lengths.data()};
-            GridView g{gx0, gy0, inv, nx, ny, start.data(), items.data()};
+            // The derived members (cell size, counts as doubles) must be set: col() and row() use them.
+            GridView g{gx0, gy0, inv, nx, ny, start.data(), items.data(), nullptr, nullptr, 1, 1.0 / inv,
+                       static_cast<double>(nx), static_cast<double>(ny)};
             Obstacles obs{static_cast<int64_t>(ob_start.shape(0)) - 1, ob_start.data(), ob_xy.data()};
-            GridView og{ox0, oy0, oinv, onx, ony, ostart.data(), oitems.data()};
+            GridView og{ox0, oy0, oinv, onx, ony, ostart.data(), oitems.data(), nullptr, nullptr, 1, 1.0 / oinv,
+                        static_cast<double>(onx), static_cast<double>(ony)};
             Params P{kappa, max_span, min_span, static_cast<int>(block_depth), margin, budget};
             CellMaker maker(W, g, obs, og, beams.data(), K, static_cast<int>(k1), static_cast<int>(k2), P);
             {

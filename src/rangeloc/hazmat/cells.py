@@ -111,6 +111,11 @@ def hit_sets(beams: BeamBounds) -> tuple[np.ndarray, np.ndarray]:
     return G, nG
 
 
+def _grid_args(grid) -> tuple:
+    """An :class:`rangeloc.hazmat.grid.EdgeGrid` as the cells kernel takes it: (x0, y0, inv, nx, ny, start, items)."""
+    return grid.x0, grid.y0, grid.inv, grid.nx, grid.ny, grid.start, grid.items
+
+
 def noise_cells(
     i: np.ndarray,
     j: np.ndarray,
@@ -142,7 +147,7 @@ def noise_cells(
     G, nG = hit_sets(beams)
     return _core.noise_cells(
         np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64),
-        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, *grid.args, pieces.start, pieces.xy, *pieces.grid.args,
+        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, *_grid_args(grid), pieces.start, pieces.xy, *_grid_args(pieces.grid),
         np.ascontiguousarray(beams.s, dtype=float), np.ascontiguousarray(beams.phi, dtype=float),
         np.ascontiguousarray(beams.lo, dtype=float), np.ascontiguousarray(beams.hi, dtype=float),
         np.ascontiguousarray(beams.angle, dtype=float), np.ascontiguousarray(beams.gbar, dtype=float),
