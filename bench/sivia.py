@@ -342,11 +342,21 @@ class Paving:
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         kept = self.kept
         out = np.zeros(len(poses), dtype=bool)
-        th = np.mod(poses[:, 2], TWO_PI)
-        for n, (x, y) in enumerate(poses[:, :2]):
-            m = (kept[:, 0, 0] <= x) & (x <= kept[:, 0, 1]) & (kept[:, 1, 0] <= y) & (y <= kept[:, 1, 1])
-            out[n] = bool(np.any(m & (kept[:, 2, 0] <= th[n]) & (th[n] <= kept[:, 2, 1])))
+        if not len(kept) or not len(poses):
+            return out
+        tree = shapely.STRtree(shapely.box(kept[:, 0, 0], kept[:, 1, 0], kept[:, 0, 1], kept[:, 1, 1]))
+        pi, bi = tree.query(shapely.points(poses[:, :2]), predicate="intersects")
+        th = np.mod(poses[pi, 2], TWO_PI)
+        hit = (kept[bi, 2, 0] <= th) & (th <= kept[bi, 2, 1])
+        out[pi[hit]] = True
         return out
+
+    def min_side(self) -> float:
+        """The largest xy side of the undecided boxes (the resolution the paving stopped at), metres."""
+        boxes = self.undecided if len(self.undecided) else self.kept
+        if not len(boxes):
+            return float("nan")
+        return float(np.max(boxes[:, :2, 1] - boxes[:, :2, 0]))
 
     def xy_contains(self, pts: np.ndarray) -> np.ndarray:
         """Whether each position (x, y) lies in the xy footprint of a kept box (closed)."""
