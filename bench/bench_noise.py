@@ -25,8 +25,10 @@ the feasible xy-area (tightness), and two containment checks:
 
 * ``poses in``: sampled feasible poses (x, y, theta) inside the answer --
   poses on exact loci of readings drawn inside the bounds, corners of the box
-  included (``tests/noise_reference.py: loci_poses``; up to ``--poses`` of
-  them, and the true pose);
+  included (``tests/noise_reference.py: loci_poses``), kept where ray casting
+  confirms them (origins in the open free space: a locus's closed end can
+  touch a wall; readings within the bounds to 1e-9 m); up to ``--poses`` of
+  them, and the true pose;
 * ``positions in``: positions drawn uniformly over the map and decided
   feasible exactly (``noise_reference.feasible_positions``: some heading puts
   both readings within the bounds) inside the answer's xy footprint.
@@ -106,6 +108,14 @@ def true_area(ws, readings, noise, alpha, union, n, rng):
 def feasible_samples(ws, rig, readings, noise, alpha, truth, n_poses, n_positions, rng):
     """(feasible poses (m, 3), feasible positions (k, 2)) drawn independently of either answer."""
     poses = NR.loci_poses(ws, rig, readings, noise, spacing=2e-3)
+    if len(poses) > 4 * n_poses:
+        poses = poses[rng.choice(len(poses), 4 * n_poses, replace=False)]
+    # Loci are closed: their ends can put the sensor on a wall, which is not a feasible pose
+    # (origins in the open free space).  Keep the poses whose ray-cast readings are within the bounds.
+    r, free = NR.readings_at(ws, rig, poses)
+    lo = np.array([noise.interval(v)[0] for v in readings]) - 1e-9
+    hi = np.array([noise.interval(v)[1] for v in readings]) + 1e-9
+    poses = poses[free & np.all((r >= lo) & (r <= hi), axis=1)]
     if len(poses) > n_poses:
         poses = poses[rng.choice(len(poses), n_poses, replace=False)]
     poses = np.concatenate([poses, np.asarray(truth, dtype=float).reshape(1, 3)])

@@ -125,6 +125,21 @@ def test_small_sivia_keeps_the_truth_and_every_feasible_position(square1):
         assert paving.xy_area() < 0.9 * ws.geometry.area
 
 
+def test_paving_contains_matches_a_loop_over_boxes():
+    rng = np.random.default_rng(5)
+    lo = rng.uniform([-1, -1, 0], [1, 1, 6], (200, 3))
+    boxes = np.stack([lo, lo + rng.uniform(0.01, 0.5, (200, 3))], axis=-1)
+    paving = sivia.Paving(boxes[:120], boxes[120:], 200, 0.0, 0.5, 0.5)
+    poses = rng.uniform([-1.2, -1.2, -1], [1.7, 1.7, 13], (500, 3))
+    # Box corners, to test closedness.
+    poses[:50] = boxes[:50, :, 1]
+    th = np.mod(poses[:, 2], 2 * math.pi)
+    want = [bool(np.any(np.all((boxes[:, :2, 0] <= p[:2]) & (p[:2] <= boxes[:, :2, 1]), axis=1)
+                        & (boxes[:, 2, 0] <= t) & (t <= boxes[:, 2, 1]))) for p, t in zip(poses, th)]
+    got = paving.contains(poses)
+    assert got.tolist() == want and 0 < got.sum() < len(got)
+
+
 def test_union_area_of_rectangles():
     rects = np.array([[[0, 2], [0, 1]], [[1, 3], [0, 1]], [[0, 1], [2, 3]], [[0, 2], [0, 1]]], dtype=float)
     assert sivia.union_area(rects) == pytest.approx(4.0)
