@@ -22,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 
 import noise_reference as NR
-from rangeloc import Rig, Workspace, load_workspace, simulate
+from rangeloc import Rig, Workspace, load_workspace, locate, simulate
 from rangeloc.hazmat.raycast import first_hits
 from rangeloc.noise import Noise
 
@@ -110,19 +111,26 @@ def _query(ws, rng, b: float):
 
 
 def test_small_sivia_keeps_the_truth_and_every_feasible_position(square1):
+    """Feasible positions decided exactly (noise_reference.feasible_positions), drawn over the map,
+    near the feasible set (rangeloc's answer grown by 0.2 m) and densely along its rim (where a
+    SIVIA test off by a centimetre would lose some), all in the SIVIA footprint."""
     ws = square1
     rng = np.random.default_rng(2)
     for b in (0.05, 0.02):
         rig, truth, readings = _query(ws, rng, b)
         noise = Noise(abs=b)
-        paving = sivia.sivia_numpy(ws, rig, readings, noise, box=0.25)
+        paving = sivia.sivia_numpy(ws, rig, readings, noise, box=0.125)
         assert paving.contains(truth)[0], (truth, readings)
-        pts = NR.sample_in(ws.geometry, 3000, rng)
+        answer = shapely.union_all(locate(ws, rig, readings, noise=noise).loci.blocks[0].polygons())
+        near = answer.buffer(0.2).intersection(ws.geometry)
+        rim = answer.boundary.buffer(0.03).intersection(ws.geometry)
+        pts = np.concatenate([NR.sample_in(g, n, rng) for g, n in ((ws.geometry, 2000), (near, 3000), (rim, 5000))])
         feasible = NR.feasible_positions(ws, readings, noise, float(rig.angles[1]), pts)
-        assert feasible.sum() > 10
+        assert feasible.sum() > 500
         assert paving.xy_contains(pts[feasible]).all()
-        # Not vacuous: boxes were thrown out.
-        assert paving.xy_area() < 0.9 * ws.geometry.area
+        # Not vacuous: boxes were thrown out, and some of the samples near the feasible set with them.
+        assert paving.xy_area() < 0.5 * ws.geometry.area
+        assert not paving.xy_contains(pts).all()
 
 
 def test_paving_contains_matches_a_loop_over_boxes():
