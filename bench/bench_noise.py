@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     ap.add_argument("--box", type=float, nargs="*", default=[0.05], help="numpy SIVIA minimum box sizes on the squares, metres")
     ap.add_argument("--office-box", type=float, nargs="*", default=[0.1], help="numpy SIVIA minimum box sizes on office-100, metres")
     ap.add_argument("--codac-box", type=float, default=0.25, help="Codac SIVIA minimum box size on the squares, metres (0: skip)")
-    ap.add_argument("--codac-office-box", type=float, default=0.8, help="Codac SIVIA minimum box size on office-100 (0: skip)")
+    ap.add_argument("--codac-office-box", type=float, default=1.2, help="Codac SIVIA minimum box size on office-100 (0: skip)")
     ap.add_argument("--office-queries", type=int, default=1)
     ap.add_argument("--samples", type=int, default=20000, help="samples of rangeloc's union for the feasible area")
     ap.add_argument("--poses", type=int, default=5000, help="feasible poses (exact loci) checked for containment")
