@@ -50,6 +50,23 @@ def numbers(count: int | None = None, item=number):
     return parse
 
 
+def integer(minimum: int, too_small: str | None = None):
+    """Whole numbers of at least ``minimum`` (argparse type); ``too_small`` words the refusal
+    of a smaller one (default: "must be at least <minimum>"), the value follows it."""
+    refusal = too_small or f"must be at least {minimum}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{refusal}, got {value}")
+        return value
+
+    return parse
+
+
 def join_negative_values(argv: list[str]) -> list[str]:
     """Turn ``--t -0.1,0.05`` into ``--t=-0.1,0.05``.
 

@@ -11,21 +11,11 @@ import argparse
 import math
 from pathlib import Path
 
-from .common import metres, number, numbers, require
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
-    return value
+from .common import integer, metres, number, numbers, require
 
 
 def _add_output(p: argparse.ArgumentParser, size: tuple[float, float], what: str) -> None:
-    p.add_argument("--dpi", type=_positive_int, default=150, help="raster resolution in dots per inch (default 150)")
+    p.add_argument("--dpi", type=integer(1), default=150, help="raster resolution in dots per inch (default 150)")
     p.add_argument(
         "--size", type=numbers(2), default=size, metavar="W,H",
         help=f"{what} in inches (default {size[0]:g},{size[1]:g}); a PNG is W*dpi x H*dpi pixels",

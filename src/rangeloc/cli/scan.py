@@ -7,33 +7,13 @@ import json
 import math
 import sys
 
-from .common import format_table, load_map, number
+from .common import format_table, integer, load_map, number
 
 
 def _fraction(text: str) -> float:
     value = number(text)
     if not 0.0 <= value < 0.9:
         raise argparse.ArgumentTypeError(f"an outlier fraction must lie in [0, 0.9), got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
-    return value
-
-
-def _index(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a message index counts from 0, got {text!r}")
     return value
 
 
@@ -50,13 +30,13 @@ def register(sub) -> None:
     src.add_argument("--scan", metavar="FILE", help="a scan as YAML (ros2 topic echo --once /scan) or JSON")
     src.add_argument("--bag", metavar="BAG", help="a ROS 1 .bag file or a ROS 2 bag directory")
     src.add_argument("--topic", default="/scan", help="the bag's LaserScan topic (default /scan)")
-    src.add_argument("--index", type=_index, default=0, metavar="K", help="message K of the topic, from 0 (default 0)")
+    src.add_argument("--index", type=integer(0, "a message index counts from 0"), default=0, metavar="K", help="message K of the topic, from 0 (default 0)")
     g = p.add_argument_group("model")
     g.add_argument("--noise", type=number, metavar="ABS", help="range error bound, metres (without noise bounds: exact ranges)")
     g.add_argument("--noise-rel", type=number, metavar="FRACTION", help="range error bound relative to the range")
     g.add_argument("--outliers", type=_fraction, default=0.1, metavar="FRACTION",
                    help="fraction of returning beams that may be outliers (default 0.1)")
-    g.add_argument("--top", type=_positive_int, default=5, metavar="N", help="hypotheses reported, at most (default 5)")
+    g.add_argument("--top", type=integer(1), default=5, metavar="N", help="hypotheses reported, at most (default 5)")
     g.add_argument("--seed", type=int, default=0, help="seed of the triples drawn (default 0)")
     out = p.add_argument_group("output")
     out.add_argument("--json", metavar="PATH", help="write the rangeloc-poses/1 JSON to PATH ('-' for stdout)")

@@ -16,20 +16,10 @@ import sys
 from contextlib import ExitStack
 
 from ..errors import InputError
-from .common import add_rig_arguments, format_table, load_map, number, numbers, rig_from_args
+from .common import add_rig_arguments, format_table, integer, load_map, number, numbers, rig_from_args
 
 #: Seconds to reach a Dask scheduler (and for its first worker) before giving up.
 CONNECT_TIMEOUT = 5.0
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def register(sub) -> None:
@@ -47,15 +37,15 @@ def register(sub) -> None:
     p.add_argument("--rigs", metavar="RIGS.yaml", help="several named rigs to compare (a rig-set file), instead of --alpha/--rig")
     g = p.add_argument_group("grid")
     g.add_argument("--grid", type=number, required=True, metavar="STEP", help="grid step, metres")
-    g.add_argument("--headings", type=_positive_int, default=16, metavar="N", help="headings per position (default 16)")
+    g.add_argument("--headings", type=integer(1), default=16, metavar="N", help="headings per position (default 16)")
     g.add_argument("--clearance", type=number, default=0.0, metavar="M", help="leave out positions nearer than M metres to a wall (e.g. the robot's radius)")
     g.add_argument("--noise", type=numbers(3), metavar="ABS,REL,DEG", help="bounded noise of the readings (metres, fraction, degrees): answers are regions, the ambiguity their area (m2)")
     x = p.add_argument_group("execution (default: one local worker process per core)")
     how = x.add_mutually_exclusive_group()
     how.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://HOST:PORT)")
-    how.add_argument("--workers", type=_positive_int, metavar="N", help="N local worker processes")
+    how.add_argument("--workers", type=integer(1), metavar="N", help="N local worker processes")
     how.add_argument("--serial", action="store_true", help="run in this process")
-    x.add_argument("--chunk", type=_positive_int, metavar="POSES", help="poses per task (default: about 2 s of work)")
+    x.add_argument("--chunk", type=integer(1), metavar="POSES", help="poses per task (default: about 2 s of work)")
     x.add_argument("--no-progress", action="store_true", help="no progress bar")
     o = p.add_argument_group("output")
     o.add_argument("--out", default="rangeloc-study", metavar="DIR", help="output directory (default ./rangeloc-study)")
