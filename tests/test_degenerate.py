@@ -157,7 +157,10 @@ def test_corner_readings_square_center():
     and, because |H1 - H2| = 4 equals the distance of opposite walls, four
     segments: at theta = -45 deg the poses (x, 0), -2 < x <= 0, hit (x + 2, -2)
     and (x + 2, 2); the others by symmetry.  The solver treats the
-    rounding-level tangency as a double root, so it must report them.
+    rounding-level tangency as a double root, so it must report them.  And
+    four single poses: the centre, with both rays ending at the two corners of
+    one wall (pair (k, k), heading 45 deg + k 90 deg + 180 deg), where the
+    ranges of headings that keep each hit on that wall touch end to end.
     """
     ws = _square1()
     rig = Rig.rotating(math.pi / 2)
@@ -168,11 +171,16 @@ def test_corner_readings_square_center():
     assert _on_a_locus(res, pose) < 1e-9
     for k in range(4):
         th = (-math.pi / 4 + k * math.pi / 2) % TWO_PI
-        segs = [L for L in res.loci if L.kind == "segment" and abs(_ang(L.theta, th)) < 1e-7]
+        segs = [L for L in res.loci if L.kind == "segment" and L.edges[0] != L.edges[1] and abs(_ang(L.theta, th)) < 1e-7]
         assert segs, f"missing the opposite-wall segment at theta = {math.degrees(th)} deg"
         a = _rot([(-2.0, 0.0), (0.0, 0.0)], k * math.pi / 2)
         got = sorted(np.concatenate([[L.start, L.end] for L in segs]).tolist())
         assert np.allclose([got[0], got[-1]], sorted(a.tolist()), atol=1e-6)
+    singles = sorted((L for L in res.loci if L.kind == "segment" and L.edges[0] == L.edges[1]), key=lambda L: L.edges)
+    assert [L.edges for L in singles] == [(0, 0), (1, 1), (2, 2), (3, 3)]
+    for k, L in enumerate(singles):
+        assert np.allclose([L.start, L.end], 0.0, atol=1e-12)
+        assert abs(_ang(L.theta, math.radians(225 + 90 * k))) < 1e-12
 
 
 L_ROOM = [(0, 0), (3, 0), (3, 1), (1, 1), (1, 3), (0, 3)]

@@ -455,7 +455,7 @@ def test_trim_blocked_matches_brute_force():
         for fam, label in ((arcs, "arc"), (segs, "segment")):
             if len(fam) == 0:
                 continue
-            ours = _measure_by_group(solver._trim_blocked(ws, fam, list(base), {}, label), len(fam))
+            ours = _measure_by_group(solver._trim_blocked(ws, None, fam, list(base), {}, label), len(fam))
             ref = _measure_by_group(_brute_force_trim(ws, fam, list(base)), len(fam))
             for g in range(len(fam)):
                 assert len(ours[g]) == len(ref[g]), (label, g, ours[g], ref[g])

@@ -256,7 +256,7 @@ def test_found_agrees_with_the_reference_on_every_row(ws, serial, rigs):
     assert all(r["not_found"] == 0 for r in serial.summary["rigs"] if len(r["beams"]) == 2)
 
 
-@pytest.mark.xfail(strict=True, reason="solver bug found by a study: degenerate rays (aimed at a vertex, or along an edge into its end)")
+#XF
 @pytest.mark.parametrize(
     "rig, pose",
     [
@@ -269,7 +269,7 @@ def test_found_agrees_with_the_reference_on_every_row(ws, serial, rigs):
 )
 def test_solver_misses_found_by_a_study(ws, rig, pose):
     res = locate(ws, rig, simulate(ws, rig, pose))
-    assert pose_metrics(res, pose, ws.scale)[2]
+    assert pose_metrics(res, pose, ws.scale).found
 
 
 def test_offset_sensor_skips_poses_whose_second_origin_is_not_free(ws, serial, rigs):

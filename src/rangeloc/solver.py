@@ -293,9 +293,9 @@ def _two_beam_loci(ws: Workspace, query: Query, base: tuple[int, int], stats: di
     beams = list(base)
     blocks = []
     if len(arcs):
-        blocks.append(_arc_loci(arcs, _verify_slivers(ws, query, arcs, _trim_blocked(ws, arcs, beams, stats, "arc")), query))
+        blocks.append(_arc_loci(arcs, _verify_slivers(ws, query, arcs, _trim_blocked(ws, query, arcs, beams, stats, "arc")), query))
     if len(segs):
-        blocks.append(_segment_loci(segs, _verify_slivers(ws, query, segs, _trim_blocked(ws, segs, beams, stats, "segment")), query))
+        blocks.append(_segment_loci(segs, _verify_slivers(ws, query, segs, _trim_blocked(ws, query, segs, beams, stats, "segment")), query))
     return blocks
 
 
@@ -420,7 +420,7 @@ def _stage1(ws, i, j, g, phi, k1, k2) -> tuple[dict, dict]:
     def run(lo, hi):
         return stage1(
             i[lo:hi], j[lo:hi], ws.normals, ws.offsets, ws.directions, ws.a, ws.midpoints, ws.lengths, ws.direction_error,
-            g1, g2, float(phi[k1]), float(phi[k2]), seg_min,
+            g1, g2, float(phi[k1]), float(phi[k2]), seg_min, tol.TOUCHING,
         )
 
     parts = _in_chunks(len(i), run)
@@ -449,7 +449,7 @@ def _edge_table(d, K: int, base) -> np.ndarray:
 MAX_SPAN = 0.25
 
 
-def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: str) -> IntervalSet:
+def _trim_blocked(ws: Workspace, query: Query, fam, beams: Sequence[int], stats: dict, label: str) -> IntervalSet:
     """The parts of each piece where no edge blocks any of ``beams``.
 
     Each (sub-)piece's rays sweep a region inside an oriented box aligned with
@@ -466,6 +466,22 @@ def _trim_blocked(ws: Workspace, fam, beams: Sequence[int], stats: dict, label: 
 
     One piece at a time, start to finish, in :func:`rangeloc.hazmat.blocking.trim_blocked`.
     """
+    single = fam.lo == fam.hi
+    if single.any():
+        # Single poses (stage 1's touching conditions: a beam aimed exactly at a vertex) are
+        # where the blocking kernel's interval reasoning has nothing to hold on: ray casting decides.
+        rest = np.flatnonzero(~single)
+        kept = _trim_blocked(ws, query, fam.take(rest, fam.lo[rest], fam.hi[rest]), beams, stats, label)
+        kept = IntervalSet(rest[kept.group], kept.lo, kept.hi)
+        rows = np.flatnonzero(single)
+        ok = _verify_poses(ws, query, fam.pose(rows, fam.lo[rows]))[0]
+        rows = rows[ok]
+        stats[f"{label}_single_poses"] = stats.get(f"{label}_single_poses", 0) + int(len(rows))
+        order = np.argsort(np.concatenate([kept.group, rows]), kind="stable")
+        return IntervalSet(
+            np.concatenate([kept.group, rows])[order], np.concatenate([kept.lo, fam.lo[rows]])[order],
+            np.concatenate([kept.hi, fam.hi[rows]])[order],
+        )
     m = len(fam)
     geo, lo_all, hi_all = _kernel_rows(fam)
     hit_edges = np.ascontiguousarray(fam.edges, dtype=np.int64)
@@ -727,7 +743,7 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
                 cont = cont.take(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
         if len(cont):
             beams = list(base) + rest
-            kept = _trim_blocked(ws, cont, beams, stats, f"continuum_{label}")
+            kept = _trim_blocked(ws, query, cont, beams, stats, f"continuum_{label}")
             blocks.append(_arc_loci(cont, kept, query) if label == "arc" else _segment_loci(cont, kept, query))
     stats["candidate_poses"] = int(sum(len(p) for p in poses))
     if poses:

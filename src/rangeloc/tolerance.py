@@ -74,6 +74,23 @@ COLLINEAR = 1e-12
 #: below ROUNDING * (1 + |theta|).
 ROUNDING = 4e-16
 
+#: Two conditions of a piece (hit within its edge) that hold on heading
+#: ranges touching end to end -- a beam aimed exactly at a vertex, or running
+#: along a wall's line into its end -- leave a single pose, not a piece.  It
+#: is a candidate when every condition holds there within this fraction of
+#: its scale; such single poses are kept only if ray casting reproduces the
+#: readings from them (like slivers, ``SLIVER``), so the slack admits
+#: candidates and never answers.
+TOUCHING = 1e-12
+
+#: Candidate poses of three or more readings (roots of the next beam's
+#: line condition along a two-beam piece) are kept when they fall this far
+#: outside the piece (radians, or metres relative to the workspace scale):
+#: a beam aimed exactly at a vertex ends one piece and starts the next at
+#: the same heading, and rounding can put the root just past both ends.
+#: Harmless: every candidate is verified by ray casting.
+PIECE_END_SLACK = 1e-12
+
 #: Kept pieces shorter than this (radians, or metres relative to the
 #: workspace scale) are verified like isolated poses (origins in free space,
 #: readings reproduced by ray casting, at mid-piece): rounding can leave a

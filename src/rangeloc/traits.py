@@ -125,9 +125,10 @@ class ArcFamily:
             np.abs(coef[:, 2]) <= (tol.IDENTICALLY_ZERO + slack) * size + ulps
         )
         r = trig.linear_roots(coef)
-        lo = self.lo[rows][:, None]
+        # Inclusive of the piece's ends, within rounding (tol.PIECE_END_SLACK).
+        lo = self.lo[rows][:, None] - tol.PIECE_END_SLACK
         r = lo + np.mod(r - lo, TWO_PI)
-        r = np.where(r <= self.hi[rows][:, None], r, np.nan)
+        r = np.where(r <= self.hi[rows][:, None] + tol.PIECE_END_SLACK, r, np.nan)
         return r, ident
 
     def pose(self, rows, param: np.ndarray) -> np.ndarray:
@@ -218,7 +219,8 @@ class SegmentFamily:
         )
         with np.errstate(divide="ignore", invalid="ignore"):
             r = -val / nt
-        inside = np.isfinite(r) & (r >= self.lo[rows]) & (r <= self.hi[rows])
+        slack = tol.PIECE_END_SLACK * max(float(np.abs(self.g_body[k]).max()), 1.0)
+        inside = np.isfinite(r) & (r >= self.lo[rows] - slack) & (r <= self.hi[rows] + slack)
         out = np.full((len(rows), 2), np.nan)
         out[:, 0] = np.where(inside, r, np.nan)
         return out, ident

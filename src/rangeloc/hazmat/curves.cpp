@@ -148,6 +148,56 @@ inline int64_t circle_runs(const double* coef, int64_t n_coef, double min_piece,
     return n_run;
 }
 
+// Single headings where every condition holds although no run of them does:
+// two conditions that hold on arcs touching end to end (a beam aimed exactly
+// at a vertex, or running along a wall's line into its end).  The candidates
+// are the end points of the arcs of the rows not in `strict`; a candidate is
+// kept when every row holds there within `touch` of its scale (|a| + |b| +
+// |c|), the rows in `strict` by more than that, and it lies in no run (within
+// 10 min_piece).  Such headings are single poses of the locus, left to the
+// caller to verify (by ray casting): the slack only admits candidates.
+// Returns the number of headings written to pts (room: 2 n_coef), in [0, 2 pi).
+inline int64_t touch_points(const double* coef, int64_t n_coef, uint32_t strict, double touch, double min_piece, const double* r_lo,
+                            const double* r_hi, int64_t n_run, double* pts) {
+    int64_t n_pts = 0;
+    double eps = 10 * min_piece;
+    for (int64_t q = 0; q < n_coef; ++q) {
+        if (strict & (1u << q)) continue;
+        double a = coef[3 * q], b = coef[3 * q + 1], c = coef[3 * q + 2];
+        double r2 = a * a + b * b;
+        if (!(r2 > 0.0) || !(c * c <= r2 * (1.0 + touch))) continue;
+        double r = std::sqrt(r2);
+        double t = std::sqrt(std::max(1.0 - c * c / r2, 0.0)) / r;
+        double fx = -c * a / r2, fy = -c * b / r2;
+        for (int side = 0; side < 2; ++side) {
+            double sg = side == 0 ? -1.0 : 1.0;
+            double px = fx - sg * t * b, py = fy + sg * t * a;
+            double nrm = std::hypot(px, py);
+            px /= nrm;
+            py /= nrm;
+            bool ok = true;
+            for (int64_t w = 0; w < n_coef && ok; ++w) {
+                double ka = coef[3 * w], kb = coef[3 * w + 1], kc = coef[3 * w + 2];
+                double v = ka * px + kb * py + kc, scale = touch * (std::fabs(ka) + std::fabs(kb) + std::fabs(kc));
+                ok = (strict & (1u << w)) ? v > scale : v >= -scale;
+            }
+            if (!ok) continue;
+            double th = std::atan2(py, px);
+            if (th < 0.0) th += TWO_PI;
+            if (th >= TWO_PI) th -= TWO_PI;
+            for (int64_t u = 0; u < n_run && ok; ++u) {
+                // (A run may end past 2 pi: compare on both turns.)
+                for (double turn : {0.0, TWO_PI})
+                    if (th + turn >= r_lo[u] - eps && th + turn <= r_hi[u] + eps) ok = false;
+            }
+            for (int64_t u = 0; u < n_pts && ok; ++u)
+                if (std::fabs(pmod(th - pts[u] + PI, TWO_PI) - PI) <= eps) ok = false;
+            if (ok) pts[n_pts++] = th;
+        }
+    }
+    return n_pts;
+}
+
 // The edges' geometry as stage 1 reads it (rows of the workspace's arrays).
 struct Edges {
     Points normals, directions, a, mid;
@@ -174,7 +224,7 @@ struct Curves {
 // runs where both hits lie within their edges; both rays must face their
 // walls.
 static void segment_pieces(int64_t r, int64_t ei, int64_t ej, const Edges& E, double g1x, double g1y, double g2x, double g2y, double phi1,
-                           double phi2, double tangent, double seg_min, Curves& out) {
+                           double phi2, double tangent, double seg_min, double touch, Curves& out) {
     double n1x = E.normals.x(ei), n1y = E.normals.y(ei), n2x = E.normals.x(ej), n2y = E.normals.y(ej);
     double wx = g2x - g1x, wy = g2y - g1y;
     double mjx = E.mid.x(ej), mjy = E.mid.y(ej);
@@ -207,12 +257,17 @@ static void segment_pieces(int64_t r, int64_t ei, int64_t ej, const Edges& E, do
         double hi = std::min(hi1, std::max(r_a, r_b));
         bool facing = (n1x * std::cos(th + phi1) + n1y * std::sin(th + phi1) < 0) &&
                       (n2x * std::cos(th + phi2) + n2y * std::sin(th + phi2) < 0);
-        if (facing && hi - lo > seg_min) {
-            out.s_row.push_back(r);
-            out.s_lo.push_back(lo);
-            out.s_hi.push_back(hi);
-            out.s_geo.insert(out.s_geo.end(), {p0x, p0y, tx, ty, pmod(th, TWO_PI)});
+        if (facing && !(hi - lo > seg_min) && hi - lo >= -touch * (1.0 + E.lengths[ei] + E.lengths[ej])) {
+            // Slide ranges touching end to end (both hits at edge ends): a single pose, for the
+            // caller to verify (see touch_points).
+            lo = hi = 0.5 * (lo + hi);
+        } else if (!(facing && hi - lo > seg_min)) {
+            continue;
         }
+        out.s_row.push_back(r);
+        out.s_lo.push_back(lo);
+        out.s_hi.push_back(hi);
+        out.s_geo.insert(out.s_geo.end(), {p0x, p0y, tx, ty, pmod(th, TWO_PI)});
     }
 }
 
@@ -227,7 +282,7 @@ static void segment_pieces(int64_t r, int64_t ei, int64_t ej, const Edges& E, do
 // edges' direction uncertainty dir_err): segments, see segment_pieces
 // (pieces not longer than seg_min metres dropped).
 static void stage1(const int64_t* i, const int64_t* j, int64_t n, const Edges& E, double g1x, double g1y, double g2x, double g2y,
-                   double phi1, double phi2, double seg_min, Curves& out) {
+                   double phi1, double phi2, double seg_min, double touch, Curves& out) {
     const double min_piece = TOL.min_piece;
     // Room for the most there can be: 7 runs per pair (alternating runs between
     // 14 break points), 2 segments per parallel pair.  Only the pages written
@@ -242,7 +297,7 @@ static void stage1(const int64_t* i, const int64_t* j, int64_t n, const Edges& E
     out.s_lo.reserve(2 * un + 2);
     out.s_hi.reserve(2 * un + 2);
     out.s_geo.reserve(5 * (2 * un + 2));
-    double coef[18];
+    double coef[18], pts[12];
     double bp[14], bc[14], bs[14], cps[6], cpe[6], r_lo[8], r_hi[8];
     double e1x = std::cos(phi1), e1y = std::sin(phi1);
     double e2x = std::cos(phi2), e2y = std::sin(phi2);
@@ -252,7 +307,7 @@ static void stage1(const int64_t* i, const int64_t* j, int64_t n, const Edges& E
         double det = n1x * n2y - n1y * n2x;
         if (std::fabs(det) < TOL.parallel + E.dir_err[ei] + E.dir_err[ej]) {
             // Parallel (or identical) walls: the heading is fixed, the position slides (segments).
-            segment_pieces(r, ei, ej, E, g1x, g1y, g2x, g2y, phi1, phi2, TOL.tangent, seg_min, out);
+            segment_pieces(r, ei, ej, E, g1x, g1y, g2x, g2y, phi1, phi2, TOL.tangent, seg_min, touch, out);
             continue;
         }
         // M^-1 [r1, r2] with M = [n1; n2], as in traits.pair_ellipse.
@@ -299,6 +354,16 @@ static void stage1(const int64_t* i, const int64_t* j, int64_t n, const Edges& E
             out.a_hi.push_back(r_hi[s]);
             out.a_geo.insert(out.a_geo.end(), {cx, cy, ux, uy, vx, vy});
         }
+        if (nrun < 0) continue;
+        // Rows 2 and 5 (facing) strictly: a ray running along its wall reaches it edge-on,
+        // and the vertex it stops at belongs to the neighbouring wall, which it faces.
+        int64_t npts = touch_points(coef, 6, (1u << 2) | (1u << 5), touch, min_piece, r_lo, r_hi, nrun, pts);
+        for (int64_t s = 0; s < npts; ++s) {
+            out.a_row.push_back(r);
+            out.a_lo.push_back(pts[s]);
+            out.a_hi.push_back(pts[s]);
+            out.a_geo.insert(out.a_geo.end(), {cx, cy, ux, uy, vx, vy});
+        }
     }
 }
 
@@ -322,7 +387,7 @@ void bind_curves(nb::module_& m) {
     m.def(
         "stage1",
         [](IVec i, IVec j, Mat2 normals, Vec offsets, Mat2 directions, Mat2 a, Mat2 mid, Vec lengths, Vec dir_err, double g1x, double g1y,
-           double g2x, double g2y, double phi1, double phi2, double seg_min) {
+           double g2x, double g2y, double phi1, double phi2, double seg_min, double touch) {
             int64_t m_e = rows(normals);
             require(len(i) == len(j), "stage1: i and j must have the same length");
             require(len(offsets) == m_e && rows(directions) == m_e && rows(a) == m_e && rows(mid) == m_e && len(lengths) == m_e &&
@@ -333,7 +398,7 @@ void bind_curves(nb::module_& m) {
             Curves out;
             {
                 nb::gil_scoped_release unlocked;
-                stage1(i.data(), j.data(), len(i), E, g1x, g1y, g2x, g2y, phi1, phi2, seg_min, out);
+                stage1(i.data(), j.data(), len(i), E, g1x, g1y, g2x, g2y, phi1, phi2, seg_min, touch, out);
             }
             size_t na = out.a_row.size(), ns = out.s_row.size();
             return nb::make_tuple(to_numpy(std::move(out.a_row)), to_numpy(std::move(out.a_lo)), to_numpy(std::move(out.a_hi)),
@@ -341,7 +406,7 @@ void bind_curves(nb::module_& m) {
                                   to_numpy(std::move(out.s_hi)), to_numpy(std::move(out.s_geo), {ns, 5}));
         },
         "i"_a, "j"_a, "normals"_a, "offsets"_a, "directions"_a, "a"_a, "mid"_a, "lengths"_a, "dir_err"_a, "g1x"_a, "g1y"_a, "g2x"_a, "g2y"_a,
-        "phi1"_a, "phi2"_a, "seg_min"_a,
+        "phi1"_a, "phi2"_a, "seg_min"_a, "touch"_a,
         "Stage 1: (arc row, lo, hi, geo (n, 6)) and (segment row, lo, hi, geo (n, 5)) of the pairs (i, j).");
 }
 

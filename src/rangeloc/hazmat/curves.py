@@ -72,6 +72,7 @@ def stage1(
     phi1: float,
     phi2: float,
     seg_min: float,
+    touch: float = 0.0,
 ) -> tuple[np.ndarray, ...]:
     """The candidate curves of the pairs (i[r], j[r]), trimmed by the six on-edge and facing conditions.
 
@@ -91,6 +92,11 @@ def stage1(
         Body-frame directions of the two beams, radians.
     seg_min : float
         Segment pieces not longer than this (metres) are dropped.
+    touch : float
+        Relative slack (of each condition's scale) within which conditions
+        holding on ranges that touch end to end (a beam aimed exactly at a
+        vertex) give a single-heading piece, ``lo == hi``: candidates the
+        caller verifies.  0 keeps only those that touch exactly.
 
     Returns
     -------
@@ -101,5 +107,5 @@ def stage1(
     """
     return _core.stage1(
         i, j, normals, offsets, directions, a, mid, lengths, dir_err,
-        float(g1[0]), float(g1[1]), float(g2[0]), float(g2[1]), float(phi1), float(phi2), float(seg_min),
+        float(g1[0]), float(g1[1]), float(g2[0]), float(g2[1]), float(phi1), float(phi2), float(seg_min), float(touch),
     )  # fmt: skip
