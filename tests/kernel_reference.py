@@ -440,8 +440,9 @@ def blocked_runs(ws, fam, k: int, pc: np.ndarray, ed: np.ndarray) -> IntervalSet
     return runs(bp, blocked, rows=pc)
 
 
-def arc_stage1(ws, i, j, g, phi, k1, k2):
-    """The solver's former numpy ``_arc_stage1``: six degree-1 conditions, midpoints, runs, circle wrap."""
+def arc_stage1(ws, i, j, g, phi, k1, k2, touch=None):
+    """The solver's former numpy ``_arc_stage1``: six degree-1 conditions, midpoints, runs, circle wrap;
+    with ``touch``, also the single headings where conditions touch end to end (as the kernel since)."""
     import math
 
     from rangeloc.hazmat.trig import dot_form
@@ -474,8 +475,43 @@ def arc_stage1(ws, i, j, g, phi, k1, k2):
     val = coef[:, None, :, 0] * np.cos(mid)[:, :, None] + coef[:, None, :, 1] * np.sin(mid)[:, :, None] + coef[:, None, :, 2]
     keep = np.all(val >= 0, axis=2)
     sets = wrap_circle(runs(bp, keep))
+    if touch is not None:
+        sets = _with_touching_points(coef, roots, sets, touch)
     r = sets.group
     return dict(i=i[r], j=j[r], center=center[r], u=u[r], v=v[r], lo=sets.lo, hi=sets.hi)
+
+
+def _with_touching_points(coef: np.ndarray, roots: np.ndarray, sets: IntervalSet, touch: float) -> IntervalSet:
+    """Single headings where all six conditions hold (the facing ones strictly) within ``touch``
+    of their scale, at an end of an on-edge condition's range, outside every run: written
+    independently of the kernel's touch_points (every root tried, plain loops)."""
+    eps = 10 * tol.MIN_PIECE
+    strict = np.array([False, False, True, False, False, True])
+    group, lo, hi = list(sets.group), list(sets.lo), list(sets.hi)
+    runs_of: dict[int, list[tuple[float, float]]] = {}
+    for g, a, b in zip(sets.group.tolist(), sets.lo.tolist(), sets.hi.tolist()):
+        runs_of.setdefault(g, []).append((a, b))
+    for r in range(len(coef)):
+        runs_r = runs_of.get(r, [])
+        found: list[float] = []
+        for q in (0, 1, 3, 4):
+            for th in roots[r, 2 * q : 2 * q + 2]:
+                if not np.isfinite(th):
+                    continue
+                val = coef[r, :, 0] * np.cos(th) + coef[r, :, 1] * np.sin(th) + coef[r, :, 2]
+                scale = touch * np.abs(coef[r]).sum(axis=1)
+                if not np.all(np.where(strict, val > scale, val >= -scale)):
+                    continue
+                if any(a - eps <= th + turn <= b + eps for a, b in runs_r for turn in (-TWO_PI, 0.0, TWO_PI)):
+                    continue
+                if any(abs((th - f + np.pi) % TWO_PI - np.pi) <= eps for f in found):
+                    continue
+                found.append(float(th))
+        group += [r] * len(found)
+        lo += found
+        hi += found
+    order = np.lexsort((np.asarray(lo), np.asarray(group)))
+    return IntervalSet(np.asarray(group, dtype=np.int64)[order], np.asarray(lo)[order], np.asarray(hi)[order])
 
 
 def candidate_pairs(ws, D: float):

@@ -26,13 +26,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 import kernel_reference as R  # noqa: E402
 from bench import make_rig, office_map, simulated_pose  # noqa: E402
 
-from rangeloc import locate, simulate, solver  # noqa: E402
+from rangeloc import Rig, locate, simulate, solver  # noqa: E402
+from rangeloc.io.maps import load_workspace  # noqa: E402
 from rangeloc import tolerance as tol  # noqa: E402
 from rangeloc.hazmat import blocking, curves, pairs, raycast, roots  # noqa: E402
 from rangeloc.hazmat.grid import edge_grid  # noqa: E402
 from rangeloc.hazmat.intervals import IntervalSet  # noqa: E402
 from rangeloc.hazmat.trig import cross2  # noqa: E402
 from rangeloc.loci import Query  # noqa: E402
+
+MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
 
 TWO_PI = 2 * math.pi
 
@@ -295,6 +298,42 @@ def test_arc_stage1_matches_numpy(office):
         np.testing.assert_allclose(ours["geo"][:, 0:2], ref["center"], rtol=1e-12, atol=1e-9)
 
 
+def test_arc_stage1_single_headings_match_numpy():
+    """Beams aimed exactly at vertices (lattice poses of square5, diagonal and axis headings): the
+    kernel's single-heading pieces (lo == hi) against the reference's, and the runs unchanged."""
+    ws = load_workspace(MAPS / "paper" / "square5.geojson")
+    singles = 0
+    for alpha in (90.0, 180.0, 270.0):
+        rig = Rig.rotating(math.radians(alpha))
+        for x in (-1.75, 1.8, 0.0):
+            for y in (-1.75, 1.8, -1.5):
+                for deg in range(0, 360, 45):
+                    pose = (x, y, math.radians(deg))
+                    if not ws.contains(np.array([pose[:2]]))[0]:
+                        continue
+                    query = Query(rig, tuple(solver.simulate(ws, rig, pose)))
+                    k1, k2 = solver._base_pair(query, ws)
+                    g, phi = query.hits_body, rig.angles
+                    i, j = R.candidate_pairs(ws, float(np.hypot(*(g[k2] - g[k1]))))
+                    par = np.abs(cross2(ws.normals[i], ws.normals[j])) < 1e-9
+                    i, j = i[~par], j[~par]
+                    ours, _ = solver._stage1(ws, i, j, g, phi, k1, k2)
+                    ref = R.arc_stage1(ws, i, j, g, phi, k1, k2, touch=tol.TOUCHING)
+                    # Headings in [0, 2 pi) (a single heading at 2 pi is the one at 0); runs at these
+                    # rounding-level tangencies agree to about sqrt(machine eps) only.
+                    for d in (ours, ref):
+                        d["width"] = d["hi"] - d["lo"]
+                        d["lo"] = np.where(d["lo"] >= TWO_PI - 1e-12, d["lo"] - TWO_PI, d["lo"])
+                    o = np.lexsort((ours["lo"], ours["j"], ours["i"]))
+                    r = np.lexsort((ref["lo"], ref["j"], ref["i"]))
+                    assert np.array_equal(ours["i"][o], ref["i"][r]) and np.array_equal(ours["j"][o], ref["j"][r]), pose
+                    np.testing.assert_allclose(ours["lo"][o], ref["lo"][r], rtol=0, atol=1e-7)
+                    np.testing.assert_allclose(ours["width"][o], ref["width"][r], rtol=0, atol=1e-7)
+                    assert np.array_equal(ours["width"][o] == 0, ref["width"][r] == 0)
+                    singles += int((ours["width"] == 0).sum())
+    assert singles > 0
+
+
 def test_segment_stage1_matches_numpy(office):
     checked = 0
     for rig, readings, _ in _queries(office, 8, 35):
@@ -400,6 +439,38 @@ def test_ray_first_hits_matches_casting_against_every_edge(office):
     got_d, _ = raycast.ray_first_hits(o, d, short, 1e-9 * office.scale, tol.RAY_PARAM, office.a, office.b, grid)
     assert np.array_equal(got_d <= 0.5, want_d <= 0.5)
     np.testing.assert_allclose(got_d[want_d <= 0.5], want_d[want_d <= 0.5], rtol=1e-12)
+
+
+def test_ray_first_hits_along_wall_lines_against_the_reference():
+    """Rays running exactly along a wall's line (lattice maps: every diagonal from a grid point)
+    stop at the wall's nearer end, as the tests' independent ray cast says; the compiled caster
+    had divided rounding by rounding there (a study found simulate reading 1.3617 m for 1.3789 m)."""
+    import reference as REF
+
+    ws = load_workspace(MAPS / "ros" / "turtlebot3_world.yaml")
+    rng = np.random.default_rng(5)
+    e = rng.integers(0, ws.n_edges, 3000)
+    tau = (ws.b[e] - ws.a[e]) / ws.lengths[e][:, None]
+    # Origins on the wall's line, beyond one end or the other, looking back along it.
+    back = rng.uniform(0.01, 1.0, len(e))
+    flip = rng.random(len(e)) < 0.5
+    o = np.where(flip[:, None], ws.a[e] - back[:, None] * tau, ws.b[e] + back[:, None] * tau)
+    d = np.where(flip[:, None], tau, -tau)
+    free = ws.contains(o)
+    o, d, back = np.ascontiguousarray(o[free]), np.ascontiguousarray(d[free]), back[free]
+    assert len(o) > 100
+    want_d, want_e = REF.cast(REF.Edges.of(ws), o, d)
+    grid = edge_grid(ws)
+    got_d, got_e = raycast.ray_first_hits(o, d, np.full(len(o), 2.0 * ws.scale), 1e-9 * ws.scale, tol.RAY_PARAM, ws.a, ws.b, grid)
+    np.testing.assert_allclose(got_d, want_d, rtol=1e-12, atol=1e-12)
+    np_d, _ = raycast.first_hits(o, d, ws.a, ws.b)
+    np.testing.assert_allclose(np_d, want_d, rtol=1e-12, atol=1e-12)
+    # Where nothing is in the way, the ray stops at the wall's end, and the wall reported ends there.
+    clear = np.abs(got_d - back) < 1e-9
+    assert clear.sum() > 50
+    stop = o + got_d[:, None] * d
+    at_end = np.minimum(np.hypot(*(stop - ws.a[got_e]).T), np.hypot(*(stop - ws.b[got_e]).T))
+    assert np.all(at_end[clear] < 1e-9)
 
 
 def test_candidate_pairs_drop_only_pairs_without_a_locus(office):

@@ -39,8 +39,13 @@ inline double break_angle(double p, double c, double s) {
 // condition holds nowhere.  bp, bc, bs (2 n_coef + 2 break points:
 // pseudo-angle, cos, sin) and cps, cpe (n_coef: each condition's arc in
 // pseudo-angles, cps < 0 when it holds everywhere) are scratch.
+//
+// If `close` is given, it is set when two break points fall within 1e-9 of
+// each other (pseudo-angle) or a condition that holds nowhere is within `touch` of
+// tangency: only then can touch_points find anything.
 inline int64_t circle_runs(const double* coef, int64_t n_coef, double min_piece, double* bp, double* bc, double* bs, double* cps,
-                           double* cpe, double* r_lo, double* r_hi) {
+                           double* cpe, double* r_lo, double* r_hi, bool* close = nullptr, double touch = 0.0) {
+    if (close) *close = false;
     int64_t nb = 1;
     bp[0] = 0.0;
     bc[0] = 1.0;
@@ -49,7 +54,10 @@ inline int64_t circle_runs(const double* coef, int64_t n_coef, double min_piece,
         double a = coef[3 * q], b = coef[3 * q + 1], c = coef[3 * q + 2];
         double r2 = a * a + b * b;
         if (!(c * c < r2)) {
-            if (!(c >= 0.0) || r2 != r2) return -1;  // (NaN holds nowhere)
+            if (!(c >= 0.0) || r2 != r2) {  // (NaN holds nowhere)
+                if (close && c * c <= r2 * (1.0 + touch)) *close = true;
+                return -1;
+            }
             cps[q] = -1.0;
             continue;
         }
@@ -98,6 +106,9 @@ inline int64_t circle_runs(const double* coef, int64_t n_coef, double min_piece,
     int64_t lo_k = 0, hi_k = 0;
     for (int64_t u = 0; u < nb - 1; ++u) {
         double l = bp[u], h = bp[u + 1];
+        // (Break points this close are where conditions may touch end to end, far beyond
+        // the rounding of a root; generically, never.)
+        if (close && u > 0 && u + 1 < nb - 1 && h - l <= 1e-9) *close = true;
         if (!(h - l > shrt)) continue;
         double x = 0.5 * (l + h);
         bool keep = true;
@@ -186,8 +197,8 @@ inline int64_t touch_points(const double* coef, int64_t n_coef, uint32_t strict,
             if (th < 0.0) th += TWO_PI;
             if (th >= TWO_PI) th -= TWO_PI;
             for (int64_t u = 0; u < n_run && ok; ++u) {
-                // (A run may end past 2 pi: compare on both turns.)
-                for (double turn : {0.0, TWO_PI})
+                // (A run may end past 2 pi, a heading a hair below 2 pi be the one at 0.)
+                for (double turn : {-TWO_PI, 0.0, TWO_PI})
                     if (th + turn >= r_lo[u] - eps && th + turn <= r_hi[u] + eps) ok = false;
             }
             for (int64_t u = 0; u < n_pts && ok; ++u)
@@ -347,17 +358,18 @@ static void stage1(const int64_t* i, const int64_t* j, int64_t n, const Edges& E
             k[7] = -(nx_ * -ey + ny_ * ex);
             k[8] = 0.0;
         }
-        int64_t nrun = circle_runs(coef, 6, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi);
+        bool close = false;
+        int64_t nrun = circle_runs(coef, 6, min_piece, bp, bc, bs, cps, cpe, r_lo, r_hi, &close, touch);
         for (int64_t s = 0; s < nrun; ++s) {
             out.a_row.push_back(r);
             out.a_lo.push_back(r_lo[s]);
             out.a_hi.push_back(r_hi[s]);
             out.a_geo.insert(out.a_geo.end(), {cx, cy, ux, uy, vx, vy});
         }
-        if (nrun < 0) continue;
+        if (!close) continue;
         // Rows 2 and 5 (facing) strictly: a ray running along its wall reaches it edge-on,
         // and the vertex it stops at belongs to the neighbouring wall, which it faces.
-        int64_t npts = touch_points(coef, 6, (1u << 2) | (1u << 5), touch, min_piece, r_lo, r_hi, nrun, pts);
+        int64_t npts = touch_points(coef, 6, (1u << 2) | (1u << 5), touch, min_piece, r_lo, r_hi, std::max<int64_t>(nrun, 0), pts);
         for (int64_t s = 0; s < npts; ++s) {
             out.a_row.push_back(r);
             out.a_lo.push_back(pts[s]);

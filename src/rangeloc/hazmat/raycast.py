@@ -55,17 +55,21 @@ def first_hits(
             t = cross2(w, e[None]) / denom
             u = cross2(w, d) / denom
         slack = tol.RAY_PARAM
-        hit = (np.abs(denom) > 0) & (t > 0) & (u >= -slack) & (u <= 1 + slack)
-        # Rays collinear with an edge hit its nearer end point (if ahead).
-        coll = (denom == 0) & (np.abs(cross2(w, d)) <= 1e-15 * (np.abs(w).sum(-1) + 1))
+        length = np.abs(e).sum(-1)[None]
+        # Walls parallel to the ray (within tol.COLLINEAR) are hit only if on its line, at their
+        # nearer end ahead (at 0 if the origin is on them): the crossing formula would divide
+        # rounding by rounding there.
+        par = np.abs(denom) <= tol.COLLINEAR * length
+        hit = ~par & (t > 0) & (u >= -slack) & (u <= 1 + slack)
+        coll = par & (np.abs(cross2(w, d)) <= tol.COLLINEAR * (np.abs(w).sum(-1) + length))
         if coll.any():
             ta = np.einsum("ijk,ijk->ij", w, np.broadcast_to(d, w.shape))
             tb = np.einsum("ijk,ijk->ij", (b[None] - o), np.broadcast_to(d, w.shape))
-            near = np.where((ta > 0) & ((tb <= 0) | (ta < tb)), ta, np.where(tb > 0, tb, np.inf))
-            near = np.where((ta <= 0) & (tb >= 0), 0.0, near)
+            near = np.where((ta > 0) == (tb > 0), np.minimum(ta, tb), 0.0)
+            coll &= near >= 0
             t = np.where(coll, near, t)
-            hit = hit | (coll & np.isfinite(near))
-        t = np.where(hit & (t > 0), t, np.inf)
+            hit = hit | coll
+        t = np.where(hit, t, np.inf)
         k = np.argmin(t, axis=1)
         dist[s : s + step] = t[np.arange(len(k)), k]
         edge[s : s + step] = np.where(np.isfinite(dist[s : s + step]), k, -1)
