@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
+import shapely
 
 from . import conditioning
 from . import tolerance as tol
@@ -816,8 +817,14 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
         sin_inc = np.abs(trig.cross2(dirs, ws.directions[safe]))
         floor = tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o).max(axis=1) / np.maximum(sin_inc, 1e-6)
         ok = np.abs(dist - d[k]) <= tol.READING_REL * d[k] + floor
-        # The origin must be in free space (checked on the few that read right).
+        # The origin must be in free space (checked on the few that read right), and farther
+        # from every wall than rounding: the blocking kernel's rule (an edge within RAY_PARAM of
+        # the ray's length, or end_ulps of its coordinates, of the origin blocks the ray).
         ok[ok] &= ws.contains(o[ok])
+        if ok.any():
+            near = np.maximum(tol.RAY_PARAM * d[k], tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o[ok]).max(axis=1))
+            _, gap = ws.edge_tree.query_nearest(shapely.points(o[ok]), return_distance=True, all_matches=False)
+            ok[ok] &= gap > near
         edges_all[alive, k] = first
         alive = alive[ok]
     ok_all = np.zeros(n_all, dtype=bool)
