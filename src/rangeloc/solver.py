@@ -817,16 +817,22 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
         sin_inc = np.abs(trig.cross2(dirs, ws.directions[safe]))
         floor = tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o).max(axis=1) / np.maximum(sin_inc, 1e-6)
         ok = np.abs(dist - d[k]) <= tol.READING_REL * d[k] + floor
-        # The origin must be in free space (checked on the few that read right), and farther
-        # from every wall than rounding: the blocking kernel's rule (an edge within RAY_PARAM of
-        # the ray's length, or end_ulps of its coordinates, of the origin blocks the ray).
+        # The origin must be in free space (checked on the few that read right).
         ok[ok] &= ws.contains(o[ok])
-        if ok.any():
-            near = np.maximum(tol.RAY_PARAM * d[k], tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o[ok]).max(axis=1))
-            _, gap = ws.edge_tree.query_nearest(shapely.points(o[ok]), return_distance=True, all_matches=False)
-            ok[ok] &= gap > near
         edges_all[alive, k] = first
         alive = alive[ok]
+    # And farther from every wall than rounding, as the blocking kernel requires (an edge within
+    # RAY_PARAM of the ray's length, or end_ulps of the coordinates, of the origin blocks the
+    # ray): checked on the poses that passed every beam.
+    for k in range(K):
+        if len(alive) == 0:
+            break
+        poses = poses_all[alive]
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        o = poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]])
+        near = np.maximum(tol.RAY_PARAM * d[k], tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o).max(axis=1))
+        touching = ws.edge_tree.query(shapely.points(o), predicate="dwithin", distance=near)[0]
+        alive = np.delete(alive, touching)
     ok_all = np.zeros(n_all, dtype=bool)
     ok_all[alive] = True
     return ok_all, edges_all
