@@ -256,18 +256,20 @@ def test_found_agrees_with_the_reference_on_every_row(ws, serial, rigs):
     assert all(r["not_found"] == 0 for r in serial.summary["rigs"] if len(r["beams"]) == 2)
 
 
-#XF
 @pytest.mark.parametrize(
     "rig, pose",
     [
-        # Beam 2 aimed exactly at the central hole's corner (-0.95, -0.95) along its diagonal; the
-        # two-reading answer of beams 1, 2 holds the pose, the three-reading answer does not.
+        # Beam 2 aimed exactly at the central hole's corner (-0.95, -0.95) along its diagonal: the
+        # third beam's root lies at the end of two pieces, and rounding put it just past both.
         (rig_from_shorthand(math.radians(90), alpha2=math.radians(90)), (-1.75, -1.75, math.radians(315))),
-        # Both rays run along an obstacle's edge line into its end vertex: (1.24, 1.8) and (1.8, 1.05).
+        # Both rays run along an obstacle's edge line into its end vertex, (1.24, 1.8) and
+        # (1.8, 1.05): a single pose of the pair (19, 13), where the heading ranges keeping each
+        # hit on its edge touch.
         (Rig.rotating(math.radians(90)), (1.8, 1.8, math.pi)),
     ],
 )
 def test_solver_misses_found_by_a_study(ws, rig, pose):
+    """Poses a study found missing (degenerate rays; now found)."""
     res = locate(ws, rig, simulate(ws, rig, pose))
     assert pose_metrics(res, pose, ws.scale).found
 
