@@ -19,11 +19,10 @@ from rangeloc import Beam, InputError, Rig, Workspace, locate, simulate
 from rangeloc.cli import main
 from rangeloc.io.maps import load_workspace
 from rangeloc.io.rigsets import load_rig_set, rig_from_shorthand
-from rangeloc.loci import LociList, Result
+from rangeloc.loci import LociList, Result, arc_lengths
 from rangeloc.noise import Noise
 from rangeloc.study import (
     COLUMNS,
-    ellipse_arc_lengths,
     named_rigs,
     pose_grid,
     pose_metrics,
@@ -184,8 +183,8 @@ def test_noisy_study_holds_every_true_pose(ws, tmp_path):
 
 
 @pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")  # quad at its rounding floor on flat ellipses
-def test_ellipse_arc_lengths_against_adaptive_quadrature():
-    """Closed-form arc lengths against scipy's adaptive quadrature of the speed, split where it is smallest."""
+def test_arc_lengths_against_adaptive_quadrature():
+    """Closed-form arc lengths (rangeloc.loci.arc_lengths) against scipy's adaptive quadrature of the speed, split where it is smallest; also lo far from 0 and ranges of several turns."""
     from scipy.integrate import quad
 
     rng = np.random.default_rng(7)
@@ -196,8 +195,10 @@ def test_ellipse_arc_lengths_against_adaptive_quadrature():
     lo = rng.uniform(-7, 7, n)
     hi = lo + rng.uniform(0, 2 * math.pi, n)
     hi[12:15] = lo[12:15] + 2 * math.pi
+    hi[15:18] = lo[15:18] + rng.uniform(2 * math.pi, 5 * math.pi, 3)  # several turns
+    hi[18:20] = lo[18:20] + 1e-6  # short arcs
     basis = np.stack([u, v], axis=1)
-    got = ellipse_arc_lengths(basis, lo, hi)
+    got = arc_lengths(basis, lo, hi)
     for k in range(n):
         speed = lambda t: math.hypot(-math.sin(t) * u[k, 0] + math.cos(t) * v[k, 0], -math.sin(t) * u[k, 1] + math.cos(t) * v[k, 1])
         b, c = 0.5 * (v[k] @ v[k] - u[k] @ u[k]), -(u[k] @ v[k])
@@ -206,7 +207,7 @@ def test_ellipse_arc_lengths_against_adaptive_quadrature():
         ref = sum(quad(speed, a0, a1, epsabs=1e-15, epsrel=1e-14, limit=200)[0] for a0, a1 in zip(cuts[:-1], cuts[1:]))
         assert got[k] == pytest.approx(ref, rel=1e-11, abs=1e-14), k
     # A point (u = v = 0) has no length.
-    assert ellipse_arc_lengths(np.zeros((1, 2, 2)), [0.0], [1.0])[0] == 0.0
+    assert arc_lengths(np.zeros((1, 2, 2)), [0.0], [1.0])[0] == 0.0
 
 
 def test_unique_localization_definitions():

@@ -286,53 +286,47 @@ def conic_of(center: np.ndarray, basis: np.ndarray) -> np.ndarray:
     return conics(np.asarray(center)[None], np.asarray(basis)[None])[0]
 
 
-#: Gauss-Legendre nodes and weights of the arc-length quadrature.
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
-
-
 def arc_lengths(basis: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Arc lengths (metres) of the position curves ``c + cos t u + sin t v`` over [lo, hi], vectorised.
+    """Arc lengths (metres) of the position curves ``c + cos t u + sin t v`` over [lo, hi], in closed form.
 
-    Gauss-Legendre quadrature (24 nodes) on stretches of at most pi/16 rad,
-    split where the speed is smallest: for a flat ellipse the speed
-    |p'(t)| has kinks there (it touches 0).  Relative error below 1e-12.
+    The speed is
+    ``|p'(t)|^2 = a + R cos 2(t - phi) = (a + R) (1 - m sin^2(t - phi))`` with
+    ``a = (|u|^2 + |v|^2) / 2``, ``R = hypot((|v|^2 - |u|^2) / 2, u . v)``,
+    ``m = 2R / (a + R)`` in [0, 1], so the length is
+    ``sqrt(a + R) (E(hi - phi | m) - E(lo - phi | m))``, E the incomplete
+    elliptic integral of the second kind (:func:`scipy.special.ellipeinc`;
+    ``m = 1`` for flat ellipses, whose speed touches 0).  Arguments are
+    reduced to [-pi/2, pi/2] first (``E(x + k pi) = E(x) + 2 k E(m)``), so
+    the error is a few ulps of ``sqrt(a + R)`` (the ellipse's size) whatever
+    the range or the flatness: relative 1e-13 against adaptive quadrature, also
+    for nearly flat ellipses, where quadrature of the speed's narrow valley
+    erred by 1e-7.
+
+    Parameters
+    ----------
+    basis : (n, 2, 2)
+        Rows u, v of each ellipse, metres.
+    lo, hi : (n,)
+        Parameter ranges, radians, lo <= hi.
     """
+    # (scipy.special costs ~0.1 s to import: only once a length is asked for.)
+    from scipy.special import ellipe, ellipeinc
+
     basis = np.asarray(basis, dtype=float).reshape(-1, 2, 2)
-    lo = np.asarray(lo, dtype=float)
-    hi = np.asarray(hi, dtype=float)
-    n = len(lo)
-    if n == 0:
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    if len(lo) == 0:
         return np.zeros(0)
     u, v = basis[:, 0], basis[:, 1]
-    # speed^2 = a + b cos 2t + c sin 2t; its minima sit at 2t = atan2(c, b) + pi.
-    b = 0.5 * (np.einsum("ij,ij->i", v, v) - np.einsum("ij,ij->i", u, u))
-    c = -np.einsum("ij,ij->i", u, v)
-    t_min = 0.5 * (np.arctan2(c, b) + math.pi)
-    ks = t_min[:, None] + np.arange(-2, 6)[None, :] * math.pi
-    cuts = np.where((ks > lo[:, None]) & (ks < hi[:, None]), ks, hi[:, None])
-    bp = np.sort(np.concatenate([lo[:, None], cuts, hi[:, None]], axis=1), axis=1)
-    total = np.zeros(n)
-    step = math.pi / 16
-    for s in range(bp.shape[1] - 1):
-        a0, a1 = bp[:, s], bp[:, s + 1]
-        width = a1 - a0
-        live = width > 0
-        if not live.any():
-            continue
-        rows = np.flatnonzero(live)
-        segs = np.maximum(1, np.ceil(width[rows] / step)).astype(np.int64)
-        # Every stretch of every row, flattened: its row and its [l, h].
-        rep = np.repeat(np.arange(len(rows)), segs)
-        k = np.arange(len(rep)) - np.repeat(np.cumsum(segs) - segs, segs)
-        w = width[rows][rep] / segs[rep]
-        l = a0[rows][rep] + k * w
-        t = 0.5 * w[:, None] * _GL_X[None, :] + (l + 0.5 * w)[:, None]
-        uu, vv = u[rows][rep], v[rows][rep]
-        dx = -np.sin(t) * uu[:, 0, None] + np.cos(t) * vv[:, 0, None]
-        dy = -np.sin(t) * uu[:, 1, None] + np.cos(t) * vv[:, 1, None]
-        part = 0.5 * w * (np.hypot(dx, dy) @ _GL_W)
-        total += np.bincount(rows[rep], weights=part, minlength=n)
-    return total
+    uu, vv, uv = np.einsum("ij,ij->i", u, u), np.einsum("ij,ij->i", v, v), np.einsum("ij,ij->i", u, v)
+    a = 0.5 * (uu + vv)
+    r = np.hypot(0.5 * (vv - uu), -uv)
+    phi = 0.5 * np.arctan2(-uv, 0.5 * (vv - uu))
+    top = a + r
+    m = np.minimum(np.divide(2.0 * r, top, out=np.zeros_like(top), where=top > 0), 1.0)
+    k_lo, k_hi = np.round((lo - phi) / math.pi), np.round((hi - phi) / math.pi)
+    x_lo, x_hi = (lo - phi) - k_lo * math.pi, (hi - phi) - k_hi * math.pi
+    turns = (k_hi - k_lo) * 2.0 * ellipe(m)
+    return np.sqrt(top) * (ellipeinc(x_hi, m) - ellipeinc(x_lo, m) + turns)
 
 
 @contextmanager

@@ -25,7 +25,7 @@ Per pose and rig (one row of the table)
 ``rig`` (its name), ``x``, ``y`` (metres), ``theta`` (radians), ``readings``
 (metres, one per beam), ``n_loci`` (loci in the answer), ``length`` (total
 length, metres, of the loci's position curves: arcs in closed form,
-:func:`ellipse_arc_lengths`; segments from their end points; isolated poses
+:func:`rangeloc.loci.arc_lengths`; segments from their end points; isolated poses
 0) and ``found``: whether the true pose lies on a returned locus within
 :data:`rangeloc.tolerance.TRUE_POSE` (heading in its range and position at
 that heading, or the isolated pose itself).  ``found`` must always be true: a
@@ -97,7 +97,7 @@ import shapely
 
 from . import tolerance as tol
 from .errors import InputError
-from .loci import Query, Result
+from .loci import Query, Result, arc_lengths
 from .noise import Noise, as_noise
 from .rig import Rig
 from .solver import beam_rays, locate, simulate
@@ -316,44 +316,6 @@ def worker_version() -> str:
 
 # ----------------------------------------------------------------------
 # per-pose metrics
-def ellipse_arc_lengths(basis: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Arc lengths (metres) of the position curves ``c + cos t u + sin t v`` over [lo, hi], in closed form.
-
-    The same quantity as :func:`rangeloc.loci.arc_lengths`, which integrates
-    numerically; a study measures hundreds of arcs per pose, and this is
-    about fifty times faster.  The speed is
-    ``|p'(t)|^2 = a + R cos 2(t - phi) = (a + R) (1 - m sin^2(t - phi))`` with
-    ``a = (|u|^2 + |v|^2) / 2``, ``R = hypot((|v|^2 - |u|^2) / 2, u . v)``,
-    ``m = 2R / (a + R)`` in [0, 1], so the length is
-    ``sqrt(a + R) (E(hi - phi | m) - E(lo - phi | m))``, E the incomplete
-    elliptic integral of the second kind (:func:`scipy.special.ellipeinc`,
-    any real argument; ``m = 1`` for flat ellipses).  Accurate to rounding
-    (relative 1e-13 against adaptive quadrature, also for nearly flat
-    ellipses, where the speed almost vanishes), up to the cancellation of
-    the difference on arcs far shorter than their ellipse.
-
-    Parameters
-    ----------
-    basis : (n, 2, 2)
-        Rows u, v of each ellipse, metres.
-    lo, hi : (n,)
-        Heading ranges, radians, lo <= hi.
-    """
-    from scipy.special import ellipeinc
-
-    basis = np.asarray(basis, dtype=float).reshape(-1, 2, 2)
-    u, v = basis[:, 0], basis[:, 1]
-    uu, vv, uv = np.einsum("ij,ij->i", u, u), np.einsum("ij,ij->i", v, v), np.einsum("ij,ij->i", u, v)
-    a = 0.5 * (uu + vv)
-    b, c = 0.5 * (vv - uu), -uv
-    r = np.hypot(b, c)
-    phi = 0.5 * np.arctan2(c, b)
-    top = a + r
-    m = np.minimum(np.divide(2.0 * r, top, out=np.zeros_like(top), where=top > 0), 1.0)
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    return np.sqrt(top) * (ellipeinc(hi - phi, m) - ellipeinc(lo - phi, m))
-
-
 class PoseMetrics(NamedTuple):
     """What a study keeps of one answer (see :func:`pose_metrics`)."""
 
@@ -404,7 +366,7 @@ def pose_metrics(result: Result, pose: Sequence[float], scale: float) -> PoseMet
             continue
         if kind == "arc":
             lo, hi = cols["theta"][:, 0], cols["theta"][:, 1]
-            length += float(ellipse_arc_lengths(cols["basis"], lo, hi).sum())
+            length += float(arc_lengths(cols["basis"], lo, hi).sum())
             if not found:
                 # Heading within [lo - slack, hi + slack], on the circle.
                 on = np.mod(th - lo + slack, TWO_PI) <= (hi - lo) + 2.0 * slack
