@@ -496,3 +496,73 @@ def test_true_pose_on_a_locus_and_loci_reproduce_readings(kinds):
             for p in loc.sample(5)[1:-1] if loc.kind != "point" else [loc.pose()]:
                 r = simulate(ws, rig, p)
                 assert np.max(np.abs(r - readings) / readings) < 1e-9, (loc, p, r, readings)
+
+
+# ----------------------------------------------------------------------
+# answers in bulk (records.cpp): JSON text against json.dumps, objects against __init__
+def test_dumps_matches_json_dumps_on_floats_strings_and_layouts():
+    import json
+
+    from rangeloc.hazmat import _core
+
+    rng = np.random.default_rng(11)
+    bits = rng.integers(0, 2**63, size=50000, dtype=np.int64).view(np.float64)
+    scaled = rng.standard_normal(20000) * 10.0 ** rng.integers(-30, 30, 20000)
+    special = [0.0, -0.0, 1e16, 1e15, 9999999999999998.0, 1e-4, 1e-5, 1.2345e-4, 5e-324, 1.7976931348623157e308,
+               123.0, -1.5, 1e22, 0.1, 2.0**53, 2.0**60, -1e-7]
+    floats = np.concatenate([bits[np.isfinite(bits)], scaled, special]).tolist()
+    assert _core.dumps(floats, 0) == json.dumps(floats, indent=0).encode()
+    doc = {"a": [1, -2, 10**30, {"b": "x\u00e9\U0001F600\n\t\"\\\x01\x7f", "c": [], "d": {}, "e": ()}], "f": None, "g": True,
+           "h": False, "i": (1.5, [2, [3.25]]), "nan": float("nan"), "inf": [float("inf"), -float("inf")]}
+    for indent in (0, 1, 3):
+        assert _core.dumps(doc, indent) == json.dumps(doc, indent=indent).encode()
+    assert _core.dumps(doc) == json.dumps(doc, separators=(",", ":")).encode()
+    assert _core.dumps({"x": np.arange(3.0), "y": np.int64(4)}) == b'{"x":[0.0,1.0,2.0],"y":4}'
+    with pytest.raises(TypeError):
+        _core.dumps({1: 2})
+    with pytest.raises(TypeError):
+        _core.dumps(object())
+
+
+def test_records_build_and_dumps_agree_with_python():
+    import json
+
+    from rangeloc.hazmat import _core
+
+    rng = np.random.default_rng(12)
+    n = 50
+    cols = {"kind": "arc", "edges": rng.integers(0, 100000, (n, 2)), "theta": rng.normal(size=(n, 2)), "x": rng.normal(size=n),
+            "basis": rng.normal(size=(n, 2, 2)), "obj": [{"k": k} for k in range(n)], "empty": np.zeros((n, 0))}
+    nested = {"theta": rng.normal(size=n), "hits": rng.normal(size=(n, 2, 2))}
+    want = [{**{k: (v[r].tolist() if isinstance(v, np.ndarray) else v[r] if isinstance(v, list) else v) for k, v in cols.items()},
+             "w": {k: v[r].tolist() for k, v in nested.items()}} for r in range(n)]
+    rec = _core.Records(n, {**cols, "w": _core.Records(n, nested)})
+    got = rec.build()
+    assert json.dumps(got) == json.dumps(want) and len(rec) == n
+    assert _core.dumps(rec, 1) == json.dumps(want, indent=1).encode()
+    chain = _core.JsonChain([rec, [], want[:3], _core.Records(0, {})])
+    assert _core.dumps({"loci": chain}, 2) == json.dumps({"loci": want + want[:3]}, indent=2).encode()
+    assert _core.dumps(_core.JsonChain([])) == b"[]"
+
+
+def test_instances_equal_their_init():
+    from rangeloc.hazmat import _core
+
+    class Slotted:
+        __slots__ = ("edges", "theta", "rows", "shared", "tag")
+
+        def __init__(self, edges, theta, rows, shared, tag):
+            self.edges, self.theta, self.rows, self.shared, self.tag = edges, theta, rows, shared, tag
+
+    rng = np.random.default_rng(13)
+    n = 20
+    edges, theta, rows = rng.integers(0, 1000, (n, 3)), rng.normal(size=n), rng.normal(size=(n, 2, 2))
+    tags = [f"t{k}" for k in range(n)]
+    shared = np.arange(4.0)
+    got = _core.instances(Slotted, n, {"edges": edges, "theta": theta, "rows": rows, "tag": tags}, {"shared": shared})
+    want = [Slotted(tuple(e), t, tuple(map(tuple, r)), shared, g) for e, t, r, g in zip(edges.tolist(), theta.tolist(), rows.tolist(), tags)]
+    for a, b in zip(got, want):
+        assert type(a) is Slotted and a.edges == b.edges and all(type(v) is int for v in a.edges)
+        assert repr(a.theta) == repr(b.theta) and a.rows == b.rows and a.shared is shared and a.tag == b.tag
+    with pytest.raises(TypeError):
+        _core.instances(Slotted, n, {"nope": theta}, {})

@@ -7,15 +7,23 @@ so that the fast paths cannot drift from the format.
 
 from __future__ import annotations
 
+import json
 import math
+import pickle
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import MAPS
-from rangeloc import Rig, load_workspace, locate, simulate
-from rangeloc.hazmat import _core
-from rangeloc.loci import EllipticArc, IsolatedPose, LociList, Query, Result, Segment, arc_lengths, conics
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+
+import results_reference as RR  # noqa: E402
+from bench import office_map, random_free_pose  # noqa: E402
+from conftest import MAPS  # noqa: E402
+from rangeloc import Rig, load_workspace, locate, simulate  # noqa: E402
+from rangeloc.hazmat import _core  # noqa: E402
+from rangeloc.loci import EllipticArc, IsolatedPose, LociList, Query, Result, Segment, arc_lengths, conics  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -146,19 +154,76 @@ def test_vectorised_conics_and_lengths_against_plain_formulas():
         assert lengths[k] == pytest.approx(poly, rel=1e-8)
 
 
+@pytest.mark.parametrize("map_name,rig,pose", [
+    ("square5", Rig.rotating(math.radians(45)), (-1.5, -0.2, 0.7)),
+    ("square5", Rig.two_sensor(math.radians(-60), (0.1, -0.05)), (-1.5, -0.2, 0.7)),
+    ("notched", Rig.from_beams([((0.0, 0.0), 0.0), ((0.0, 0.0), 1.3), ((0.0, 0.0), 3.0)]), (0.3, -0.2, 0.4)),
+    ("office", Rig.rotating(1.0), (None, 0.9, 2.1)),
+    ("office", Rig.two_sensor(math.radians(70), (0.2, 0.1)), (None, 0.4, 5.0)),
+], ids=["square5-rotating", "square5-two-sensor", "notched-three", "office-rotating", "office-two-sensor"])
+def test_bulk_paths_equal_the_former_python_path(request, map_name, rig, pose):
+    """Objects, dicts and JSON text of the bulk paths, bit for bit those of the former Python code
+    (tests/results_reference.py): the same fields and types, the same floats (compared through repr)."""
+    if map_name == "office":
+        ws = office_map(300, seed=4)
+        pose = random_free_pose(ws, np.random.default_rng(int(10 * pose[1])))
+    else:
+        ws = request.getfixturevalue(map_name)
+    res = locate(ws, rig, simulate(ws, rig, pose))
+    assert len(res.loci) > 2
+    ref = RR.document(res)
+    # Every locus object against the fields the former loci() gave.
+    items = list(res.loci)
+    fields = [f for b in res.loci.blocks for f in RR.locus_fields(b)]
+    assert len(items) == len(fields)
+    for locus, want in zip(items, fields):
+        for name, v in want.items():
+            got = getattr(locus, name)
+            assert type(got) is type(v), (name, got, v)
+            if isinstance(v, np.ndarray):
+                assert got.dtype == v.dtype and got.shape == v.shape and np.shares_memory(got, v)
+                assert got.tobytes() == v.tobytes()
+            elif name == "query":
+                assert got is v
+            else:
+                assert repr(got) == repr(v) and all(type(a) is type(b) for a, b in zip(np.atleast_1d(got), np.atleast_1d(v)))
+    # The document: the same dicts, the same floats (repr tells -0.0 from 0.0 and 1 from 1.0).
+    doc = res.to_json()
+    assert doc == ref and json.dumps(doc) == json.dumps(ref)
+    assert res.dumps(indent=1) == json.dumps(ref, indent=1).encode()
+    assert res.dumps() == json.dumps(ref, separators=(",", ":")).encode()
+    for locus, want in zip(items, ref["loci"]):
+        assert json.dumps(locus.to_json()) == json.dumps(want)
+
+
+def test_block_loci_take_their_array_rows_lazily(square5):
+    res = locate(square5, Rig.rotating(math.radians(45)), [1.0, math.sqrt(2)])
+    block = res.loci.blocks[0]
+    arc = list(res.loci)[1]
+    assert np.shares_memory(arc.center, block.center) and arc.center.tolist() == block.center[1].tolist()
+    arc.basis = np.eye(2)  # a field set before or after the first read stays set
+    assert arc.basis.tolist() == [[1.0, 0.0], [0.0, 1.0]] and arc.center.tolist() == block.center[1].tolist()
+    again = pickle.loads(pickle.dumps(arc))
+    assert type(again) is type(arc) and again.edges == arc.edges and again.center.tolist() == arc.center.tolist()
+    assert repr(arc).startswith("EllipticArc(edges=(") and "kind='arc'" in repr(arc)
+
+
 def test_records_kernel():
     e = np.array([[1, 2], [3, 400]], dtype=np.int64)
     f = np.array([[[0.5, 1.5], [2.5, 3.5]], [[4.0, 5.0], [6.0, 7.0]]])
-    out = _core.records(["kind", "edges", "basis", "theta", "w"], ["arc", e, f, np.array([0.25, 0.75]), [{"a": 1}, None]], 2)
+    w = _core.Records(2, {"t": np.array([-0.0, 1e-5])})
+    out = _core.Records(2, {"kind": "arc", "edges": e, "basis": f, "theta": np.array([0.25, 0.75]), "w": [{"a": 1}, None], "x": w}).build()
     assert out == [
-        {"kind": "arc", "edges": [1, 2], "basis": [[0.5, 1.5], [2.5, 3.5]], "theta": 0.25, "w": {"a": 1}},
-        {"kind": "arc", "edges": [3, 400], "basis": [[4.0, 5.0], [6.0, 7.0]], "theta": 0.75, "w": None},
+        {"kind": "arc", "edges": [1, 2], "basis": [[0.5, 1.5], [2.5, 3.5]], "theta": 0.25, "w": {"a": 1}, "x": {"t": -0.0}},
+        {"kind": "arc", "edges": [3, 400], "basis": [[4.0, 5.0], [6.0, 7.0]], "theta": 0.75, "w": None, "x": {"t": 1e-5}},
     ]
     assert all(type(v) is int for v in out[1]["edges"]) and type(out[0]["theta"]) is float
-    assert _core.records([], [], 3) == [{}, {}, {}]
+    assert _core.Records(3, {}).build() == [{}, {}, {}]
     with pytest.raises(ValueError):
-        _core.records(["a"], [np.zeros(3)], 2)
+        _core.Records(2, {"a": np.zeros(3)})
     with pytest.raises(ValueError):
-        _core.records(["a"], [[1, 2, 3]], 2)
+        _core.Records(2, {"a": [1, 2, 3]})
+    with pytest.raises(ValueError):
+        _core.Records(2, {"a": w, "b": _core.Records(3, {})})
     with pytest.raises(TypeError):
-        _core.records(["a"], [np.zeros(2, dtype=np.float32)], 2)
+        _core.Records(2, {"a": np.zeros(2, dtype=np.float32)})

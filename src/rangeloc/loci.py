@@ -19,8 +19,7 @@ import gc
 import math
 from abc import ABC, abstractmethod
 from contextlib import contextmanager
-from dataclasses import dataclass, field
-from itertools import repeat
+from dataclasses import dataclass
 from typing import Iterator, Sequence
 
 import numpy as np
@@ -144,8 +143,65 @@ class Locus:
         raise NotImplementedError
 
 
-@dataclass(eq=False, slots=True)
-class EllipticArc(Locus):
+class _BlockRowLocus(Locus):
+    """A locus whose array fields may still be rows of its block's arrays.
+
+    Made by a block (:meth:`LocusBlock.loci`), the array fields hold the
+    block's whole arrays and ``_row`` the locus's row; the first read of any
+    of them takes the rows (views, as iterating the arrays gives).  Iterating
+    thousands of loci then makes no array object until one is looked at.
+    Subclasses list their fields (``_FIELDS``, the constructor's order) and
+    their array fields (``_ARRAYS``: each stored in the slot ``_<name>``).
+    """
+
+    __slots__ = ("_row",)
+    _FIELDS: tuple[str, ...] = ()
+    _ARRAYS: tuple[str, ...] = ()
+
+    def _take_rows(self) -> None:
+        row = self._row
+        self._row = -1
+        for name in self._ARRAYS:
+            slot = "_" + name
+            setattr(self, slot, getattr(self, slot)[row])
+
+    @classmethod
+    def _of_block(cls, n: int, query: Query, **columns) -> list:
+        """The n loci of a block (:func:`rangeloc.hazmat._core.instances`): a column per field, one row
+        per locus (an array field's column: the block's whole array, taken row by row when first read)."""
+        per_locus = {k: np.ascontiguousarray(v) for k, v in columns.items() if k not in cls._ARRAYS}
+        per_locus["_row"] = np.arange(n, dtype=np.int64)
+        shared = {"_" + k: columns[k] for k in cls._ARRAYS}
+        shared["query"] = query
+        with _no_gc():
+            return _core.instances(cls, n, per_locus, shared)
+
+    def __reduce__(self):
+        return type(self), tuple(getattr(self, f) for f in self._FIELDS)
+
+    def __repr__(self) -> str:
+        shown = ", ".join(f"{f}={getattr(self, f)!r}" for f in self._FIELDS if f != "query")
+        return f"{type(self).__name__}({shown}, kind={self.kind!r})"
+
+
+def _array_field(name: str, doc: str) -> property:
+    """The property of array field ``name`` of a :class:`_BlockRowLocus` (stored in slot ``_name``)."""
+    slot = "_" + name
+
+    def get(self):
+        if self._row >= 0:
+            self._take_rows()
+        return getattr(self, slot)
+
+    def set(self, value):
+        if self._row >= 0:
+            self._take_rows()
+        setattr(self, slot, value)
+
+    return property(get, set, doc=doc)
+
+
+class EllipticArc(_BlockRowLocus):
     """Poses ``(center + cos t * basis[0] + sin t * basis[1], t)`` for t in [theta_lo, theta_hi].
 
     ``0 <= theta_lo < 2*pi`` and ``theta_lo < theta_hi <= theta_lo + 2*pi``.
@@ -153,13 +209,17 @@ class EllipticArc(Locus):
     forth, still parametrised by the heading.
     """
 
-    edges: tuple[int, ...]
-    theta_lo: float
-    theta_hi: float
-    center: np.ndarray
-    basis: np.ndarray  # (2, 2): rows u, v
-    query: Query = field(repr=False)
-    kind: str = "arc"
+    __slots__ = ("edges", "theta_lo", "theta_hi", "_center", "_basis", "query")
+    _FIELDS = ("edges", "theta_lo", "theta_hi", "center", "basis", "query")
+    _ARRAYS = ("center", "basis")
+    kind = "arc"
+    center = _array_field("center", "(2,) metres")
+    basis = _array_field("basis", "(2, 2): rows u, v (metres)")
+
+    def __init__(self, edges: tuple[int, ...], theta_lo: float, theta_hi: float, center: np.ndarray, basis: np.ndarray,
+                 query: Query):
+        self.edges, self.theta_lo, self.theta_hi, self.query = edges, theta_lo, theta_hi, query
+        self._center, self._basis, self._row = center, basis, -1
 
     def position(self, theta) -> np.ndarray:
         theta = np.asarray(theta, dtype=float)
@@ -196,16 +256,19 @@ class EllipticArc(Locus):
         return ArcBlock.of([self]).to_json()[0]
 
 
-@dataclass(eq=False, slots=True)
-class Segment(Locus):
+class Segment(_BlockRowLocus):
     """Poses ``(start + s (end - start), theta)`` for s in [0, 1], at a fixed heading."""
 
-    edges: tuple[int, ...]
-    theta: float
-    start: np.ndarray
-    end: np.ndarray
-    query: Query = field(repr=False)
-    kind: str = "segment"
+    __slots__ = ("edges", "theta", "_start", "_end", "query")
+    _FIELDS = ("edges", "theta", "start", "end", "query")
+    _ARRAYS = ("start", "end")
+    kind = "segment"
+    start = _array_field("start", "(2,) metres")
+    end = _array_field("end", "(2,) metres")
+
+    def __init__(self, edges: tuple[int, ...], theta: float, start: np.ndarray, end: np.ndarray, query: Query):
+        self.edges, self.theta, self.query = edges, theta, query
+        self._start, self._end, self._row = start, end, -1
 
     def pose(self, param: float | None = None) -> tuple[float, float, float]:
         s = 0.5 if param is None else float(param)
@@ -225,15 +288,18 @@ class Segment(Locus):
         return SegmentBlock.of([self]).to_json()[0]
 
 
-@dataclass(eq=False, slots=True)
-class IsolatedPose(Locus):
+class IsolatedPose(_BlockRowLocus):
     """One pose that explains every reading (three or more readings)."""
 
-    edges: tuple[int, ...]
-    theta: float
-    position: np.ndarray
-    query: Query = field(repr=False)
-    kind: str = "point"
+    __slots__ = ("edges", "theta", "_position", "query")
+    _FIELDS = ("edges", "theta", "position", "query")
+    _ARRAYS = ("position",)
+    kind = "point"
+    position = _array_field("position", "(2,) metres")
+
+    def __init__(self, edges: tuple[int, ...], theta: float, position: np.ndarray, query: Query):
+        self.edges, self.theta, self.query = edges, theta, query
+        self._position, self._row = position, -1
 
     def pose(self, param: float | None = None) -> tuple[float, float, float]:
         return float(self.position[0]), float(self.position[1]), self.theta
@@ -348,25 +414,46 @@ def _no_gc() -> Iterator[None]:
             gc.enable()
 
 
-def records(n: int, **columns) -> list[dict]:
-    """n dicts with the given keys, built in bulk (:func:`rangeloc.hazmat._core.records`).
+def describe(n: int, **columns) -> "_core.Records":
+    """n records with the given keys, described by columns, not built (:class:`rangeloc.hazmat._core.Records`).
 
     A numeric array column (first axis: the records) gives nested lists of
-    numbers, a list one object per record, anything else the same object in
-    every record.
+    numbers, a list or tuple one object per record, a described column
+    (:func:`describe`) one nested record per record, anything else the same
+    object in every record.  ``.build()`` makes the dicts; :func:`dumps`
+    writes the records' JSON text straight from the columns.
     """
-    cols = [np.ascontiguousarray(c) if isinstance(c, np.ndarray) else c for c in columns.values()]
+    return _core.Records(int(n), {k: np.ascontiguousarray(c) if isinstance(c, np.ndarray) else c for k, c in columns.items()})
+
+
+def build(described: "_core.Records") -> list[dict]:
+    """The dicts of described records, built in bulk (the collector kept off)."""
     with _no_gc():
-        return _core.records(list(columns), cols, int(n))
+        return described.build()
 
 
-def _witness_json(query: Query, poses: np.ndarray, hits_body: np.ndarray | None = None) -> list[dict]:
-    """The ``witness`` objects of many poses (n, 3), in bulk."""
+def records(n: int, **columns) -> list[dict]:
+    """n dicts with the given keys, built in bulk from columns (see :func:`describe`)."""
+    return build(describe(n, **columns))
+
+
+def dumps(obj, indent: int | None = None) -> bytes:
+    """JSON bytes of ``obj``, described records (:func:`describe`) included, as ``json.dumps`` writes them.
+
+    ``indent=None``: compact (separators ``","`` and ``":"``); an integer:
+    ``json.dumps(obj, indent=indent)`` byte for byte.  Floats are written as
+    Python's ``repr`` (shortest round trip), strings ASCII-only.
+    """
+    return _core.dumps(obj, -1 if indent is None else int(indent))
+
+
+def _witness_json(query: Query, poses: np.ndarray, hits_body: np.ndarray | None = None) -> "_core.Records":
+    """The ``witness`` objects of many poses (n, 3), described in bulk."""
     origins, hits = query.witness_points(poses, hits_body)
     cols = {"theta": poses[:, 2], "position": poses[:, :2], "hits": hits}
     if np.any(query.rig.origins != 0.0):
         cols["origins"] = origins
-    return records(len(poses), **cols)
+    return describe(len(poses), **cols)
 
 
 # ----------------------------------------------------------------------
@@ -396,6 +483,12 @@ class LocusBlock(ABC):
     def to_json(self) -> list[dict]:
         """All loci of the block as ``rangeloc-loci/1`` JSON objects."""
 
+    def json_records(self) -> "_core.Records | list[dict]":
+        """The JSON objects of :meth:`to_json`, described by columns where the block can
+        (:func:`describe`: :func:`dumps` then writes them without building them),
+        else built."""
+        return self.to_json()
+
     def locus(self, n: int) -> Locus:
         """Locus n alone (default: through :meth:`take`)."""
         return self.take(np.array([n])).loci()[0]
@@ -404,9 +497,6 @@ class LocusBlock(ABC):
     def take(self, rows: np.ndarray) -> "LocusBlock":
         """The block of the given rows."""
 
-    @staticmethod
-    def _edge_tuples(edges: np.ndarray) -> list[tuple[int, ...]]:
-        return list(map(tuple, edges.tolist()))
 
 
 class ArcBlock(LocusBlock):
@@ -441,12 +531,8 @@ class ArcBlock(LocusBlock):
         return ArcBlock(self.query, self.edges[rows], self.theta[rows], self.center[rows], self.basis[rows])
 
     def loci(self) -> list[Locus]:
-        n = len(self)
-        with _no_gc():
-            return list(
-                map(EllipticArc, self._edge_tuples(self.edges), self.theta[:, 0].tolist(), self.theta[:, 1].tolist(),
-                    self.center, self.basis, repeat(self.query, n))
-            )
+        return EllipticArc._of_block(len(self), edges=self.edges, theta_lo=self.theta[:, 0], theta_hi=self.theta[:, 1],
+                                     center=self.center, basis=self.basis, query=self.query)
 
     def lengths(self) -> np.ndarray:
         return arc_lengths(self.basis, self.theta[:, 0], self.theta[:, 1])
@@ -457,11 +543,14 @@ class ArcBlock(LocusBlock):
         xy = self.center + np.cos(mid)[:, None] * self.basis[:, 0] + np.sin(mid)[:, None] * self.basis[:, 1]
         return np.column_stack([xy, np.fmod(mid, TWO_PI)])
 
-    def to_json(self) -> list[dict]:
-        return records(
+    def json_records(self) -> "_core.Records":
+        return describe(
             len(self), kind="arc", edges=self.edges, theta=self.theta, center=self.center, basis=self.basis,
             conic=conics(self.center, self.basis), witness=_witness_json(self.query, self.witness_poses()),
         )
+
+    def to_json(self) -> list[dict]:
+        return build(self.json_records())
 
 
 class SegmentBlock(LocusBlock):
@@ -493,8 +582,7 @@ class SegmentBlock(LocusBlock):
         return SegmentBlock(self.query, self.edges[rows], self.theta[rows], self.start[rows], self.end[rows])
 
     def loci(self) -> list[Locus]:
-        with _no_gc():
-            return list(map(Segment, self._edge_tuples(self.edges), self.theta.tolist(), self.start, self.end, repeat(self.query, len(self))))
+        return Segment._of_block(len(self), edges=self.edges, theta=self.theta, start=self.start, end=self.end, query=self.query)
 
     def lengths(self) -> np.ndarray:
         return np.hypot(*(self.end - self.start).T)
@@ -503,11 +591,14 @@ class SegmentBlock(LocusBlock):
         xy = self.start + 0.5 * (self.end - self.start)
         return np.column_stack([xy, self.theta])
 
-    def to_json(self) -> list[dict]:
-        return records(
+    def json_records(self) -> "_core.Records":
+        return describe(
             len(self), kind="segment", edges=self.edges, theta=self.theta, start=self.start, end=self.end,
             witness=_witness_json(self.query, self.witness_poses()),
         )
+
+    def to_json(self) -> list[dict]:
+        return build(self.json_records())
 
 
 class PointBlock(LocusBlock):
@@ -534,17 +625,19 @@ class PointBlock(LocusBlock):
         return PointBlock(self.query, self.edges[rows], self.pose[rows])
 
     def loci(self) -> list[Locus]:
-        with _no_gc():
-            return list(map(IsolatedPose, self._edge_tuples(self.edges), self.pose[:, 2].tolist(), self.pose[:, :2], repeat(self.query, len(self))))
+        return IsolatedPose._of_block(len(self), edges=self.edges, theta=self.pose[:, 2], position=self.pose[:, :2], query=self.query)
 
     def lengths(self) -> np.ndarray:
         return np.zeros(len(self))
 
-    def to_json(self) -> list[dict]:
-        return records(
+    def json_records(self) -> "_core.Records":
+        return describe(
             len(self), kind="point", edges=self.edges, theta=self.pose[:, 2], position=self.pose[:, :2],
             witness=_witness_json(self.query, self.pose),
         )
+
+    def to_json(self) -> list[dict]:
+        return build(self.json_records())
 
 
 class ObjectBlock(LocusBlock):
@@ -695,12 +788,24 @@ class Result:
         loci: list[dict] = []
         for b in self.loci.blocks:  # type: ignore[attr-defined]
             loci.extend(b.to_json())
+        return self._document(loci)
+
+    def _document(self, loci) -> dict:
         return {
             "format": self.FORMAT,
             "query": self.query.to_json(),
             "loci": loci,
             "stats": dict(self.stats),
         }
+
+    def dumps(self, indent: int | None = None) -> bytes:
+        """The :meth:`to_json` document as JSON bytes, written from the columns (no dict per locus).
+
+        ``indent=None``: compact (``","``, ``":"``); an integer: the bytes of
+        ``json.dumps(self.to_json(), indent=indent)``.
+        """
+        parts = [b.json_records() for b in self.loci.blocks]  # type: ignore[attr-defined]
+        return dumps(self._document(_core.JsonChain(parts)), indent)
 
     def __len__(self) -> int:
         return len(self.loci)

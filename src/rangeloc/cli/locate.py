@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     if result.loci:
         print(loci_table(result), file=table_out)
     if args.json:
-        text = json.dumps(result.to_json(), indent=1)
+        text = result.dumps(indent=1).decode()  # json.dumps(result.to_json(), indent=1), written from the columns
         if args.json == "-":
             print(text)
         else:

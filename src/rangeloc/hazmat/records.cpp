@@ -1,12 +1,23 @@
-// Bulk building of answer objects: many records (dicts) from columns.
+// Bulk building of answer objects and of their JSON text, from columns.
 //
 // The answers of a query are columnar (one numpy array per field); their JSON
-// form is one dict per locus with nested lists of numbers.  Built from
-// Python, every float, list and dict costs an interpreter round trip; built
-// here it costs an allocation.  This is the one place where the extension
-// creates Python objects in bulk, and it runs with the GIL held.
+// form is one record (dict) per locus with nested lists of numbers.  Built
+// from Python, every float, list and dict costs an interpreter round trip;
+// built here it costs an allocation.  Written straight to JSON text it costs
+// no Python object at all: a record's numbers go from the arrays to the bytes.
+//
+// A `Records` object describes n records by columns, without building them:
+// `build()` makes the dicts, `dumps()` writes any JSON-able Python value (a
+// document holding `Records` and `JsonChain` objects among dicts, lists,
+// strings and numbers) as the bytes `json.dumps` would give with the same
+// separators (floats as Python's repr, shortest round trip; ensure_ascii).
+// This is the one place where the extension touches Python objects in bulk,
+// and it runs with the GIL held.
 #include <Python.h>
 
+#include <charconv>
+#include <cstring>
+#include <memory>
 #include <string>
 
 #include "common.hpp"
@@ -17,16 +28,160 @@ namespace rangeloc {
 
 namespace {
 
+struct Spec;
+
 // One column: a numeric array (float64 or int64, C-contiguous, first axis the
-// records), a sequence of ready objects (one per record), or one constant
-// object shared by every record.
+// records), a sequence of ready objects (one per record), nested records (one
+// per record), or one constant object shared by every record.
 struct Column {
-    enum Kind { F64, I64, OBJECTS, CONSTANT } kind = CONSTANT;
+    enum Kind { F64, I64, OBJECTS, RECORDS, CONSTANT } kind = CONSTANT;
     const void* data = nullptr;
     std::vector<size_t> shape;  // per-record shape
     size_t stride = 1;          // elements per record
-    nb::object obj;             // the sequence or the constant
+    nb::object obj;             // the array (kept alive), the sequence, the nested Records or the constant
+    const Spec* sub = nullptr;  // RECORDS: the nested description (owned by obj)
 };
+
+// n records: their keys (as Python strings and as JSON text) and columns.
+struct Spec {
+    size_t n = 0;
+    std::vector<nb::object> keys;
+    std::vector<std::string> key_json;  // "key" quoted and escaped
+    std::vector<Column> cols;
+};
+
+}  // namespace
+
+// The Python-visible description of n records (rangeloc.hazmat._core.Records).
+struct Records {
+    Spec spec;
+};
+
+// Several parts (Records or sequences of JSON-able objects) written as one
+// JSON array (rangeloc.hazmat._core.JsonChain).
+struct JsonChain {
+    std::vector<nb::object> parts;
+};
+
+namespace {
+
+// ----------------------------------------------------------------------
+// JSON text of scalars
+
+// A string as JSON text, as json.dumps with ensure_ascii=True: the short
+// escapes, \u00XX for other control characters, \uXXXX (lower-case hex,
+// surrogate pairs above U+FFFF) for DEL and everything outside ASCII.
+void write_string(std::string& out, PyObject* s) {
+    static const char HEX[] = "0123456789abcdef";
+    Py_ssize_t n = PyUnicode_GET_LENGTH(s);
+    int kind = PyUnicode_KIND(s);
+    const void* data = PyUnicode_DATA(s);
+    out += '"';
+    auto u4 = [&](unsigned c) {
+        out += "\\u";
+        out += HEX[(c >> 12) & 15];
+        out += HEX[(c >> 8) & 15];
+        out += HEX[(c >> 4) & 15];
+        out += HEX[c & 15];
+    };
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        Py_UCS4 c = PyUnicode_READ(kind, data, i);
+        switch (c) {
+            case '"': out += "\\\""; break;
+            case '\\': out += "\\\\"; break;
+            case '\n': out += "\\n"; break;
+            case '\r': out += "\\r"; break;
+            case '\t': out += "\\t"; break;
+            case '\b': out += "\\b"; break;
+            case '\f': out += "\\f"; break;
+            default:
+                if (c < 0x20) u4(c);
+                else if (c < 0x7f) out += static_cast<char>(c);  // DEL and above escaped, as json.dumps does
+                else if (c <= 0xffff) u4(c);
+                else {
+                    unsigned v = c - 0x10000;
+                    u4(0xd800 | (v >> 10));
+                    u4(0xdc00 | (v & 0x3ff));
+                }
+        }
+    }
+    out += '"';
+}
+
+// A double as Python's repr writes it (float_repr_style 'short'): the
+// shortest digits that round-trip (std::to_chars gives the same digits as
+// Python's dtoa mode 0), in positional notation when the decimal exponent e
+// of the first digit is in [-4, 16), else as d.ddde+XX (two exponent digits
+// at least); integral values keep ".0".  Non-finite values as json.dumps
+// writes them (NaN, Infinity, -Infinity).
+void write_double(std::string& out, double x) {
+    if (std::isnan(x)) {
+        out += "NaN";
+        return;
+    }
+    if (std::isinf(x)) {
+        out += x > 0 ? "Infinity" : "-Infinity";
+        return;
+    }
+    char sci[40];
+    auto res = std::to_chars(sci, sci + sizeof sci, x, std::chars_format::scientific);
+    const char* p = sci;
+    const char* end = res.ptr;
+    if (*p == '-') {
+        out += '-';
+        ++p;
+    }
+    // p: d[.ddd]e(+|-)XX
+    char digits[24];
+    int nd = 0;
+    while (*p != 'e') {
+        if (*p != '.') digits[nd++] = *p;
+        ++p;
+    }
+    ++p;  // 'e'
+    int e = 0;
+    std::from_chars(*p == '+' ? p + 1 : p, end, e);
+    if (e < -4 || e >= 16) {
+        out += digits[0];
+        if (nd > 1) {
+            out += '.';
+            out.append(digits + 1, nd - 1);
+        }
+        out += 'e';
+        out += e < 0 ? '-' : '+';
+        int a = e < 0 ? -e : e;
+        if (a < 10) out += '0';
+        char eb[8];
+        auto er = std::to_chars(eb, eb + sizeof eb, a);
+        out.append(eb, er.ptr);
+    } else if (e >= 0) {
+        // e + 1 digits before the point.
+        if (nd <= e + 1) {
+            out.append(digits, nd);
+            out.append(static_cast<size_t>(e + 1 - nd), '0');
+            out += ".0";
+        } else {
+            out.append(digits, e + 1);
+            out += '.';
+            out.append(digits + e + 1, nd - e - 1);
+        }
+    } else {
+        out += "0.";
+        out.append(static_cast<size_t>(-e - 1), '0');
+        out.append(digits, nd);
+    }
+}
+
+void write_int(std::string& out, long long v) {
+    char b[24];
+    auto r = std::to_chars(b, b + sizeof b, v);
+    out.append(b, r.ptr);
+}
+
+// ----------------------------------------------------------------------
+// Python objects of the records
+
+PyObject* build_record(const Spec& s, size_t r);
 
 // A nested list of the numbers at p with the given shape (from dimension d on).
 template <typename T>
@@ -61,83 +216,377 @@ PyObject* value(const Column& c, size_t r) {
             size_t at = 0;
             return nested(static_cast<const int64_t*>(c.data) + r * c.stride, c.shape, 0, at);
         }
-        case Column::OBJECTS: {
-            PyObject* item = PySequence_GetItem(c.obj.ptr(), static_cast<Py_ssize_t>(r));
-            return item;  // new reference
-        }
+        case Column::OBJECTS:
+            return PySequence_GetItem(c.obj.ptr(), static_cast<Py_ssize_t>(r));  // new reference
+        case Column::RECORDS:
+            return build_record(*c.sub, r);
         default:
             Py_INCREF(c.obj.ptr());
             return c.obj.ptr();
     }
 }
 
-}  // namespace
-
-nb::list records(nb::list key_list, nb::list columns, size_t n) {
-    if (nb::len(columns) != nb::len(key_list)) throw nb::value_error("records: one column per key");
-    std::vector<std::string> keys;
-    std::vector<nb::object> key_objs;
-    for (nb::handle k : key_list) {
-        key_objs.push_back(nb::borrow<nb::str>(k));
-        keys.push_back(nb::cast<std::string>(k));
+// Record r of s as a new dict (nullptr with the Python error set on failure).
+PyObject* build_record(const Spec& s, size_t r) {
+    // Presized: no rehash while the record's keys go in.
+    PyObject* d = _PyDict_NewPresized(static_cast<Py_ssize_t>(s.cols.size()));
+    if (!d) return nullptr;
+    for (size_t k = 0; k < s.cols.size(); ++k) {
+        PyObject* v = value(s.cols[k], r);
+        if (!v || PyDict_SetItem(d, s.keys[k].ptr(), v) != 0) {
+            Py_XDECREF(v);
+            Py_DECREF(d);
+            return nullptr;
+        }
+        Py_DECREF(v);
     }
-    std::vector<Column> cols(keys.size());
-    for (size_t k = 0; k < keys.size(); ++k) {
-        nb::handle h = columns[k];
-        Column& c = cols[k];
+    // After the items, not before: inserting a container re-tracks a dict.  A new
+    // record of numbers, lists and other records holds no cycle (see nested()).
+    PyObject_GC_UnTrack(d);
+    return d;
+}
+
+// ----------------------------------------------------------------------
+// JSON text
+
+// json.dumps's layout: with indent >= 0 every array and object opens a new
+// line per item, indented by `indent` spaces a level, items separated by ","
+// and keys by ": "; with indent < 0 compact (",", ":").
+struct Writer {
+    std::string out;
+    int indent = -1;
+
+    void newline(int level) {
+        if (indent < 0) return;
+        out += '\n';
+        out.append(static_cast<size_t>(indent) * static_cast<size_t>(level), ' ');
+    }
+    void item(bool first, int level) {
+        if (!first) out += ',';
+        newline(level);
+    }
+    void key(const std::string& quoted) {
+        out += quoted;
+        out += indent < 0 ? ":" : ": ";
+    }
+
+    template <typename T>
+    void numbers(const T* p, const std::vector<size_t>& shape, size_t d, size_t& at, int level) {
+        if (d == shape.size()) {
+            if constexpr (std::is_same_v<T, double>) write_double(out, p[at++]);
+            else write_int(out, static_cast<long long>(p[at++]));
+            return;
+        }
+        if (shape[d] == 0) {
+            out += "[]";
+            return;
+        }
+        out += '[';
+        for (size_t k = 0; k < shape[d]; ++k) {
+            item(k == 0, level + 1);
+            numbers(p, shape, d + 1, at, level + 1);
+        }
+        newline(level);
+        out += ']';
+    }
+
+    void column(const Column& c, size_t r, int level) {
+        switch (c.kind) {
+            case Column::F64: {
+                size_t at = 0;
+                numbers(static_cast<const double*>(c.data) + r * c.stride, c.shape, 0, at, level);
+                break;
+            }
+            case Column::I64: {
+                size_t at = 0;
+                numbers(static_cast<const int64_t*>(c.data) + r * c.stride, c.shape, 0, at, level);
+                break;
+            }
+            case Column::OBJECTS: {
+                nb::object obj = nb::steal(PySequence_GetItem(c.obj.ptr(), static_cast<Py_ssize_t>(r)));
+                if (!obj) throw nb::python_error();
+                value(obj.ptr(), level);
+                break;
+            }
+            case Column::RECORDS:
+                record(*c.sub, r, level);
+                break;
+            default:
+                value(c.obj.ptr(), level);
+        }
+    }
+
+    void record(const Spec& s, size_t r, int level) {
+        if (s.cols.empty()) {
+            out += "{}";
+            return;
+        }
+        out += '{';
+        for (size_t k = 0; k < s.cols.size(); ++k) {
+            item(k == 0, level + 1);
+            key(s.key_json[k]);
+            column(s.cols[k], r, level + 1);
+        }
+        newline(level);
+        out += '}';
+    }
+
+    // The elements of a sequence, a Records or a JsonChain, as items of an open array.
+    void elements(nb::handle h, bool& first, int level) {
+        if (nb::isinstance<Records>(h)) {
+            const Spec& s = nb::cast<const Records&>(h).spec;
+            for (size_t r = 0; r < s.n; ++r) {
+                item(first, level + 1);
+                first = false;
+                record(s, r, level + 1);
+            }
+        } else if (nb::isinstance<JsonChain>(h)) {
+            for (const nb::object& part : nb::cast<const JsonChain&>(h).parts) elements(part, first, level);
+        } else {
+            PyObject* seq = PySequence_Fast(h.ptr(), "dumps: a JsonChain part must be a sequence or Records");
+            if (!seq) throw nb::python_error();
+            nb::object keep = nb::steal(seq);
+            Py_ssize_t n = PySequence_Fast_GET_SIZE(seq);
+            PyObject** items = PySequence_Fast_ITEMS(seq);
+            for (Py_ssize_t k = 0; k < n; ++k) {
+                item(first, level + 1);
+                first = false;
+                value(items[k], level + 1);
+            }
+        }
+    }
+
+    void array(nb::handle h, int level) {
+        bool first = true;
+        size_t mark = out.size();
+        out += '[';
+        elements(h, first, level);
+        if (first) {
+            out.resize(mark);
+            out += "[]";
+            return;
+        }
+        newline(level);
+        out += ']';
+    }
+
+    void value(PyObject* o, int level) {
+        if (o == Py_None) out += "null";
+        else if (o == Py_True) out += "true";
+        else if (o == Py_False) out += "false";
+        else if (PyUnicode_Check(o)) write_string(out, o);
+        else if (PyFloat_Check(o)) write_double(out, PyFloat_AS_DOUBLE(o));
+        else if (PyLong_Check(o)) {
+            int overflow = 0;
+            long long v = PyLong_AsLongLongAndOverflow(o, &overflow);
+            if (overflow) {
+                nb::object s = nb::steal(PyObject_Str(o));
+                if (!s) throw nb::python_error();
+                out += nb::cast<std::string>(s);
+            } else {
+                if (v == -1 && PyErr_Occurred()) throw nb::python_error();
+                write_int(out, v);
+            }
+        } else if (PyDict_Check(o)) {
+            if (PyDict_GET_SIZE(o) == 0) {
+                out += "{}";
+                return;
+            }
+            out += '{';
+            Py_ssize_t pos = 0;
+            PyObject *k, *v;
+            bool first = true;
+            while (PyDict_Next(o, &pos, &k, &v)) {
+                if (!PyUnicode_Check(k)) throw nb::type_error("dumps: dict keys must be str");
+                item(first, level + 1);
+                first = false;
+                write_string(out, k);
+                out += indent < 0 ? ":" : ": ";
+                value(v, level + 1);
+            }
+            newline(level);
+            out += '}';
+        } else if (PyList_Check(o) || PyTuple_Check(o) || nb::isinstance<Records>(o) || nb::isinstance<JsonChain>(o)) {
+            array(o, level);
+        } else if (PyObject_HasAttrString(o, "tolist")) {
+            // numpy arrays and scalars: their Python values.
+            nb::object plain = nb::steal(PyObject_CallMethod(o, "tolist", nullptr));
+            if (!plain) throw nb::python_error();
+            value(plain.ptr(), level);
+        } else {
+            nb::object tn = nb::steal(PyObject_Str(reinterpret_cast<PyObject*>(Py_TYPE(o))));
+            throw nb::type_error(("dumps: object of type " + nb::cast<std::string>(tn) + " is not JSON serializable").c_str());
+        }
+    }
+};
+
+// ----------------------------------------------------------------------
+// parsing a description
+
+void parse(Spec& s, size_t n, nb::dict columns) {
+    s.n = n;
+    for (auto [k, h] : columns) {
+        if (!nb::isinstance<nb::str>(k)) throw nb::type_error("Records: keys must be str");
+        std::string name = nb::cast<std::string>(k);
+        s.keys.push_back(nb::borrow(k));
+        std::string quoted;
+        write_string(quoted, k.ptr());
+        s.key_json.push_back(std::move(quoted));
+        Column c;
         if (nb::isinstance<nb::ndarray<>>(h)) {
             auto arr = nb::cast<nb::ndarray<nb::c_contig, nb::device::cpu>>(h);
-            if (arr.ndim() < 1 || arr.shape(0) != n) throw nb::value_error(("records: column '" + keys[k] + "' has the wrong length").c_str());
+            if (arr.ndim() < 1 || arr.shape(0) != n) throw nb::value_error(("Records: column '" + name + "' has the wrong length").c_str());
             if (arr.dtype() == nb::dtype<double>()) c.kind = Column::F64;
             else if (arr.dtype() == nb::dtype<int64_t>()) c.kind = Column::I64;
-            else throw nb::type_error(("records: column '" + keys[k] + "' must be float64 or int64").c_str());
+            else throw nb::type_error(("Records: column '" + name + "' must be float64 or int64").c_str());
             c.data = arr.data();
-            c.stride = 1;
             for (size_t d = 1; d < arr.ndim(); ++d) {
                 c.shape.push_back(arr.shape(d));
                 c.stride *= arr.shape(d);
             }
             c.obj = nb::borrow(h);  // keeps the buffer alive
+        } else if (nb::isinstance<Records>(h)) {
+            c.kind = Column::RECORDS;
+            c.sub = &nb::cast<const Records&>(h).spec;
+            if (c.sub->n != n) throw nb::value_error(("Records: column '" + name + "' has the wrong length").c_str());
+            c.obj = nb::borrow(h);  // keeps the nested description alive
         } else if (nb::isinstance<nb::list>(h) || nb::isinstance<nb::tuple>(h)) {
-            if (nb::len(h) != n) throw nb::value_error(("records: column '" + keys[k] + "' has the wrong length").c_str());
+            if (nb::len(h) != n) throw nb::value_error(("Records: column '" + name + "' has the wrong length").c_str());
             c.kind = Column::OBJECTS;
             c.obj = nb::borrow(h);
         } else {
             c.kind = Column::CONSTANT;
             c.obj = nb::borrow(h);
         }
+        s.cols.push_back(std::move(c));
     }
-    PyObject* out = PyList_New(static_cast<Py_ssize_t>(n));
+}
+
+nb::list build(const Records& rec) {
+    const Spec& s = rec.spec;
+    PyObject* out = PyList_New(static_cast<Py_ssize_t>(s.n));
     if (!out) throw nb::python_error();
-    for (size_t r = 0; r < n; ++r) {
-        // Presized: no rehash while the record's keys go in.
-        PyObject* d = _PyDict_NewPresized(static_cast<Py_ssize_t>(cols.size()));
+    for (size_t r = 0; r < s.n; ++r) {
+        PyObject* d = build_record(s, r);
         if (!d) {
             Py_DECREF(out);
             throw nb::python_error();
         }
         PyList_SET_ITEM(out, static_cast<Py_ssize_t>(r), d);
-        for (size_t k = 0; k < cols.size(); ++k) {
-            PyObject* v = value(cols[k], r);
-            if (!v || PyDict_SetItem(d, key_objs[k].ptr(), v) != 0) {
-                Py_XDECREF(v);
-                Py_DECREF(out);
-                throw nb::python_error();
-            }
-            Py_DECREF(v);
-        }
-        // After the items, not before: inserting a container re-tracks a dict.  A new
-        // record of numbers, lists and other records holds no cycle (see nested()).
-        PyObject_GC_UnTrack(d);
     }
     return nb::steal<nb::list>(out);
 }
 
+// The numbers at p with the given shape (from dimension d on) as nested tuples
+// (a number itself for a scalar field).
+template <typename T>
+PyObject* nested_tuple(const T* p, const std::vector<size_t>& shape, size_t d, size_t& at) {
+    if (d == shape.size()) {
+        if constexpr (std::is_same_v<T, double>) return PyFloat_FromDouble(p[at++]);
+        else return PyLong_FromLongLong(static_cast<long long>(p[at++]));
+    }
+    PyObject* t = PyTuple_New(static_cast<Py_ssize_t>(shape[d]));
+    if (!t) return nullptr;
+    for (size_t k = 0; k < shape[d]; ++k) {
+        PyObject* item = nested_tuple(p, shape, d + 1, at);
+        if (!item) {
+            Py_DECREF(t);
+            return nullptr;
+        }
+        PyTuple_SET_ITEM(t, static_cast<Py_ssize_t>(k), item);
+    }
+    return t;
+}
+
+// n instances of cls (a class with __slots__) with their attributes set from
+// columns, without calling __init__: what iterating a block's loci costs is
+// then one allocation per object and per number.  A numeric column gives a
+// number per record (nested tuples for more axes), a list or tuple one object
+// per record, anything else the same object in every record; `shared`
+// attributes are the same object (an array too) in every instance.  Every
+// attribute must be a data descriptor of cls (a slot).
+nb::list instances(nb::handle cls, size_t n, nb::dict columns, nb::dict shared) {
+    if (!PyType_Check(cls.ptr())) throw nb::type_error("instances: cls must be a class");
+    PyTypeObject* type = reinterpret_cast<PyTypeObject*>(cls.ptr());
+    Spec s;
+    parse(s, n, columns);
+    for (auto [k, v] : shared) {
+        if (!nb::isinstance<nb::str>(k)) throw nb::type_error("instances: names must be str");
+        s.keys.push_back(nb::borrow(k));
+        s.key_json.emplace_back();
+        Column c;
+        c.obj = nb::borrow(v);
+        s.cols.push_back(std::move(c));
+    }
+    std::vector<nb::object> descrs;
+    for (size_t k = 0; k < s.cols.size(); ++k) {
+        if (s.cols[k].kind == Column::RECORDS) throw nb::type_error("instances: no Records columns");
+        nb::object d = nb::steal(PyObject_GetAttr(cls.ptr(), s.keys[k].ptr()));
+        if (!d) PyErr_Clear();
+        if (!d || !Py_TYPE(d.ptr())->tp_descr_set)
+            throw nb::type_error(("instances: '" + nb::cast<std::string>(s.keys[k]) + "' is not a slot of the class").c_str());
+        descrs.push_back(std::move(d));
+    }
+    PyObject* out = PyList_New(static_cast<Py_ssize_t>(n));
+    if (!out) throw nb::python_error();
+    nb::object keep = nb::steal(out);
+    for (size_t r = 0; r < n; ++r) {
+        PyObject* o = type->tp_alloc(type, 0);
+        if (!o) throw nb::python_error();
+        PyList_SET_ITEM(out, static_cast<Py_ssize_t>(r), o);
+        for (size_t k = 0; k < s.cols.size(); ++k) {
+            const Column& c = s.cols[k];
+            PyObject* v;
+            size_t at = 0;
+            if (c.kind == Column::F64) v = nested_tuple(static_cast<const double*>(c.data) + r * c.stride, c.shape, 0, at);
+            else if (c.kind == Column::I64) v = nested_tuple(static_cast<const int64_t*>(c.data) + r * c.stride, c.shape, 0, at);
+            else v = value(c, r);
+            if (!v) throw nb::python_error();
+            int rc = Py_TYPE(descrs[k].ptr())->tp_descr_set(descrs[k].ptr(), o, v);
+            Py_DECREF(v);
+            if (rc != 0) throw nb::python_error();
+        }
+    }
+    return nb::borrow<nb::list>(out);
+}
+
+nb::bytes dumps(nb::handle obj, int indent) {
+    Writer w;
+    w.indent = indent;
+    w.value(obj.ptr(), 0);
+    return nb::bytes(w.out.data(), w.out.size());
+}
+
+}  // namespace
+
 void bind_records(nb::module_& m) {
     using namespace nb::literals;
-    m.def("records", &records, "keys"_a, "columns"_a, "n"_a,
-          "n dicts {key: value}: a numeric column (float64/int64 array, first axis the records) gives nested lists, "
-          "a list or tuple one object per record, anything else the same object in every record.");
+    nb::class_<Records>(m, "Records",
+                        "n records {key: column}, described by columns, not built: a numeric column (float64/int64 "
+                        "array, first axis the records) gives nested lists, a list or tuple one object per record, "
+                        "a Records one nested record per record, anything else the same object in every record.")
+        .def("__init__", [](Records* self, size_t n, nb::dict columns) {
+            // Parsed first: a Records is constructed only once its columns are
+            // valid (nanobind never destroys one whose __init__ threw).
+            Spec spec;
+            parse(spec, n, columns);
+            new (self) Records{std::move(spec)};
+        }, "n"_a, "columns"_a)
+        .def("__len__", [](const Records& r) { return r.spec.n; })
+        .def("build", &build, "The records as a list of dicts.");
+    nb::class_<JsonChain>(m, "JsonChain", "Parts (Records or sequences) that dumps writes as one JSON array.")
+        .def("__init__", [](JsonChain* self, nb::list parts) {
+            new (self) JsonChain();
+            for (nb::handle p : parts) self->parts.push_back(nb::borrow(p));
+        }, "parts"_a);
+    m.def("instances", &instances, "cls"_a, "n"_a, "columns"_a, "shared"_a,
+          "n instances of a class with __slots__, their slots set from columns {name: column} without __init__: "
+          "a numeric column gives a number per record (nested tuples for more axes), a list or tuple one object "
+          "per record, anything else the same object in every record; shared {name: object}: the same object "
+          "(an array too) in every instance.");
+    m.def("dumps", &dumps, "obj"_a, "indent"_a = -1,
+          "JSON bytes of obj (dicts with str keys, lists, tuples, str, int, float, bool, None, numpy values, Records, "
+          "JsonChain), as json.dumps(obj, indent=indent) writes them, or compact (',', ':') for indent < 0.");
 }
 
 }  // namespace rangeloc

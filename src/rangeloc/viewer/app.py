@@ -138,8 +138,9 @@ def _json_bytes(data: bytes) -> Response:
     return Response(data, media_type="application/json", headers={"Cache-Control": "no-store"})
 
 
-def _result_json(result) -> dict:
-    return result.to_json()
+def _result_json(result) -> bytes:
+    """The ``rangeloc-loci/1`` document, written from the answer's columns (no dict per locus)."""
+    return result.dumps()
 
 
 class _ErrorBody(BaseModel):
@@ -459,11 +460,13 @@ def create_app(
     def _locate_json(rig: Rig, readings: list[float], render: Callable, noise=None) -> bytes:
         # Solving, building the answer and serializing it all happen here, on a
         # solver thread: the event loop only parses requests and sends bytes.
+        # render gives a document (dict) or, for the loci themselves, their bytes;
+        # server_seconds is the solve's.
         t0 = time.perf_counter()
-        out = render(locate(workspace, rig, readings, noise=noise))
-        if "stats" in out:
-            out["stats"]["server_seconds"] = time.perf_counter() - t0
-        return dump_json(out)
+        result = locate(workspace, rig, readings, noise=noise)
+        result.stats["server_seconds"] = time.perf_counter() - t0
+        out = render(result)
+        return out if isinstance(out, bytes) else dump_json(out)
 
     async def _locate(req: schemas.LocateRequest, render: Callable) -> Response:
         readings = req.values()
