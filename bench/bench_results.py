@@ -1,4 +1,4 @@
-"""What building the answer costs beside the solve: ``locate`` alone, then iterating the loci, then ``to_json()``.
+"""What building the answer costs beside the solve: ``locate`` alone, then iterating the loci, ``to_json()``, ``dumps()``.
 
 Usage::
 
@@ -8,10 +8,13 @@ Usage::
 For each query (a random free pose of the rotating rig, its exact
 readings) the three variants run back to back, in rotating order, so that
 the machine's load touches them alike: ``locate`` (the columnar answer),
-``locate`` + ``list(result.loci)`` (one Python object per locus) and
-``locate`` + ``result.to_json()`` (the ``rangeloc-loci/1`` document).
+``locate`` + ``list(result.loci)`` (one Python object per locus),
+``locate`` + ``result.to_json()`` (the ``rangeloc-loci/1`` document as
+dicts) and ``locate`` + ``result.dumps()`` (the same document as compact
+JSON bytes, what the viewer sends; the CLI's ``--json`` writes it indented).
 The table gives the medians and the overhead of each over ``locate``
 alone, median over queries of the per-query ratio (target: at most 20 %).
+A version of rangeloc without ``Result.dumps`` shows "-" in its columns.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ except ImportError:  # pragma: no cover - run from elsewhere
     from bench import office_map, random_free_pose
 
 from rangeloc import Rig, locate, simulate
+from rangeloc.loci import Result
 
 
 def _time(fn) -> float:
@@ -44,8 +48,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=3)
     args = ap.parse_args(argv)
     rig = Rig.rotating(1.0)
-    print(f"{'map':<14}{'edges':>7}{'loci (med)':>12}{'locate ms':>11}{'+ list ms':>11}{'+ to_json ms':>14}"
-          f"{'list +%':>9}{'to_json +%':>12}")
+    has_dumps = hasattr(Result, "dumps")
+    print(f"{'map':<14}{'edges':>7}{'loci (med)':>12}{'locate ms':>11}{'+ list ms':>11}{'+ to_json ms':>14}{'+ dumps ms':>12}"
+          f"{'list +%':>9}{'to_json +%':>12}{'dumps +%':>10}")
     for target in args.edges:
         ws = office_map(target, seed=0)
         rng = np.random.default_rng(args.seed)
@@ -56,18 +61,22 @@ def main(argv=None) -> int:
             "list": lambda d: list(locate(ws, rig, d).loci),
             "json": lambda d: locate(ws, rig, d).to_json(),
         }
+        if has_dumps:
+            variants["dumps"] = lambda d: locate(ws, rig, d).dumps()
         t = {k: [] for k in variants}
         n_loci = []
         for q, d in enumerate(queries):
-            order = list(variants)[q % 3:] + list(variants)[: q % 3]
+            order = list(variants)[q % len(variants):] + list(variants)[: q % len(variants)]
             for k in order:
                 t[k].append(_time(lambda: variants[k](d)))
             n_loci.append(len(locate(ws, rig, d).loci))
         med = {k: 1e3 * float(np.median(v)) for k, v in t.items()}
         base = np.asarray(t["locate"])
-        over = {k: 100 * float(np.median(np.asarray(t[k]) / base - 1.0)) for k in ("list", "json")}
+        over = {k: 100 * float(np.median(np.asarray(t[k]) / base - 1.0)) for k in t if k != "locate"}
+        dumps_ms = f"{med['dumps']:>12.1f}" if has_dumps else f"{'-':>12}"
+        dumps_over = f"{over['dumps']:>10.1f}" if has_dumps else f"{'-':>10}"
         print(f"{'office-' + str(target):<14}{ws.n_edges:>7}{int(np.median(n_loci)):>12}{med['locate']:>11.1f}"
-              f"{med['list']:>11.1f}{med['json']:>14.1f}{over['list']:>9.1f}{over['json']:>12.1f}", flush=True)
+              f"{med['list']:>11.1f}{med['json']:>14.1f}{dumps_ms}{over['list']:>9.1f}{over['json']:>12.1f}{dumps_over}", flush=True)
     return 0
 
 

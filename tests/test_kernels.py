@@ -540,6 +540,18 @@ def test_records_build_and_dumps_agree_with_python():
     got = rec.build()
     assert json.dumps(got) == json.dumps(want) and len(rec) == n
     assert _core.dumps(rec, 1) == json.dumps(want, indent=1).encode()
+    # Thousands of records of numbers go to the threads (without the GIL): the same text.
+    big = 2600
+    cols_big = {"kind": "seg", "e": rng.integers(0, 9, (big, 2)), "t": rng.normal(size=big) * 1e-5, "z": np.zeros((big, 0, 2))}
+    wit_big = {"p": rng.normal(size=(big, 2)) * 1e17, "q": {"const": [1, 2.5]}}
+    rec_big = _core.Records(big, {**cols_big, "w": _core.Records(big, {"p": wit_big["p"], "q": wit_big["q"]})})
+    want_big = [{"kind": "seg", "e": cols_big["e"][r].tolist(), "t": float(cols_big["t"][r]), "z": [],
+                 "w": {"p": wit_big["p"][r].tolist(), "q": wit_big["q"]}} for r in range(big)]
+    for indent in (-1, 2):
+        one = _core.dumps({"loci": rec_big}, indent, 1)
+        assert _core.dumps({"loci": rec_big}, indent, 2) == one
+        assert one == (json.dumps({"loci": want_big}, indent=indent) if indent >= 0 else
+                       json.dumps({"loci": want_big}, separators=(",", ":"))).encode()
     chain = _core.JsonChain([rec, [], want[:3], _core.Records(0, {})])
     assert _core.dumps({"loci": chain}, 2) == json.dumps({"loci": want + want[:3]}, indent=2).encode()
     assert _core.dumps(_core.JsonChain([])) == b"[]"

@@ -25,6 +25,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from .errors import InputError
+from . import hazmat
 from .hazmat import _core
 from .noise import Noise, as_noise
 from .rig import Rig
@@ -442,9 +443,11 @@ def dumps(obj, indent: int | None = None) -> bytes:
 
     ``indent=None``: compact (separators ``","`` and ``":"``); an integer:
     ``json.dumps(obj, indent=indent)`` byte for byte.  Floats are written as
-    Python's ``repr`` (shortest round trip), strings ASCII-only.
+    Python's ``repr`` (shortest round trip), strings ASCII-only.  Thousands
+    of described records of numbers are written on the kernel threads
+    (:data:`rangeloc.hazmat.THREADS`), without the GIL.
     """
-    return _core.dumps(obj, -1 if indent is None else int(indent))
+    return _core.dumps(obj, -1 if indent is None else int(indent), hazmat.THREADS)
 
 
 def _witness_json(query: Query, poses: np.ndarray, hits_body: np.ndarray | None = None) -> "_core.Records":

@@ -44,6 +44,7 @@ from . import conditioning
 from . import tolerance as tol
 from .errors import InputError
 from .noise import Noise
+from . import hazmat
 from .hazmat import trig
 from .hazmat.blocking import trim_blocked
 from .hazmat.curves import stage1
@@ -76,8 +77,8 @@ NOISE_MAX_PAIRS = 4_000_000
 #: Candidate pieces per batch in the three-or-more-readings search (bounds peak memory).
 ISOLATE_CHUNK = 16384
 
-#: Threads that run the compiled kernels on chunks of rows (the kernels release the GIL).
-THREADS = max(1, min(2, os.cpu_count() or 1))
+#: Threads that run the compiled kernels on chunks of rows (see :data:`rangeloc.hazmat.THREADS`).
+THREADS = hazmat.THREADS
 
 #: Rows per kernel chunk, at least; work is split into several chunks per
 #: thread so that uneven rows still balance.  (Rows of the pair search are

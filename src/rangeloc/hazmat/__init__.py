@@ -26,8 +26,13 @@ model layer.
 
 from __future__ import annotations
 
+import os
+
 from .. import tolerance as _tol
 from . import _core
+
+#: Threads that run the compiled kernels on chunks of rows (the kernels release the GIL).
+THREADS = max(1, min(2, os.cpu_count() or 1))
 
 _core.configure(
     min_piece=_tol.MIN_PIECE,

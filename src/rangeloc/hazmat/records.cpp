@@ -17,8 +17,11 @@
 
 #include <charconv>
 #include <cstring>
+#include <exception>
 #include <memory>
 #include <string>
+#include <thread>
+#include <unordered_map>
 
 #include "common.hpp"
 
@@ -68,10 +71,50 @@ namespace {
 // ----------------------------------------------------------------------
 // JSON text of scalars
 
+// A growing text buffer: appends check the room once, not per character (half
+// a megabyte a thousand loci, mostly numbers of a dozen characters).
+class Text {
+    std::string buf_;  // buf_.size() is the room; the text is buf_[0, n_)
+    size_t n_ = 0;
+
+  public:
+    // Room for k more characters, written from the returned pointer on (then commit()).
+    char* room(size_t k) {
+        if (n_ + k > buf_.size()) buf_.resize(std::max(2 * buf_.size(), n_ + k + 4096));
+        return &buf_[n_];
+    }
+    void commit(const char* end) { n_ = static_cast<size_t>(end - buf_.data()); }
+    void append(const char* p, size_t k) {
+        std::memcpy(room(k), p, k);
+        n_ += k;
+    }
+    void append(size_t k, char c) {
+        std::memset(room(k), c, k);
+        n_ += k;
+    }
+    Text& operator+=(char c) {
+        *room(1) = c;
+        ++n_;
+        return *this;
+    }
+    Text& operator+=(const char* z) {
+        append(z, std::strlen(z));
+        return *this;
+    }
+    Text& operator+=(const std::string& z) {
+        append(z.data(), z.size());
+        return *this;
+    }
+    size_t size() const { return n_; }
+    void resize(size_t k) { n_ = k; }  // truncates only
+    const char* data() const { return buf_.data(); }
+    std::string str() const { return std::string(buf_.data(), n_); }
+};
+
 // A string as JSON text, as json.dumps with ensure_ascii=True: the short
 // escapes, \u00XX for other control characters, \uXXXX (lower-case hex,
 // surrogate pairs above U+FFFF) for DEL and everything outside ASCII.
-void write_string(std::string& out, PyObject* s) {
+void write_string(Text& out, PyObject* s) {
     static const char HEX[] = "0123456789abcdef";
     Py_ssize_t n = PyUnicode_GET_LENGTH(s);
     int kind = PyUnicode_KIND(s);
@@ -114,7 +157,7 @@ void write_string(std::string& out, PyObject* s) {
 // of the first digit is in [-4, 16), else as d.ddde+XX (two exponent digits
 // at least); integral values keep ".0".  Non-finite values as json.dumps
 // writes them (NaN, Infinity, -Infinity).
-void write_double(std::string& out, double x) {
+void write_double(Text& out, double x) {
     if (std::isnan(x)) {
         out += "NaN";
         return;
@@ -123,16 +166,18 @@ void write_double(std::string& out, double x) {
         out += x > 0 ? "Infinity" : "-Infinity";
         return;
     }
-    char sci[40];
+    char sci[32];
     auto res = std::to_chars(sci, sci + sizeof sci, x, std::chars_format::scientific);
     const char* p = sci;
     const char* end = res.ptr;
+    // At most 17 digits, a sign, "0." and 4 zeros, or an exponent of 3 digits: 32 characters.
+    char* w = out.room(32);
     if (*p == '-') {
-        out += '-';
+        *w++ = '-';
         ++p;
     }
     // p: d[.ddd]e(+|-)XX
-    char digits[24];
+    char digits[20];
     int nd = 0;
     while (*p != 'e') {
         if (*p != '.') digits[nd++] = *p;
@@ -142,40 +187,47 @@ void write_double(std::string& out, double x) {
     int e = 0;
     std::from_chars(*p == '+' ? p + 1 : p, end, e);
     if (e < -4 || e >= 16) {
-        out += digits[0];
+        *w++ = digits[0];
         if (nd > 1) {
-            out += '.';
-            out.append(digits + 1, nd - 1);
+            *w++ = '.';
+            std::memcpy(w, digits + 1, nd - 1);
+            w += nd - 1;
         }
-        out += 'e';
-        out += e < 0 ? '-' : '+';
+        *w++ = 'e';
+        *w++ = e < 0 ? '-' : '+';
         int a = e < 0 ? -e : e;
-        if (a < 10) out += '0';
-        char eb[8];
-        auto er = std::to_chars(eb, eb + sizeof eb, a);
-        out.append(eb, er.ptr);
+        if (a < 10) *w++ = '0';
+        w = std::to_chars(w, w + 4, a).ptr;
     } else if (e >= 0) {
         // e + 1 digits before the point.
         if (nd <= e + 1) {
-            out.append(digits, nd);
-            out.append(static_cast<size_t>(e + 1 - nd), '0');
-            out += ".0";
+            std::memcpy(w, digits, nd);
+            w += nd;
+            std::memset(w, '0', e + 1 - nd);
+            w += e + 1 - nd;
+            *w++ = '.';
+            *w++ = '0';
         } else {
-            out.append(digits, e + 1);
-            out += '.';
-            out.append(digits + e + 1, nd - e - 1);
+            std::memcpy(w, digits, e + 1);
+            w += e + 1;
+            *w++ = '.';
+            std::memcpy(w, digits + e + 1, nd - e - 1);
+            w += nd - e - 1;
         }
     } else {
-        out += "0.";
-        out.append(static_cast<size_t>(-e - 1), '0');
-        out.append(digits, nd);
+        *w++ = '0';
+        *w++ = '.';
+        std::memset(w, '0', -e - 1);
+        w += -e - 1;
+        std::memcpy(w, digits, nd);
+        w += nd;
     }
+    out.commit(w);
 }
 
-void write_int(std::string& out, long long v) {
-    char b[24];
-    auto r = std::to_chars(b, b + sizeof b, v);
-    out.append(b, r.ptr);
+void write_int(Text& out, long long v) {
+    char* w = out.room(24);
+    out.commit(std::to_chars(w, w + 24, v).ptr);
 }
 
 // ----------------------------------------------------------------------
@@ -252,9 +304,25 @@ PyObject* build_record(const Spec& s, size_t r) {
 // json.dumps's layout: with indent >= 0 every array and object opens a new
 // line per item, indented by `indent` spaces a level, items separated by ","
 // and keys by ": "; with indent < 0 compact (",", ":").
+// Whether records of s can be written without the interpreter (numbers,
+// nested records and constants, whose text is made beforehand).
+bool pure(const Spec& s) {
+    for (const Column& c : s.cols) {
+        if (c.kind == Column::OBJECTS) return false;
+        if (c.kind == Column::RECORDS && !pure(*c.sub)) return false;
+    }
+    return true;
+}
+
+struct Writer;
+using ConstantTexts = std::unordered_map<const Column*, std::string>;
+
 struct Writer {
-    std::string out;
+    Text out;
     int indent = -1;
+    int threads = 1;
+    // While writing without the GIL: the text of every constant column.
+    const ConstantTexts* constants = nullptr;
 
     void newline(int level) {
         if (indent < 0) return;
@@ -312,8 +380,64 @@ struct Writer {
                 record(*c.sub, r, level);
                 break;
             default:
-                value(c.obj.ptr(), level);
+                if (constants) out += constants->at(&c);
+                else value(c.obj.ptr(), level);
         }
+    }
+
+    // The text of the constant columns of records of s written at `level`.
+    void constant_texts(const Spec& s, int level, ConstantTexts& texts) const {
+        for (const Column& c : s.cols) {
+            if (c.kind == Column::RECORDS) constant_texts(*c.sub, level + 1, texts);
+            else if (c.kind == Column::CONSTANT) {
+                Writer w;
+                w.indent = indent;
+                w.value(c.obj.ptr(), level + 1);
+                texts[&c] = w.out.str();
+            }
+        }
+    }
+
+    // Records [0, n) of s as items of an open array, on up to `threads`
+    // threads without the GIL, each writing a contiguous run of records
+    // (thousands of loci: a thread costs far less than its share).
+    bool parallel_records(const Spec& s, bool& first, int level) {
+        int t = std::min<int>(threads, static_cast<int>(s.n / 1024));
+        if (t < 2 || !pure(s)) return false;
+        ConstantTexts texts;
+        constant_texts(s, level + 1, texts);
+        std::vector<Writer> parts(t);
+        std::vector<std::exception_ptr> errors(t);
+        {
+            nb::gil_scoped_release unlocked;
+            std::vector<std::thread> pool;
+            for (int k = 0; k < t; ++k) {
+                pool.emplace_back([&, k] {
+                    try {
+                        // A writer of the thread's own (not parts[k]: neighbours in one
+                        // cache line would bounce it between the cores at every character).
+                        Writer w;
+                        w.indent = indent;
+                        w.constants = &texts;
+                        size_t lo = s.n * k / t, hi = s.n * (k + 1) / t;
+                        w.out.room((hi - lo) * 1024);
+                        for (size_t r = lo; r < hi; ++r) {
+                            w.item(first && r == 0, level + 1);
+                            w.record(s, r, level + 1);
+                        }
+                        parts[k] = std::move(w);
+                    } catch (...) {
+                        errors[k] = std::current_exception();
+                    }
+                });
+            }
+            for (auto& th : pool) th.join();
+        }
+        for (auto& e : errors)
+            if (e) std::rethrow_exception(e);
+        for (const Writer& w : parts) out.append(w.out.data(), w.out.size());
+        first = false;
+        return true;
     }
 
     void record(const Spec& s, size_t r, int level) {
@@ -335,6 +459,7 @@ struct Writer {
     void elements(nb::handle h, bool& first, int level) {
         if (nb::isinstance<Records>(h)) {
             const Spec& s = nb::cast<const Records&>(h).spec;
+            if (parallel_records(s, first, level)) return;
             for (size_t r = 0; r < s.n; ++r) {
                 item(first, level + 1);
                 first = false;
@@ -429,9 +554,9 @@ void parse(Spec& s, size_t n, nb::dict columns) {
         if (!nb::isinstance<nb::str>(k)) throw nb::type_error("Records: keys must be str");
         std::string name = nb::cast<std::string>(k);
         s.keys.push_back(nb::borrow(k));
-        std::string quoted;
+        Text quoted;
         write_string(quoted, k.ptr());
-        s.key_json.push_back(std::move(quoted));
+        s.key_json.push_back(quoted.str());
         Column c;
         if (nb::isinstance<nb::ndarray<>>(h)) {
             auto arr = nb::cast<nb::ndarray<nb::c_contig, nb::device::cpu>>(h);
@@ -550,9 +675,10 @@ nb::list instances(nb::handle cls, size_t n, nb::dict columns, nb::dict shared) 
     return nb::borrow<nb::list>(out);
 }
 
-nb::bytes dumps(nb::handle obj, int indent) {
+nb::bytes dumps(nb::handle obj, int indent, int threads) {
     Writer w;
     w.indent = indent;
+    w.threads = threads;
     w.value(obj.ptr(), 0);
     return nb::bytes(w.out.data(), w.out.size());
 }
@@ -584,9 +710,10 @@ void bind_records(nb::module_& m) {
           "a numeric column gives a number per record (nested tuples for more axes), a list or tuple one object "
           "per record, anything else the same object in every record; shared {name: object}: the same object "
           "(an array too) in every instance.");
-    m.def("dumps", &dumps, "obj"_a, "indent"_a = -1,
+    m.def("dumps", &dumps, "obj"_a, "indent"_a = -1, "threads"_a = 1,
           "JSON bytes of obj (dicts with str keys, lists, tuples, str, int, float, bool, None, numpy values, Records, "
-          "JsonChain), as json.dumps(obj, indent=indent) writes them, or compact (',', ':') for indent < 0.");
+          "JsonChain), as json.dumps(obj, indent=indent) writes them, or compact (',', ':') for indent < 0; "
+          "thousands of records of numbers are written on up to `threads` threads without the GIL.");
 }
 
 }  // namespace rangeloc
