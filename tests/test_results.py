@@ -227,3 +227,16 @@ def test_records_kernel():
         _core.Records(2, {"a": w, "b": _core.Records(3, {})})
     with pytest.raises(TypeError):
         _core.Records(2, {"a": np.zeros(2, dtype=np.float32)})
+
+
+def test_dumps_of_noise_and_single_reading_answers_is_their_documents_text(square5):
+    """Blocks without a columnar description (regions, areas) are written from their dicts: the same text."""
+    from rangeloc import Noise
+
+    rig = Rig.rotating(math.radians(45))
+    d = simulate(square5, rig, (-1.5, -0.2, 0.7))
+    for res in (locate(square5, rig, d, noise=Noise(abs=0.02)), locate(square5, Rig.single(), [1.3])):
+        assert len(res.loci) > 0
+        doc = res.to_json()
+        assert res.dumps(indent=1) == json.dumps(doc, indent=1).encode()
+        assert json.loads(res.dumps()) == json.loads(json.dumps(doc))

@@ -55,7 +55,11 @@ if [ "$#" -eq 0 ]; then
         -k "not is_fast" -q -p no:cacheprovider
 fi
 
-export LD_PRELOAD="$ASAN_LIB${LD_PRELOAD:+ $LD_PRELOAD}"
+# libstdc++ right after the ASan runtime: Python itself is C, so otherwise the
+# runtime finds no real __cxa_throw to forward to and aborts at the first C++
+# exception (a kernel's ValueError on bad input) with "CHECK failed ... __cxa_throw".
+STDCXX_LIB="$("$CXX" -print-file-name=libstdc++.so)"
+export LD_PRELOAD="$ASAN_LIB $STDCXX_LIB${LD_PRELOAD:+ $LD_PRELOAD}"
 export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1:strict_string_checks=1:check_initialization_order=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
 # The sanitized build is the one tested (rangeloc from the venv, not src/).

@@ -8,9 +8,12 @@ and the world direction of beam 1's ray.
 Answers stay columnar until someone asks for objects: the solver hands over
 *blocks* (:class:`LocusBlock`), each many loci of one kind as one numpy array
 per field.  :meth:`Result.arrays` returns those arrays; iterating
-:attr:`Result.loci` builds the locus objects a block at a time, and
-:meth:`Result.to_json` builds the JSON in bulk (vectorised conics, poses and
-witnesses), so that looking at an answer costs little next to computing it.
+:attr:`Result.loci` makes the locus objects a block at a time in compiled
+code (their array fields stay rows of the block's arrays until read);
+:meth:`Result.to_json` builds the JSON dicts in bulk from columns (vectorised
+conics, poses and witnesses) and :meth:`Result.dumps` writes the same
+document's JSON text straight from those columns, with no Python object per
+locus, so that looking at an answer costs little next to computing it.
 """
 
 from __future__ import annotations
