@@ -18,7 +18,6 @@
 #include <charconv>
 #include <cstring>
 #include <exception>
-#include <memory>
 #include <string>
 #include <thread>
 #include <unordered_map>
@@ -314,7 +313,6 @@ bool pure(const Spec& s) {
     return true;
 }
 
-struct Writer;
 using ConstantTexts = std::unordered_map<const Column*, std::string>;
 
 struct Writer {
