@@ -330,6 +330,72 @@ def test_visibility_kernel_matches_casting_every_ray(square5):
         assert np.array_equal(walls[within], wall[within])
 
 
+@pytest.mark.parametrize("reading,bound", [(0.45, 0.0), (0.8, 0.05)])
+def test_cull_kernel_certifies_only_region_boxes_and_drops_only_their_inside(reading, bound):
+    """Every point of a certified box can read the distance (by the reference sweep), and every dropped piece of a
+    curve lies in certified boxes, away from the uncertified ones."""
+    ws = office_map(150, seed=3)
+    lo, hi = reading - bound, reading + bound
+    cf, ci, kc, kt = kernels.curves(ws, lo, hi, 0, ws.n_edges, 1e-10)
+    cell = 0.25 * lo
+    gap = 1e-8 * (1 + ws.scale)
+    cf2, ci2, kc2, kt2, (state, (x0, y0), tried, inside) = kernels.cull(ws, cf, ci, kc, kt, lo, hi, cell, cell / 8, gap)
+    assert inside > 10 and tried > inside and len(cf2) >= 1
+    iy, ix = np.nonzero(state == 1)
+    pick = np.random.default_rng(0).permutation(len(iy))[:150]  # (the reference sweep is slow)
+    u = np.linspace(0.0, 1.0, 3)
+    pts = np.array([[x0 + (x + a) * cell, y0 + (y + b) * cell] for y, x in zip(iy[pick], ix[pick]) for a in u for b in u])
+    assert AR.can_read(ws, pts, lo, hi).all()
+    # the kept pieces are the source curves' rows with their ranges cut, in order: find each piece's source
+    src, j = [], 0
+    for k in range(len(cf)):
+        while j < len(cf2) and np.array_equal(cf2[j, :8], cf[k, :8]) and np.array_equal(ci2[j], ci[k]) and cf[k, 8] <= cf2[j, 8] <= cf2[j, 9] <= cf[k, 9]:
+            src.append(k)
+            j += 1
+    assert len(src) == len(cf2)
+    src = np.array(src)
+    assert set(np.flatnonzero(ci[:, 1] == kernels.WALL)) <= set(src.tolist())  # walls are kept
+    dropped = 0
+    first = np.searchsorted(src, np.arange(len(cf) + 1))
+    for k in range(len(cf)):
+        rows = range(first[k], first[k + 1])
+        ends = [cf[k, 8]] + [v for r in rows for v in (cf2[r, 8], cf2[r, 9])] + [cf[k, 9]]
+        for a, b in zip(ends[0::2], ends[1::2]):
+            if b <= a:
+                continue
+            dropped += 1
+            t = np.linspace(a, b, 40)
+            xy = AR_curve_points(cf, ci, k, t)
+            gx = np.floor((xy[:, 0] - x0) / cell).astype(int)
+            gy = np.floor((xy[:, 1] - y0) / cell).astype(int)
+            assert np.all(state[gy, gx] == 1), (k, a, b)
+    assert dropped > 0
+    # known junctions follow their pieces
+    assert np.all((kt2 > cf2[kc2, 8]) & (kt2 < cf2[kc2, 9]))
+
+
+def AR_curve_points(cf, ci, k, t):
+    from rangeloc.areas import _curve_points
+
+    return _curve_points(cf, ci, np.full(len(t), k), t)
+
+
+@pytest.mark.parametrize("name,reading,bound", [("office", 0.6, 0.0), ("office", 0.9, 0.1), ("square5", 1.5, 0.0)])
+def test_culling_keeps_the_answer(square5, name, reading, bound):
+    """The faces with culling are those of the full arrangement: as many, the same region within the tolerance."""
+    from rangeloc.areas import single_reading_area
+    from rangeloc.loci import Query
+
+    ws = office_map(150, seed=3) if name == "office" else square5
+    query = Query(Rig.single(), (reading,), Noise(abs=bound) if bound else None)
+    full, _ = single_reading_area(ws, query, cull=False)
+    culled, stats = single_reading_area(ws, query, cull=True)
+    assert stats["cull_boxes_inside"] > 0
+    assert len(culled) == len(full)
+    a, b = shapely.union_all(full.polygons()), shapely.union_all(culled.polygons())
+    assert shapely.symmetric_difference(a, b).area <= 0.5 * TOL * a.boundary.length
+
+
 def test_split_kernel_polylines_are_within_the_chord_tolerance(square5):
     """Each stretch's polyline stays within the chord error of its exact curve between its ends, and its exact
     piece ends within twice that of its polyline's ends (a vertex is where the chords cross; the exact root

@@ -54,6 +54,10 @@ The algorithm
    where the ray grazes the vertex (both it and its reverse in the free cone),
    hits wall e within R and the reverse ray is free for ``R - T`` (a convex
    condition, solved for its roots); grazing lines up to the first wall.
+   Optionally (``cull=True``, C++ ``area_cull``), the pieces of curves
+   lying inside boxes certified to lie wholly in the region are dropped:
+   they separate in-faces from in-faces (measured: it rarely pays, see the
+   README).
 2. *Splits* (C++).  The curves are sampled into polylines with chords within
    half the tolerance (exact bounds of the second derivative: ``r`` for
    circles, ``h sec a (2 sec^2 a - 1) + 2 h sec a |tan a| + max(R, h sec a)``
@@ -65,10 +69,12 @@ The algorithm
 3. *Faces* (C++).  The stretches between consecutive splits form a planar
    arrangement (half-edges sorted about each vertex by angle, tangent ones by
    curvature).  Each face is decided by the membership predicate at one probe
-   point just inside it, so the answer is consistent by construction: the
-   boundary is the set of half-edges between in- and out-faces, chained into
-   rings (exteriors counter-clockwise, holes clockwise), cut into simple
-   loops where a face pinches at a point.
+   point just inside it (beside the exact curve, away from the vertices,
+   which are only within the chords' error of the exact crossings), so the
+   answer is consistent by construction: the boundary is the set of
+   half-edges between in- and out-faces, chained into rings (exteriors
+   counter-clockwise, holes clockwise), cut into simple loops where a face
+   pinches at a point.
 4. *Polygons* (shapely).  Rings are sampled within half the tolerance; holes
    go to the smallest exterior containing them; a polygon whose chords cross
    (two exact curves closer than the chords' error) is repaired by GEOS
@@ -125,7 +131,7 @@ def reading_bounds(reading: float, noise: Noise | None) -> tuple[float, float]:
 # ----------------------------------------------------------------------
 # the query
 def single_reading_area(
-    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1
+    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1, cull: bool = False
 ) -> tuple["AreaBlock", dict]:
     """Every position from which some heading reads ``query.readings[0]`` (within its noise).
 
@@ -142,6 +148,12 @@ def single_reading_area(
         Chunk runner for the kernel threads (default: serial).
     threads : int
         Threads of the splitting kernel (which runs its own).
+    cull : bool
+        Drop the pieces of curves that lie inside boxes certified to lie in
+        the region before splitting (they are never boundary; the answer is
+        the same).  Off by default: on the office maps of bench_single.py it
+        drops few stretches (most lie near walls or the region's boundary)
+        and costs about what it saves (see the README).
 
     Returns
     -------
@@ -174,6 +186,10 @@ def single_reading_area(
     known_t = np.concatenate([p[3] for _, p in parts]) if parts else np.zeros(0)
     stats["curves"] = int(len(cf))
     lap("curves")
+    # 1b. curves inside boxes certified to lie in the region are never boundary: dropped
+    if cull and len(cf):
+        cf, ci, known_c, known_t = _cull(ws, cf, ci, known_c, known_t, r_lo, r_hi, scale, stats)
+    lap("cull")
     # 2. crossings and T-junctions: the curves cut into stretches
     curve, t0, t1, p0, p1, lines, line_t, line_starts, counters = kernels.splits(cf, ci, known_c, known_t, chord, snap, tol.AREA_NEWTON * scale, threads)
     stats["crossings"], stats["approximate_crossings"], stats["t_junctions"] = (int(c) for c in counters)
@@ -205,6 +221,29 @@ def single_reading_area(
     stats["unverified_witnesses"] = int(getattr(block, "unverified_witnesses", 0))
     stats["area_seconds"] = time.perf_counter() - t_all
     return block, stats
+
+
+#: Side of the boxes certified to lie in the region, as a fraction of the
+#: smallest positive radius: smaller boxes are certified nearer the boundary
+#: (more curves dropped) but cost more to certify.
+CULL_CELL_FRACTION = 0.25
+#: Boxes over the map's bounding box, at most (the side grows to keep to it).
+CULL_MAX_BOXES = 1 << 22
+
+
+def _cull(ws, cf, ci, known_c, known_t, r_lo, r_hi, scale, stats):
+    """The curve tables without the pieces inside the certified boxes (known junctions renumbered)."""
+    r_min = r_lo if r_lo > 0 else r_hi
+    x0, y0 = np.minimum(ws.a.min(axis=0), ws.b.min(axis=0))
+    x1, y1 = np.maximum(ws.a.max(axis=0), ws.b.max(axis=0))
+    cell = max(CULL_CELL_FRACTION * r_min, math.sqrt(max((x1 - x0) * (y1 - y0), 0.0) / CULL_MAX_BOXES))
+    if not (cell > 0 and math.isfinite(cell)):
+        return cf, ci, known_c, known_t
+    cf, ci, known_c, known_t, (_, _, tried, certified) = kernels.cull(ws, cf, ci, known_c, known_t, r_lo, r_hi, cell, cell / 8.0,
+                                                                     tol.AREA_CLEARANCE * scale)
+    stats["curve_pieces"] = int(len(cf))
+    stats["cull_boxes"], stats["cull_boxes_inside"] = int(tried), int(certified)
+    return cf, ci, known_c, known_t
 
 
 def _curve_points(cf: np.ndarray, ci: np.ndarray, c: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -8,6 +8,8 @@
 //                   edges at distance R, grazing lines, circles of radius R
 //                   about the vertices, conchoids through occluding
 //                   vertices), each trimmed to where its feature exists;
+//   area_cull       (optional) the curves without their pieces inside boxes
+//                   certified to lie in the region;
 //   area_splits     polylines of the curves, their crossings (found on the
 //                   polylines, refined by Newton steps on the exact forms)
 //                   and T-junctions (a curve ending on another);
@@ -851,6 +853,315 @@ bool project(const Curve& B, double x, double y, double& u, double lo, double hi
     return true;
 }
 
+
+// ----------------------------------------------------------------------
+// stage 1b: the certified interior, and the curves that lie in it
+//
+// A closed box B lies in the region when, for one radius R in {R_lo, R_hi},
+// a chain s of walls (consecutive edges of one ring, from a point of one
+// edge to a point of another or the same) serves every point p of B:
+//
+// * B lies strictly (by more than gap) on the free side of every edge of s,
+//   and the chain is convex: every edge of s lies behind the line of every
+//   other (by more than gap but at their shared vertex);
+// * s starts at a near point q_n within R - gap of every corner of B (so of
+//   every point of B; the last such point of the chain before q_f) and ends
+//   at a far point q_f more than R + gap from B:
+//   |p - q| runs continuously along s from below R to above it, so s holds
+//   a point q at distance exactly R from p, on an edge with p on its free
+//   side;
+// * no other wall comes within gap of the convex hull H of B and s (by a
+//   separating axis: an edge of H, or the wall's own line): every segment
+//   pq lies in H, and no edge of s crosses it (p is strictly in front of
+//   q's edge, and the convex chain lies behind that edge's line), so q is
+//   visible from p.
+//
+// Then every p of B is in the region, and the membership predicate (which
+// looks for exactly such crossings of the circles of radius R_lo and R_hi
+// with the walls; its blocking tests are inclusive only within RAY_PARAM of
+// a wall's ends, far below gap) says so at every point of B, face probes
+// included (but where the circle about p passes within that slack of a
+// chain's inner vertex: the circle about that vertex, a candidate curve, is
+// there).
+struct Box {
+    double x0, y0, x1, y1;
+};
+
+// Whether the segment [A, B] is more than gap away from the convex polygon
+// (hx, hy) (k vertices, counter-clockwise) along one separating axis.
+bool separated(const double* hx, const double* hy, int k, double ax, double ay, double bx, double by, double gap) {
+    for (int i = 0; i < k; ++i) {
+        int j = i + 1 == k ? 0 : i + 1;
+        double ex = hx[j] - hx[i], ey = hy[j] - hy[i];
+        double L = std::hypot(ex, ey);
+        if (!(L > 0)) continue;
+        double nx = ey / L, ny = -ex / L;  // outward (counter-clockwise polygon)
+        double da = nx * (ax - hx[i]) + ny * (ay - hy[i]), db = nx * (bx - hx[i]) + ny * (by - hy[i]);
+        if (std::min(da, db) > gap) return true;
+    }
+    double ex = bx - ax, ey = by - ay;
+    double L = std::hypot(ex, ey);
+    if (!(L > 0)) return false;
+    double nx = -ey / L, ny = ex / L;
+    double lo = INF, hi = -INF;
+    for (int i = 0; i < k; ++i) {
+        double d = nx * (hx[i] - ax) + ny * (hy[i] - ay);
+        lo = std::min(lo, d);
+        hi = std::max(hi, d);
+    }
+    return lo > gap || hi < -gap;
+}
+
+// The convex hull of the n <= 32 points (x, y), counter-clockwise, into (hx, hy); its vertex count.
+int convex_hull(const double* x, const double* y, int n, double* hx, double* hy) {
+    int idx[32];
+    for (int i = 0; i < n; ++i) idx[i] = i;
+    std::sort(idx, idx + n, [&](int p, int q) { return x[p] < x[q] || (x[p] == x[q] && y[p] < y[q]); });
+    int h[65];
+    int k = 0;
+    auto turn = [&](int o, int a, int b) { return (x[a] - x[o]) * (y[b] - y[o]) - (y[a] - y[o]) * (x[b] - x[o]); };
+    for (int i = 0; i < n; ++i) {
+        while (k >= 2 && turn(h[k - 2], h[k - 1], idx[i]) <= 0) --k;
+        h[k++] = idx[i];
+    }
+    for (int i = n - 2, lower = k + 1; i >= 0; --i) {
+        while (k >= lower && turn(h[k - 2], h[k - 1], idx[i]) <= 0) --k;
+        h[k++] = idx[i];
+    }
+    --k;  // the last point is the first
+    for (int i = 0; i < k; ++i) {
+        hx[i] = x[h[i]];
+        hy[i] = y[h[i]];
+    }
+    return k;
+}
+
+// Whether every wall but skip[0 .. n_skip) is more than gap from the convex polygon (hx, hy).
+bool hull_clear(const Map& M, const double* hx, const double* hy, int k, const int64_t* skip, int n_skip, double gap, Scratch& S) {
+    double xmin = INF, xmax = -INF, ymin = INF, ymax = -INF;
+    for (int i = 0; i < k; ++i) {
+        xmin = std::min(xmin, hx[i]);
+        xmax = std::max(xmax, hx[i]);
+        ymin = std::min(ymin, hy[i]);
+        ymax = std::max(ymax, hy[i]);
+    }
+    const GridView& g = M.g;
+    int64_t stamp = S.next_stamp();
+    int64_t iy1 = g.row(ymax + gap), ix0 = g.col(xmin - gap), ix1 = g.col(xmax + gap);
+    for (int64_t iy = g.row(ymin - gap); iy <= iy1; ++iy)
+        for (int64_t ix = ix0; ix <= ix1; ++ix) {
+            int64_t c = iy * g.nx + ix;
+            for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
+                int64_t e = g.items[s];
+                if (S.seen[e] == stamp) continue;
+                S.seen[e] = stamp;
+                if (std::find(skip, skip + n_skip, e) != skip + n_skip) continue;
+                double ax = M.a.x(e), ay = M.a.y(e), bx = M.b.x(e), by = M.b.y(e);
+                if (std::min(ax, bx) > xmax + gap || std::max(ax, bx) < xmin - gap || std::min(ay, by) > ymax + gap ||
+                    std::max(ay, by) < ymin - gap)
+                    continue;
+                if (!separated(hx, hy, k, ax, ay, bx, by, gap)) return false;
+            }
+        }
+    return true;
+}
+
+// Distance from point (x, y) to box B (0 inside).
+double box_distance(const Box& B, double x, double y) {
+    double dx = x < B.x0 ? B.x0 - x : (x > B.x1 ? x - B.x1 : 0.0);
+    double dy = y < B.y0 ? B.y0 - y : (y > B.y1 ? y - B.y1 : 0.0);
+    return std::hypot(dx, dy);
+}
+
+// Distance from point (x, y) to the farthest corner of box B.
+double box_reach(const Box& B, double x, double y) {
+    return std::hypot(std::max(std::fabs(x - B.x0), std::fabs(x - B.x1)), std::max(std::fabs(y - B.y0), std::fabs(y - B.y1)));
+}
+
+// Whether B lies strictly (by more than gap) on the free side of edge e.
+bool box_free_side(const Map& M, const Box& B, int64_t e, double gap) {
+    double nx = M.n.x(e), ny = M.n.y(e), ax = M.a.x(e), ay = M.a.y(e);
+    return nx * (B.x0 - ax) + ny * (B.y0 - ay) > gap && nx * (B.x1 - ax) + ny * (B.y0 - ay) > gap &&
+           nx * (B.x1 - ax) + ny * (B.y1 - ay) > gap && nx * (B.x0 - ax) + ny * (B.y1 - ay) > gap;
+}
+
+// Whether the point (x, y) lies behind edge e's line (on its wall side) by more than gap; if `on` (a vertex of e,
+// on its line but for rounding) within gap of it.
+bool behind(const Map& M, int64_t e, double x, double y, double gap, bool on) {
+    double d = M.n.x(e) * (x - M.a.x(e)) + M.n.y(e) * (y - M.a.y(e));
+    return on ? d <= gap : d < -gap;
+}
+
+constexpr int CHAIN_MAX = 24;  // edges of a certificate's wall chain, at most
+
+// Whether box B lies in the region by the certificate above (radii: the positive ones of R_lo and R_hi; next: ring successors).
+bool box_inside(const Map& M, const int64_t* next, const Box& B, const double* radii, int n_radii, double gap, Scratch& S,
+                std::vector<int64_t>& cand) {
+    double cx = 0.5 * (B.x0 + B.x1), cy = 0.5 * (B.y0 + B.y1), rho = 0.5 * std::hypot(B.x1 - B.x0, B.y1 - B.y0);
+    int64_t chain[CHAIN_MAX];
+    double px[CHAIN_MAX + 6], py[CHAIN_MAX + 6], hx[CHAIN_MAX + 6], hy[CHAIN_MAX + 6];
+    for (int r = 0; r < n_radii; ++r) {
+        double R = radii[r];
+        if (!(R > rho + 2.0 * gap)) continue;
+        edges_near(M, cx, cy, 0.0, R - rho, S);
+        cand.assign(S.list.begin(), S.list.end());
+        for (int64_t e0 : cand) {
+            if (!box_free_side(M, B, e0, gap)) continue;
+            // the near point: the centre's foot on e0, kept off its ends (whose neighbours are no part of the chain)
+            double L = M.len(e0);
+            double ux = M.dirx(e0) / L, uy = M.diry(e0) / L;
+            double t = std::clamp(ux * (cx - M.a.x(e0)) + uy * (cy - M.a.y(e0)), 0.02 * L, 0.98 * L);
+            double nx0 = M.a.x(e0) + t * ux, ny0 = M.a.y(e0) + t * uy;
+            if (!(box_reach(B, nx0, ny0) <= R - gap)) continue;
+            for (int dir = 0; dir < 2; ++dir) {
+                // walk the ring from the near point (dir 0: toward b, on to the next edges; 1: toward a, back)
+                int n_chain = 0, n_pts = 4;
+                px[0] = B.x0, py[0] = B.y0, px[1] = B.x1, py[1] = B.y0, px[2] = B.x1, py[2] = B.y1, px[3] = B.x0, py[3] = B.y1;
+                px[n_pts] = nx0, py[n_pts] = ny0, ++n_pts;
+                double fx = nx0, fy = ny0;  // the chain's last point so far
+                int64_t e = e0;
+                bool far_found = false;
+                while (n_chain < CHAIN_MAX) {
+                    // e joins the chain: B on its free side, the chain convex (every other edge behind its line, and it behind theirs)
+                    if (n_chain > 0) {
+                        if (!box_free_side(M, B, e, gap)) break;
+                        bool convex = true;
+                        for (int i = 0; i < n_chain && convex; ++i) {
+                            int64_t f = chain[i];
+                            bool adjacent = i == n_chain - 1;
+                            // the shared vertex of adjacent edges lies on both lines
+                            bool a_shared = adjacent && dir == 0, b_shared = adjacent && dir == 1;
+                            convex = behind(M, f, M.a.x(e), M.a.y(e), gap, a_shared) && behind(M, f, M.b.x(e), M.b.y(e), gap, b_shared) &&
+                                     behind(M, e, M.a.x(f), M.a.y(f), gap, adjacent && dir == 1) &&
+                                     behind(M, e, M.b.x(f), M.b.y(f), gap, adjacent && dir == 0);
+                        }
+                        if (!convex) break;
+                    }
+                    chain[n_chain++] = e;
+                    double ex = dir == 0 ? M.b.x(e) : M.a.x(e), ey = dir == 0 ? M.b.y(e) : M.a.y(e);  // the end it walks to
+                    if (box_distance(B, ex, ey) >= R + gap) {
+                        // the far point: on (f, end], first at R + gap from B (the distance is convex along the segment)
+                        double lo = 0.0, hi = 1.0;
+                        for (int it = 0; it < 40; ++it) {
+                            double mid = 0.5 * (lo + hi);
+                            (box_distance(B, fx + mid * (ex - fx), fy + mid * (ey - fy)) >= R + gap ? hi : lo) = mid;
+                        }
+                        double qx = fx + hi * (ex - fx), qy = fy + hi * (ey - fy);
+                        if (box_distance(B, qx, qy) >= R + gap) {
+                            px[n_pts] = qx, py[n_pts] = qy, ++n_pts;
+                            far_found = true;
+                        }
+                        break;
+                    }
+                    px[n_pts] = ex, py[n_pts] = ey, ++n_pts;
+                    fx = ex, fy = ey;
+                    e = dir == 0 ? next[e] : M.prev[e];
+                    if (e == e0) break;
+                }
+                if (!far_found) continue;
+                // Only the stretch of s from its last point within R - gap of B's corners on
+                // is needed (|p - q| still runs from below R to above it there): the hull of B
+                // and that stretch is smaller, so fewer walls get in its way.  The distance to
+                // the farthest corner is convex along each segment: its sublevel set there is
+                // an interval from the segment's start.
+                for (int i = n_pts - 2; i >= 4; --i) {
+                    if (!(box_reach(B, px[i], py[i]) <= R - gap)) continue;
+                    double lo = 0.0, hi = 1.0;
+                    double ax_ = px[i], ay_ = py[i], bx_ = px[i + 1], by_ = py[i + 1];
+                    for (int it = 0; it < 40; ++it) {
+                        double mid = 0.5 * (lo + hi);
+                        (box_reach(B, ax_ + mid * (bx_ - ax_), ay_ + mid * (by_ - ay_)) <= R - gap ? lo : hi) = mid;
+                    }
+                    double qx = ax_ + lo * (bx_ - ax_), qy = ay_ + lo * (by_ - ay_);
+                    if (box_reach(B, qx, qy) <= R - gap) {
+                        px[4] = qx, py[4] = qy;
+                        int m = 5;
+                        for (int j = i + 1; j < n_pts; ++j) px[m] = px[j], py[m] = py[j], ++m;
+                        n_pts = m;
+                    }
+                    break;
+                }
+                int k = convex_hull(px, py, n_pts, hx, hy);
+                if (hull_clear(M, hx, hy, k, chain, n_chain, gap, S)) return true;
+            }
+        }
+    }
+    return false;
+}
+
+// A uniform grid of boxes over the map, each certified on first use (0: not yet, 1: inside, 2: not shown inside).
+struct CertifiedGrid {
+    double x0 = 0, y0 = 0, h = 1;
+    int64_t nx = 0, ny = 0;
+    std::vector<uint8_t> state;
+    int64_t tried = 0, inside = 0;
+
+    bool cell_inside(const Map& M, const int64_t* next, int64_t ix, int64_t iy, const double* radii, int n_radii, double gap, Scratch& S,
+                     std::vector<int64_t>& cand) {
+        if (ix < 0 || iy < 0 || ix >= nx || iy >= ny) return false;
+        uint8_t& s = state[static_cast<size_t>(iy * nx + ix)];
+        if (s == 0) {
+            Box B{x0 + ix * h, y0 + iy * h, x0 + (ix + 1) * h, y0 + (iy + 1) * h};
+            s = box_inside(M, next, B, radii, n_radii, gap, S, cand) ? 1 : 2;
+            ++tried;
+            inside += s == 1;
+        }
+        return s == 1;
+    }
+};
+
+// The pieces of curve C outside the open interior of the certified boxes'
+// union, as parameter intervals appended to `kept`.  C is followed by the
+// chords of its polyline (within sag of the curve: the curve's point at
+// parameter t is within sag of the chord's point at t), cut into pieces no
+// longer than a box; a piece's parameter interval is interior when the
+// piece's bounding box grown by sag + gap meets only certified boxes.  Walls
+// touch walls, which no certified box does: they are kept whole unlooked at.
+void clip_curve(const Map& M, const int64_t* next, const Curve& C, CertifiedGrid& G, double sag, const double* radii, int n_radii,
+                double gap, Scratch& S, std::vector<int64_t>& cand, std::vector<double>& ts, std::vector<std::pair<double, double>>& kept) {
+    if (C.role == WALL) {
+        kept.push_back({C.t0, C.t1});
+        return;
+    }
+    sample_params(C, C.t0, C.t1, sag, ts);
+    double pad = sag + gap;
+    double open_at = C.t0;  // start of the kept interval being built (NaN: none open)
+    bool open = true;
+    Point2 P = at(C, ts[0]);
+    for (size_t k = 1; k < ts.size(); ++k) {
+        Point2 Q = at(C, ts[k]);
+        double ta = ts[k - 1], tb = ts[k];
+        bool finite = std::isfinite(P.x) && std::isfinite(P.y) && std::isfinite(Q.x) && std::isfinite(Q.y);
+        int64_t pieces = finite ? std::max<int64_t>(1, static_cast<int64_t>(std::ceil(std::hypot(Q.x - P.x, Q.y - P.y) / G.h))) : 1;
+        if (pieces > (int64_t{1} << 20)) finite = false, pieces = 1;
+        for (int64_t j = 0; j < pieces; ++j) {
+            double fa = static_cast<double>(j) / pieces, fb = static_cast<double>(j + 1) / pieces;
+            bool interior = finite;
+            if (interior) {
+                double xa = P.x + fa * (Q.x - P.x), ya = P.y + fa * (Q.y - P.y), xb = P.x + fb * (Q.x - P.x), yb = P.y + fb * (Q.y - P.y);
+                int64_t ix0 = static_cast<int64_t>(std::floor((std::min(xa, xb) - pad - G.x0) / G.h));
+                int64_t ix1 = static_cast<int64_t>(std::floor((std::max(xa, xb) + pad - G.x0) / G.h));
+                int64_t iy0 = static_cast<int64_t>(std::floor((std::min(ya, yb) - pad - G.y0) / G.h));
+                int64_t iy1 = static_cast<int64_t>(std::floor((std::max(ya, yb) + pad - G.y0) / G.h));
+                for (int64_t iy = iy0; iy <= iy1 && interior; ++iy)
+                    for (int64_t ix = ix0; ix <= ix1 && interior; ++ix) interior = G.cell_inside(M, next, ix, iy, radii, n_radii, gap, S, cand);
+            }
+            // parameters of the piece's ends (the chord's point at t is linear in t)
+            double pa = j == 0 ? ta : ta + fa * (tb - ta), pb = j + 1 == pieces ? tb : ta + fb * (tb - ta);
+            if (interior && open) {
+                if (pa > open_at) kept.push_back({open_at, pa});
+                open = false;
+            } else if (!interior && !open) {
+                open_at = pa;
+                open = true;
+            }
+            (void)pb;
+        }
+        P = Q;
+    }
+    if (open && C.t1 > open_at) kept.push_back({open_at, C.t1});
+}
+
 }  // namespace
 
 // ----------------------------------------------------------------------
@@ -1480,11 +1791,37 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
             double sgn = best % 2 == 0 ? 1.0 : -1.0;
             double x, y, dx, dy;
             int64_t a = LS[k], b = LS[k + 1];
-            if (C.kind != LINE && b - a >= 3) {
-                int64_t q = a + (b - a) / 2;  // an interior sample: on the curve
+            // the distance of point (px_, py_) to the stretch's polyline
+            auto off_polyline = [&](double px_, double py_) {
+                double best_d = INF;
+                for (int64_t r = a; r + 1 < b; ++r) {
+                    double ex = LP.x(r + 1) - LP.x(r), ey = LP.y(r + 1) - LP.y(r);
+                    double L2 = ex * ex + ey * ey;
+                    double f = L2 > 0 ? std::clamp(((px_ - LP.x(r)) * ex + (py_ - LP.y(r)) * ey) / L2, 0.0, 1.0) : 0.0;
+                    best_d = std::min(best_d, std::hypot(LP.x(r) + f * ex - px_, LP.y(r) + f * ey - py_));
+                }
+                return best_d;
+            };
+            Point2 mid = at(C, 0.5 * (T0[k] + T1[k]));
+            if (C.kind != LINE && b - a >= 3 && !(off_polyline(mid.x, mid.y) <= 2.0 * chord)) {
+                // an interior sample (on the curve), the one farthest from the stretch's ends: the
+                // vertices are only within the chords' error of the exact crossings, and a probe
+                // beside a sample next to one may fall across the other curve there
+                int64_t q = a + 1;
+                double room = -1;
+                for (int64_t r = a + 1; r + 1 < b; ++r) {
+                    double d = std::min(std::hypot(LP.x(r) - LP.x(a), LP.y(r) - LP.y(a)), std::hypot(LP.x(r) - LP.x(b - 1), LP.y(r) - LP.y(b - 1)));
+                    if (d > room) {
+                        room = d;
+                        q = r;
+                    }
+                }
                 eval(C, LT[q], x, y, dx, dy);
                 x = LP.x(q);
                 y = LP.y(q);
+            } else if (C.kind != LINE && b - a >= 3) {
+                // the curve's point at mid-parameter, where the polyline says: on the curve, away from both ends
+                eval(C, 0.5 * (T0[k] + T1[k]), x, y, dx, dy);
             } else if (C.kind != LINE && b - a == 2 && [&] {
                            // a single chord: the curve's point at mid-parameter, if it is where
                            // the chord says (roots of nearly tangent pairs may be off)
@@ -1610,6 +1947,81 @@ nb::tuple area_boundary(const Mat& cf, const IMat& ci, IVec pc, Mat2 line_m, IVe
                           to_numpy(std::move(ring_dirs)), to_numpy(std::move(edge_start)), to_numpy(std::move(ring_cycle)));
 }
 
+// Stage 1b: the curves without their pieces in the open interior of the
+// boxes certified to lie in the region (a grid of boxes of side `cell` over
+// the map, each certified when first needed): those pieces separate
+// in-faces from in-faces and are never boundary.  Returns the kept pieces
+// (source curve, t0, t1; ordered by curve, then along it), the known
+// junctions (curve, t) renumbered to the pieces that hold them (dropped if
+// none does), the boxes' states (ny, nx: 0 not looked at, 1 certified, 2
+// not), the grid's origin x0, y0, boxes looked at, boxes certified.
+nb::tuple area_cull(const MapArgs& A, const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, double r_lo, double r_hi, double cell,
+                    double sag, double gap) {
+    require(cell > 0 && std::isfinite(cell) && sag > 0 && gap > 0, "area_cull: cell, sag and gap must be positive");
+    std::vector<Curve> cs = curves_of(cf, ci);
+    int64_t nk = len(known_c);
+    require(len(known_t) == nk && indices_in(known_c.data(), nk, 0, static_cast<int64_t>(cs.size())), "area_cull: bad known junctions");
+    Map M = A.view();
+    CertifiedGrid G;
+    double xmin = INF, ymin = INF, xmax = -INF, ymax = -INF;
+    for (int64_t e = 0; e < M.m; ++e) {
+        xmin = std::min({xmin, M.a.x(e), M.b.x(e)});
+        xmax = std::max({xmax, M.a.x(e), M.b.x(e)});
+        ymin = std::min({ymin, M.a.y(e), M.b.y(e)});
+        ymax = std::max({ymax, M.a.y(e), M.b.y(e)});
+    }
+    if (M.m > 0) {
+        G.x0 = xmin;
+        G.y0 = ymin;
+        G.h = cell;
+        double nxf = std::ceil((xmax - xmin) / cell), nyf = std::ceil((ymax - ymin) / cell);
+        require(nxf * nyf <= static_cast<double>(int64_t{1} << 26), "area_cull: too many boxes (cell too small for the map)");
+        G.nx = std::max<int64_t>(1, static_cast<int64_t>(nxf));
+        G.ny = std::max<int64_t>(1, static_cast<int64_t>(nyf));
+        G.state.assign(static_cast<size_t>(G.nx * G.ny), 0);
+    }
+    std::vector<int64_t> src, piece_start{0}, kc;
+    std::vector<double> pt0, pt1, kt;
+    {
+        nb::gil_scoped_release unlocked;
+        double radii[2];
+        int n_radii = 0;
+        if (r_lo > 0) radii[n_radii++] = r_lo;
+        if (r_hi > r_lo) radii[n_radii++] = r_hi;
+        Scratch S(M.m);
+        std::vector<int64_t> cand;
+        std::vector<double> ts;
+        std::vector<std::pair<double, double>> kept;
+        for (size_t k = 0; k < cs.size(); ++k) {
+            kept.clear();
+            if (M.m > 0) {
+                clip_curve(M, A.next.data(), cs[k], G, sag, radii, n_radii, gap, S, cand, ts, kept);
+            } else {
+                kept.push_back({cs[k].t0, cs[k].t1});
+            }
+            for (auto [a, b] : kept) {
+                src.push_back(static_cast<int64_t>(k));
+                pt0.push_back(a);
+                pt1.push_back(b);
+            }
+            piece_start.push_back(static_cast<int64_t>(src.size()));
+        }
+        for (int64_t j = 0; j < nk; ++j) {
+            int64_t c = known_c.data()[j];
+            double t = known_t.data()[j];
+            for (int64_t q = piece_start[c]; q < piece_start[c + 1]; ++q)
+                if (t > pt0[q] && t < pt1[q]) {
+                    kc.push_back(q);
+                    kt.push_back(t);
+                    break;
+                }
+        }
+    }
+    size_t gx = static_cast<size_t>(G.nx), gy = static_cast<size_t>(G.ny);
+    return nb::make_tuple(to_numpy(std::move(src)), to_numpy(std::move(pt0)), to_numpy(std::move(pt1)), to_numpy(std::move(kc)),
+                          to_numpy(std::move(kt)), to_numpy(std::move(G.state), {gy, gx}), G.x0, G.y0, G.tried, G.inside);
+}
+
 void bind_areas(nb::module_& m) {
     using namespace nb::literals;
     nb::class_<MapArgs>(m, "AreaMap")
@@ -1626,6 +2038,9 @@ void bind_areas(nb::module_& m) {
             "A workspace as the area kernels read it (edge ends, free normals, ring neighbours, its EdgeGrid).");
     m.def("area_curves", &area_curves, "map"_a, "r_lo"_a, "r_hi"_a, "lo"_a, "hi"_a, "min_len"_a,
           "Candidate boundary curves of the edges lo..hi and the vertices at their starts: (float table, int table, split curve, split t).");
+    m.def("area_cull", &area_cull, "map"_a, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "r_lo"_a, "r_hi"_a, "cell"_a, "sag"_a, "gap"_a,
+          "The curves without their pieces inside boxes of side `cell` certified to lie in the region (never boundary): "
+          "(piece source curve, t0, t1, known junction piece, t, box states, x0, y0, boxes looked at, boxes certified).");
     m.def("area_splits", &area_splits, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "tol"_a, "snap"_a, "newton"_a, "threads"_a = 1,
           "The curves cut at their crossings and T-junctions: stretches (curve, t0, t1, p0, p1), their polylines (points, starts) "
           "and counters.");
