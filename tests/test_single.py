@@ -330,6 +330,59 @@ def test_visibility_kernel_matches_casting_every_ray(square5):
         assert np.array_equal(walls[within], wall[within])
 
 
+def test_prune_kernel_cuts_only_arcs_with_region_points_on_both_sides():
+    """Points just off each arc cut from a vertex circle, on both sides, can read the distance (by the reference
+    sweep); the pieces kept are the rest of the circles, other curves are whole."""
+    ws = office_map(150, seed=3)
+    reading = 0.9
+    cf, ci, kc, kt = kernels.curves(ws, reading, reading, 0, ws.n_edges, 1e-10)
+    margin = 0.01
+    cf2, ci2, kc2, kt2 = kernels.prune(ws, cf, ci, kc, kt, margin)
+    assert np.all((kt2 > cf2[kc2, 8]) & (kt2 < cf2[kc2, 9]))
+    circle = (ci[:, 0] == kernels.CIRCLE) & (ci[:, 1] == kernels.VERTEX)
+    assert np.abs(cf[circle, 0:2] - ws.a[ci[circle, 3]]).max() == 0  # a circle's vertex is the start of edge `vertex`
+    src, j = [], 0
+    for k in range(len(cf)):
+        while j < len(cf2) and np.array_equal(cf2[j, :8], cf[k, :8]) and np.array_equal(ci2[j], ci[k]) and cf[k, 8] <= cf2[j, 8] <= cf2[j, 9] <= cf[k, 9]:
+            src.append(k)
+            j += 1
+    assert len(src) == len(cf2)
+    src = np.array(src)
+    first = np.searchsorted(src, np.arange(len(cf) + 1))
+    whole = np.flatnonzero(~circle)
+    assert np.all(first[whole + 1] - first[whole] == 1) and np.array_equal(cf2[first[whole]], cf[whole])
+    pts, n_cut = [], 0
+    for k in np.flatnonzero(circle):
+        ends = [cf[k, 8]] + [v for r in range(first[k], first[k + 1]) for v in (cf2[r, 8], cf2[r, 9])] + [cf[k, 9]]
+        for a, b in zip(ends[0::2], ends[1::2]):
+            if b <= a:
+                continue
+            n_cut += 1
+            t = np.linspace(a, b, 5)[1:-1]
+            for r in (reading - 1e-6, reading + 1e-6):
+                pts.append(cf[k, 0:2] + r * np.column_stack([np.cos(t), np.sin(t)]))
+    assert n_cut > 20
+    pts = np.concatenate(pts)
+    assert AR.can_read(ws, pts, reading, reading).all()
+
+
+@pytest.mark.parametrize("name,reading,bound", [("office", 0.6, 0.0), ("office", 1.3, 0.0), ("office", 0.9, 0.1), ("square5", 1.5, 0.0)])
+def test_pruning_keeps_the_answer(square5, name, reading, bound):
+    """The faces with the vertex circles pruned are those of the full arrangement: as many, the same region within
+    the tolerance (the reference tests above run with pruning, the default)."""
+    from rangeloc.areas import single_reading_area
+    from rangeloc.loci import Query
+
+    ws = office_map(150, seed=3) if name == "office" else square5
+    query = Query(Rig.single(), (reading,), Noise(abs=bound) if bound else None)
+    full, s_full = single_reading_area(ws, query, prune=False)
+    pruned, s_pruned = single_reading_area(ws, query, prune=True)
+    assert s_pruned["stretches"] < s_full["stretches"] if name == "office" else s_pruned["stretches"] <= s_full["stretches"]
+    assert len(pruned) == len(full)
+    a, b = shapely.union_all(full.polygons()), shapely.union_all(pruned.polygons())
+    assert shapely.symmetric_difference(a, b).area <= 0.5 * TOL * a.boundary.length
+
+
 @pytest.mark.parametrize("reading,bound", [(0.45, 0.0), (0.8, 0.05)])
 def test_cull_kernel_certifies_only_region_boxes_and_drops_only_their_inside(reading, bound):
     """Every point of a certified box can read the distance (by the reference sweep), and every dropped piece of a

@@ -54,10 +54,15 @@ The algorithm
    where the ray grazes the vertex (both it and its reverse in the free cone),
    hits wall e within R and the reverse ray is free for ``R - T`` (a convex
    condition, solved for its roots); grazing lines up to the first wall.
-   Optionally (``cull=True``, C++ ``area_cull``), the pieces of curves
-   lying inside boxes certified to lie wholly in the region are dropped:
-   they separate in-faces from in-faces (measured: it rarely pays, see the
-   README).
+   Vertex circles lose the arcs where the crossing through the vertex only
+   passes from one of its edges to the other (C++ ``area_prune``: the
+   position is strictly in front of both edges and the distance runs
+   monotonically along them through the vertex; then a visible wall point
+   at distance R is there on both sides of the circle, which is never
+   boundary there).  Optionally (``cull=True``, C++ ``area_cull``), the
+   pieces of curves lying inside boxes certified to lie wholly in the
+   region are dropped: they separate in-faces from in-faces (measured: it
+   rarely pays, see the README).
 2. *Splits* (C++).  The curves are sampled into polylines with chords within
    half the tolerance (exact bounds of the second derivative: ``r`` for
    circles, ``h sec a (2 sec^2 a - 1) + 2 h sec a |tan a| + max(R, h sec a)``
@@ -131,7 +136,8 @@ def reading_bounds(reading: float, noise: Noise | None) -> tuple[float, float]:
 # ----------------------------------------------------------------------
 # the query
 def single_reading_area(
-    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1, cull: bool = False
+    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1, cull: bool | None = None,
+    prune: bool | None = None
 ) -> tuple["AreaBlock", dict]:
     """Every position from which some heading reads ``query.readings[0]`` (within its noise).
 
@@ -148,12 +154,14 @@ def single_reading_area(
         Chunk runner for the kernel threads (default: serial).
     threads : int
         Threads of the splitting kernel (which runs its own).
-    cull : bool
+    prune : bool, optional
+        Drop the arcs of vertex circles where a crossing only passes from
+        one edge to the next (they are never boundary); default
+        :data:`PRUNE`.
+    cull : bool, optional
         Drop the pieces of curves that lie inside boxes certified to lie in
         the region before splitting (they are never boundary; the answer is
-        the same).  Off by default: on the office maps of bench_single.py it
-        drops few stretches (most lie near walls or the region's boundary)
-        and costs about what it saves (see the README).
+        the same); default :data:`CULL`.
 
     Returns
     -------
@@ -186,8 +194,13 @@ def single_reading_area(
     known_t = np.concatenate([p[3] for _, p in parts]) if parts else np.zeros(0)
     stats["curves"] = int(len(cf))
     lap("curves")
+    # 1a. arcs of vertex circles where a crossing passes from one edge to the next are never boundary: dropped
+    if (PRUNE if prune is None else prune) and len(cf):
+        cf, ci, known_c, known_t = kernels.prune(ws, cf, ci, known_c, known_t, PRUNE_MARGIN * chord)
+        stats["pruned_curves"] = int(len(cf))
+    lap("prune")
     # 1b. curves inside boxes certified to lie in the region are never boundary: dropped
-    if cull and len(cf):
+    if (CULL if cull is None else cull) and len(cf):
         cf, ci, known_c, known_t = _cull(ws, cf, ci, known_c, known_t, r_lo, r_hi, scale, stats)
     lap("cull")
     # 2. crossings and T-junctions: the curves cut into stretches
@@ -223,6 +236,16 @@ def single_reading_area(
     return block, stats
 
 
+#: Whether single_reading_area prunes vertex circles by default.
+PRUNE = True
+#: The pruned arcs of vertex circles are shrunk at each end by this many
+#: chords' errors (half the tolerance): their ends lie on other curves.
+PRUNE_MARGIN = 20.0
+#: Whether single_reading_area culls by default.  Off: on the office maps of
+#: bench_single.py it drops few stretches (most lie near walls or near the
+#: region's boundary) and costs about what it saves (see the README;
+#: ``bench_single.py --cull`` measures it).
+CULL = False
 #: Side of the boxes certified to lie in the region, as a fraction of the
 #: smallest positive radius: smaller boxes are certified nearer the boundary
 #: (more curves dropped) but cost more to certify.

@@ -8,6 +8,8 @@
 //                   edges at distance R, grazing lines, circles of radius R
 //                   about the vertices, conchoids through occluding
 //                   vertices), each trimmed to where its feature exists;
+//   area_prune      the curves without the arcs of vertex circles that
+//                   cannot be boundary;
 //   area_cull       (optional) the curves without their pieces inside boxes
 //                   certified to lie in the region;
 //   area_splits     polylines of the curves, their crossings (found on the
@@ -1162,6 +1164,73 @@ void clip_curve(const Map& M, const int64_t* next, const Curve& C, CertifiedGrid
     if (open && C.t1 > open_at) kept.push_back({open_at, C.t1});
 }
 
+// The open arc (lo, hi) (radians, hi - lo <= pi) of the directions u with
+// u . w > 0 for each of the n vectors w; false if there is none.  (Each is
+// a half circle: two arcs of at most pi meet in one arc at most.)
+bool open_cone(const double (*w)[2], int n, double& lo, double& hi) {
+    double th = std::atan2(w[0][1], w[0][0]);
+    lo = th - 0.5 * PI;
+    hi = th + 0.5 * PI;
+    for (int i = 1; i < n; ++i) {
+        double mid = 0.5 * (lo + hi);
+        double t = mid + std::remainder(std::atan2(w[i][1], w[i][0]) - mid, TWO_PI);
+        lo = std::max(lo, t - 0.5 * PI);
+        hi = std::min(hi, t + 0.5 * PI);
+        if (!(lo < hi)) return false;
+    }
+    return true;
+}
+
+// The pieces of a vertex circle that can be boundary, as parameter
+// intervals appended to `kept` (other curves whole).  At p = v + r u on the
+// circle of radius r about vertex v (edge e_in ending there, e_out starting
+// there, unit directions t_in, t_out, free normals n_in, n_out), a crossing
+// of the circle of radius r about p passes through v.  Where p is strictly
+// in front of both edges (u . n_in > 0, u . n_out > 0) and the distance from
+// p runs monotonically along e_in, through v, along e_out ((v - p) . t_in
+// and (v - p) . t_out of one strict sign: u . t_in and u . t_out too), the
+// crossing only passes from one edge to the other: on both sides of the
+// circle near p there is a visible wall point at distance r (v is visible
+// from p with room to spare inside the circle's piece, which exists only
+// where the segment from v to p is free; the walls near v are e_in and
+// e_out, both faced from their free side), so p is inside the region and no
+// boundary.  Those two arcs (u . t_in, u . t_out both positive or both
+// negative), shrunk by `margin` metres of arc at each end, are cut out.  (Their
+// ends lie on other curves -- the walls' grazing lines at u = +-t_in, the
+// parallel lines' ends at u = +-n_in, n_out --: the margin, far above the
+// chords' error, keeps the cut ends off them, where the chords of two
+// curves would cross at random.)
+void prune_circle(const Map& M, const Curve& C, double margin, std::vector<std::pair<double, double>>& kept) {
+    if (!(C.kind == CIRCLE && C.role == VERTEX && C.vertex >= 0 && C.vertex < M.m)) {
+        kept.push_back({C.t0, C.t1});
+        return;
+    }
+    int64_t eo = C.vertex, ei = M.prev[eo];
+    double li = M.len(ei), lo_ = M.len(eo);
+    double tin[2] = {M.dirx(ei) / li, M.diry(ei) / li}, tout[2] = {M.dirx(eo) / lo_, M.diry(eo) / lo_};
+    std::vector<std::pair<double, double>> cut;
+    for (int sign = 0; sign < 2; ++sign) {
+        double f = sign == 0 ? 1.0 : -1.0;
+        const double w[4][2] = {{M.n.x(ei), M.n.y(ei)}, {M.n.x(eo), M.n.y(eo)}, {f * tin[0], f * tin[1]}, {f * tout[0], f * tout[1]}};
+        double a, b;
+        if (!open_cone(w, 4, a, b)) continue;
+        a += margin / C.r;
+        b -= margin / C.r;
+        if (!(a < b)) continue;
+        // every turn of the arc that meets [t0, t1]
+        for (double k = std::floor((C.t0 - b) / TWO_PI); k <= std::ceil((C.t1 - a) / TWO_PI); k += 1.0)
+            if (a + k * TWO_PI < C.t1 && b + k * TWO_PI > C.t0) cut.push_back({a + k * TWO_PI, b + k * TWO_PI});
+    }
+    std::sort(cut.begin(), cut.end());
+    double from = C.t0;
+    for (auto [a, b] : cut) {
+        if (a > from) kept.push_back({from, std::min(a, C.t1)});
+        from = std::max(from, b);
+        if (from >= C.t1) break;
+    }
+    if (from < C.t1) kept.push_back({from, C.t1});
+}
+
 }  // namespace
 
 // ----------------------------------------------------------------------
@@ -1947,6 +2016,58 @@ nb::tuple area_boundary(const Mat& cf, const IMat& ci, IVec pc, Mat2 line_m, IVe
                           to_numpy(std::move(ring_dirs)), to_numpy(std::move(edge_start)), to_numpy(std::move(ring_cycle)));
 }
 
+// Curves cut into the pieces that a clipping function keeps: source curve
+// and parameter range of each (by curve, then along it), and the known
+// junctions renumbered to the pieces that hold them (dropped if none does).
+struct Pieces {
+    std::vector<int64_t> src, kc;
+    std::vector<double> t0, t1, kt;
+    template <typename F>
+    void build(const std::vector<Curve>& cs, const IVec& known_c, const Vec& known_t, F clip) {
+        std::vector<int64_t> start{0};
+        std::vector<std::pair<double, double>> kept;
+        for (size_t k = 0; k < cs.size(); ++k) {
+            kept.clear();
+            clip(cs[k], kept);
+            for (auto [a, b] : kept) {
+                src.push_back(static_cast<int64_t>(k));
+                t0.push_back(a);
+                t1.push_back(b);
+            }
+            start.push_back(static_cast<int64_t>(src.size()));
+        }
+        for (int64_t j = 0; j < len(known_c); ++j) {
+            int64_t c = known_c.data()[j];
+            double t = known_t.data()[j];
+            for (int64_t q = start[c]; q < start[c + 1]; ++q)
+                if (t > t0[q] && t < t1[q]) {
+                    kc.push_back(q);
+                    kt.push_back(t);
+                    break;
+                }
+        }
+    }
+};
+
+// Stage 1a: the curves without the arcs of vertex circles where a crossing
+// only passes from one edge to the next (prune_circle: inside the region,
+// never boundary).  Returns the kept pieces (source curve, t0, t1) and the
+// known junctions renumbered to them (curve, t).
+nb::tuple area_prune(const MapArgs& A, const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, double margin) {
+    std::vector<Curve> cs = curves_of(cf, ci);
+    int64_t nk = len(known_c);
+    require(len(known_t) == nk && indices_in(known_c.data(), nk, 0, static_cast<int64_t>(cs.size())), "area_prune: bad known junctions");
+    require(margin >= 0, "area_prune: the margin must not be negative");
+    Map M = A.view();
+    Pieces P;
+    {
+        nb::gil_scoped_release unlocked;
+        P.build(cs, known_c, known_t, [&](const Curve& C, std::vector<std::pair<double, double>>& kept) { prune_circle(M, C, margin, kept); });
+    }
+    return nb::make_tuple(to_numpy(std::move(P.src)), to_numpy(std::move(P.t0)), to_numpy(std::move(P.t1)), to_numpy(std::move(P.kc)),
+                          to_numpy(std::move(P.kt)));
+}
+
 // Stage 1b: the curves without their pieces in the open interior of the
 // boxes certified to lie in the region (a grid of boxes of side `cell` over
 // the map, each certified when first needed): those pieces separate
@@ -1980,8 +2101,7 @@ nb::tuple area_cull(const MapArgs& A, const Mat& cf, const IMat& ci, IVec known_
         G.ny = std::max<int64_t>(1, static_cast<int64_t>(nyf));
         G.state.assign(static_cast<size_t>(G.nx * G.ny), 0);
     }
-    std::vector<int64_t> src, piece_start{0}, kc;
-    std::vector<double> pt0, pt1, kt;
+    Pieces P;
     {
         nb::gil_scoped_release unlocked;
         double radii[2];
@@ -1991,35 +2111,17 @@ nb::tuple area_cull(const MapArgs& A, const Mat& cf, const IMat& ci, IVec known_
         Scratch S(M.m);
         std::vector<int64_t> cand;
         std::vector<double> ts;
-        std::vector<std::pair<double, double>> kept;
-        for (size_t k = 0; k < cs.size(); ++k) {
-            kept.clear();
+        P.build(cs, known_c, known_t, [&](const Curve& C, std::vector<std::pair<double, double>>& kept) {
             if (M.m > 0) {
-                clip_curve(M, A.next.data(), cs[k], G, sag, radii, n_radii, gap, S, cand, ts, kept);
+                clip_curve(M, A.next.data(), C, G, sag, radii, n_radii, gap, S, cand, ts, kept);
             } else {
-                kept.push_back({cs[k].t0, cs[k].t1});
+                kept.push_back({C.t0, C.t1});
             }
-            for (auto [a, b] : kept) {
-                src.push_back(static_cast<int64_t>(k));
-                pt0.push_back(a);
-                pt1.push_back(b);
-            }
-            piece_start.push_back(static_cast<int64_t>(src.size()));
-        }
-        for (int64_t j = 0; j < nk; ++j) {
-            int64_t c = known_c.data()[j];
-            double t = known_t.data()[j];
-            for (int64_t q = piece_start[c]; q < piece_start[c + 1]; ++q)
-                if (t > pt0[q] && t < pt1[q]) {
-                    kc.push_back(q);
-                    kt.push_back(t);
-                    break;
-                }
-        }
+        });
     }
     size_t gx = static_cast<size_t>(G.nx), gy = static_cast<size_t>(G.ny);
-    return nb::make_tuple(to_numpy(std::move(src)), to_numpy(std::move(pt0)), to_numpy(std::move(pt1)), to_numpy(std::move(kc)),
-                          to_numpy(std::move(kt)), to_numpy(std::move(G.state), {gy, gx}), G.x0, G.y0, G.tried, G.inside);
+    return nb::make_tuple(to_numpy(std::move(P.src)), to_numpy(std::move(P.t0)), to_numpy(std::move(P.t1)), to_numpy(std::move(P.kc)),
+                          to_numpy(std::move(P.kt)), to_numpy(std::move(G.state), {gy, gx}), G.x0, G.y0, G.tried, G.inside);
 }
 
 void bind_areas(nb::module_& m) {
@@ -2038,6 +2140,9 @@ void bind_areas(nb::module_& m) {
             "A workspace as the area kernels read it (edge ends, free normals, ring neighbours, its EdgeGrid).");
     m.def("area_curves", &area_curves, "map"_a, "r_lo"_a, "r_hi"_a, "lo"_a, "hi"_a, "min_len"_a,
           "Candidate boundary curves of the edges lo..hi and the vertices at their starts: (float table, int table, split curve, split t).");
+    m.def("area_prune", &area_prune, "map"_a, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "margin"_a,
+          "The curves without the arcs of vertex circles where a crossing passes from one edge to the next (never boundary): "
+          "(piece source curve, t0, t1, known junction piece, t).");
     m.def("area_cull", &area_cull, "map"_a, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "r_lo"_a, "r_hi"_a, "cell"_a, "sag"_a, "gap"_a,
           "The curves without their pieces inside boxes of side `cell` certified to lie in the region (never boundary): "
           "(piece source curve, t0, t1, known junction piece, t, box states, x0, y0, boxes looked at, boxes certified).");

@@ -77,6 +77,24 @@ def curves(ws, r_lo: float, r_hi: float, lo: int, hi: int, min_len: float):
     return _core.area_curves(area_map(ws), float(r_lo), float(r_hi), int(lo), int(hi), float(min_len))
 
 
+def prune(ws, cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, margin: float):
+    """The curves without the arcs of vertex circles where a crossing only passes from one edge to the next.
+
+    There (the position strictly in front of both edges at the vertex, the
+    distance running monotonically along them through it) the position is
+    inside the region on both sides: never boundary (see ``prune_circle``
+    in ``areas.cpp``).  The arcs are shrunk by ``margin`` metres (of arc)
+    at each end.  Returns (cf, ci) of the kept pieces (rows of the source curves
+    with their parameter ranges cut; by curve, then along it) and the known
+    junctions renumbered to them (known_c, known_t).
+    """
+    src, t0, t1, kc, kt = _core.area_prune(area_map(ws), cf, ci, _i(known_c), _f(known_t), float(margin))
+    out_f = cf[src]
+    out_f[:, 8] = t0
+    out_f[:, 9] = t1
+    return out_f, ci[src], kc, kt
+
+
 def cull(ws, cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, r_lo: float, r_hi: float, cell: float, sag: float,
          gap: float):
     """The curves without their pieces that lie inside boxes certified to lie in the region.
