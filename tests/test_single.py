@@ -330,6 +330,27 @@ def test_visibility_kernel_matches_casting_every_ray(square5):
         assert np.array_equal(walls[within], wall[within])
 
 
+def assert_same_region(ws, full, other):
+    """As many faces, as much area (within the tolerance along the boundary), and every grid point farther than the
+    tolerance from both boundaries classified alike (point tests only: GEOS's overlays throw internally, which the
+    sanitizer run cannot take)."""
+    assert len(other) == len(full)
+    pa, pb = full.polygons(), other.polygons()
+    length = float(sum(p.boundary.length for p in pa))
+    assert abs(sum(p.area for p in pa) - sum(p.area for p in pb)) <= 0.5 * TOL * length
+    pts = grid(ws, 120)
+    xy = shapely.points(pts)
+
+    def inside(polys):
+        return np.any([shapely.contains_xy(p, pts[:, 0], pts[:, 1]) for p in polys], axis=0) if len(polys) else np.zeros(len(pts), bool)
+
+    def far(polys):
+        return np.all([shapely.distance(p.boundary, xy) > TOL for p in polys], axis=0) if len(polys) else np.ones(len(pts), bool)
+
+    sure = far(pa) & far(pb)
+    assert np.array_equal(inside(pa)[sure], inside(pb)[sure])
+
+
 def test_prune_kernel_cuts_only_arcs_with_region_points_on_both_sides():
     """Points just off each arc cut from a vertex circle, on both sides, can read the distance (by the reference
     sweep); the pieces kept are the rest of the circles, other curves are whole."""
@@ -378,9 +399,7 @@ def test_pruning_keeps_the_answer(square5, name, reading, bound):
     full, s_full = single_reading_area(ws, query, prune=False)
     pruned, s_pruned = single_reading_area(ws, query, prune=True)
     assert s_pruned["stretches"] < s_full["stretches"] if name == "office" else s_pruned["stretches"] <= s_full["stretches"]
-    assert len(pruned) == len(full)
-    a, b = shapely.union_all(full.polygons()), shapely.union_all(pruned.polygons())
-    assert shapely.symmetric_difference(a, b).area <= 0.5 * TOL * a.boundary.length
+    assert_same_region(ws, full, pruned)
 
 
 @pytest.mark.parametrize("reading,bound", [(0.45, 0.0), (0.8, 0.05)])
@@ -444,9 +463,7 @@ def test_culling_keeps_the_answer(square5, name, reading, bound):
     full, _ = single_reading_area(ws, query, cull=False)
     culled, stats = single_reading_area(ws, query, cull=True)
     assert stats["cull_boxes_inside"] > 0
-    assert len(culled) == len(full)
-    a, b = shapely.union_all(full.polygons()), shapely.union_all(culled.polygons())
-    assert shapely.symmetric_difference(a, b).area <= 0.5 * TOL * a.boundary.length
+    assert_same_region(ws, full, culled)
 
 
 def test_split_kernel_polylines_are_within_the_chord_tolerance(square5):
