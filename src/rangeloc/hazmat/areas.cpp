@@ -1127,7 +1127,7 @@ void clip_curve(const Map& M, const int64_t* next, const Curve& C, CertifiedGrid
     }
     sample_params(C, C.t0, C.t1, sag, ts);
     double pad = sag + gap;
-    double open_at = C.t0;  // start of the kept interval being built (NaN: none open)
+    double open_at = C.t0;  // start of the kept interval being built, while `open`
     bool open = true;
     Point2 P = at(C, ts[0]);
     for (size_t k = 1; k < ts.size(); ++k) {
@@ -1148,8 +1148,8 @@ void clip_curve(const Map& M, const int64_t* next, const Curve& C, CertifiedGrid
                 for (int64_t iy = iy0; iy <= iy1 && interior; ++iy)
                     for (int64_t ix = ix0; ix <= ix1 && interior; ++ix) interior = G.cell_inside(M, next, ix, iy, radii, n_radii, gap, S, cand);
             }
-            // parameters of the piece's ends (the chord's point at t is linear in t)
-            double pa = j == 0 ? ta : ta + fa * (tb - ta), pb = j + 1 == pieces ? tb : ta + fb * (tb - ta);
+            // the parameter of the piece's start (the chord's point at t is linear in t)
+            double pa = j == 0 ? ta : ta + fa * (tb - ta);
             if (interior && open) {
                 if (pa > open_at) kept.push_back({open_at, pa});
                 open = false;
@@ -1157,7 +1157,6 @@ void clip_curve(const Map& M, const int64_t* next, const Curve& C, CertifiedGrid
                 open_at = pa;
                 open = true;
             }
-            (void)pb;
         }
         P = Q;
     }
