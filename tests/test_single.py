@@ -69,6 +69,31 @@ def assert_matches_reference(ws, reading: float, noise: Noise | None = None, n: 
     return result, expected
 
 
+def test_collinear_walls_seen_edge_on_from_a_reflex_vertex():
+    """A hypothesis example (random-collinear): a rotated polygon whose walls 6, 7, 8 are collinear
+    to rounding.  From reflex vertex 6 wall 8 is seen edge-on; its occlusion curve (distance 0
+    from the pole to the wall's line) divided 0 by 0, and its infinite chords crossed every curve:
+    the answer was empty where the region is 0.54 m2."""
+    ring = [
+        (1.0193538822689263, 1.2068418686248858),
+        (1.1449917679740966, 1.3257829901436453),
+        (1.2009028199923795, 1.3787138652138757),
+        (1.078679668757816, 1.5078185693671144),
+        (0.6852868302254098, 1.923360678384235),
+        (0.3221889547785036, 1.5796166852062552),
+        (0.4940609513674935, 1.398067747482802),
+        (0.4141094628112295, 1.3223778418257464),
+        (0.35441669000192244, 1.2658668196555338),
+        (0.13096307592058742, 1.0543237543048223),
+        (0.6465790656875571, 0.5096769411344632),
+        (0.9492179356677846, 0.7961845213009207),
+        (1.1912258788579162, 1.0252929309014327),
+    ]
+    ws = Workspace([[ring]], source="random-collinear")
+    result, expected = assert_matches_reference(ws, 0.8864638691042198, n=18, tolerance=2e-4 * ws.scale)
+    assert expected.sum() > 50 and len(result.loci) > 0
+
+
 def transformed(ws, angle: float, offset, source: str) -> Workspace:
     c, s = math.cos(angle), math.sin(angle)
     R = np.array([[c, -s], [s, c]])

@@ -706,6 +706,13 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
         for (auto& cone : cones) {
             for (const Piece& p : vis) {
                 if (p.e < 0) continue;
+                // A pole on the wall's line (a collinear wall seen edge-on): every ray through v
+                // meets that line at v itself (T = 0), so no hit goes behind v -- and the curve's
+                // formula would divide 0 by 0.
+                double off = M.n.x(p.e) * v.x + M.n.y(p.e) * v.y - M.offset(p.e);
+                if (std::fabs(off) <= ATOL.direction_ulps * std::numeric_limits<double>::epsilon() *
+                                          (std::max(std::fabs(v.x), std::fabs(v.y)) + M.scale))
+                    continue;
                 double f0 = std::max(p.a0, cone[0]), f1 = std::min(p.a1, cone[1]);
                 if (!(f1 > f0)) continue;
                 // backward pieces (directions + pi) split the range
