@@ -5,7 +5,6 @@ Usage::
     python bench/bench_single.py                      # office maps of 100, 1,000 and 10,000 edges, and FDML's scenes
     python bench/bench_single.py --edges 1000 --queries 10 --fdml none
     python bench/bench_single.py --noise 0.02         # readings with +-2 cm bounds
-    python bench/bench_single.py --cull               # with culling (rangeloc.areas.CULL)
 
 For each map it simulates random true poses (uniform in free space, random
 heading), reads one beam, and locates from that reading alone; it prints the
@@ -77,12 +76,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fdml-queries", type=int, default=10)
     ap.add_argument("--noise", type=float, default=0.0, help="absolute noise bound of the readings, metres")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--cull", action="store_true", help="drop curve pieces inside certified boxes first (rangeloc.areas.CULL)")
     args = ap.parse_args(argv)
-    if args.cull:
-        import rangeloc.areas
-
-        rangeloc.areas.CULL = True
     t0 = time.perf_counter()
     warm = office_map(20, seed=0)
     locate(warm, Rig.single(), [1.0])

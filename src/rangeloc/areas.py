@@ -59,10 +59,7 @@ The algorithm
    position is strictly in front of both edges and the distance runs
    monotonically along them through the vertex; then a visible wall point
    at distance R is there on both sides of the circle, which is never
-   boundary there).  Optionally (``cull=True``, C++ ``area_cull``), the
-   pieces of curves lying inside boxes certified to lie wholly in the
-   region are dropped: they separate in-faces from in-faces (measured: it
-   rarely pays, see the README).
+   boundary there).
 2. *Splits* (C++).  The curves are sampled into polylines with chords within
    half the tolerance (exact bounds of the second derivative: ``r`` for
    circles, ``h sec a (2 sec^2 a - 1) + 2 h sec a |tan a| + max(R, h sec a)``
@@ -136,7 +133,7 @@ def reading_bounds(reading: float, noise: Noise | None) -> tuple[float, float]:
 # ----------------------------------------------------------------------
 # the query
 def single_reading_area(
-    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1, cull: bool | None = None,
+    ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1,
     prune: bool | None = None
 ) -> tuple["AreaBlock", dict]:
     """Every position from which some heading reads ``query.readings[0]`` (within its noise).
@@ -158,10 +155,6 @@ def single_reading_area(
         Drop the arcs of vertex circles where a crossing only passes from
         one edge to the next (they are never boundary); default
         :data:`PRUNE`.
-    cull : bool, optional
-        Drop the pieces of curves that lie inside boxes certified to lie in
-        the region before splitting (they are never boundary; the answer is
-        the same); default :data:`CULL`.
 
     Returns
     -------
@@ -199,10 +192,6 @@ def single_reading_area(
         cf, ci, known_c, known_t = kernels.prune(ws, cf, ci, known_c, known_t, PRUNE_MARGIN * chord)
         stats["pruned_curves"] = int(len(cf))
     lap("prune")
-    # 1b. curves inside boxes certified to lie in the region are never boundary: dropped
-    if (CULL if cull is None else cull) and len(cf):
-        cf, ci, known_c, known_t = _cull(ws, cf, ci, known_c, known_t, r_lo, r_hi, scale, stats)
-    lap("cull")
     # 2. crossings and T-junctions: the curves cut into stretches
     curve, t0, t1, p0, p1, lines, line_t, line_starts, counters = kernels.splits(cf, ci, known_c, known_t, chord, snap, tol.AREA_NEWTON * scale, threads)
     stats["crossings"], stats["approximate_crossings"], stats["t_junctions"] = (int(c) for c in counters)
@@ -241,34 +230,6 @@ PRUNE = True
 #: The pruned arcs of vertex circles are shrunk at each end by this many
 #: chords' errors (half the tolerance): their ends lie on other curves.
 PRUNE_MARGIN = 20.0
-#: Whether single_reading_area culls by default.  Off: on the office maps of
-#: bench_single.py it drops few stretches (most lie near walls or near the
-#: region's boundary) and costs about what it saves (see the README;
-#: ``bench_single.py --cull`` measures it).
-CULL = False
-#: Side of the boxes certified to lie in the region, as a fraction of the
-#: smallest positive radius: smaller boxes are certified nearer the boundary
-#: (more curves dropped) but cost more to certify.
-CULL_CELL_FRACTION = 0.25
-#: Boxes over the map's bounding box, at most (the side grows to keep to it).
-CULL_MAX_BOXES = 1 << 22
-
-
-def _cull(ws, cf, ci, known_c, known_t, r_lo, r_hi, scale, stats):
-    """The curve tables without the pieces inside the certified boxes (known junctions renumbered)."""
-    r_min = r_lo if r_lo > 0 else r_hi
-    x0, y0 = np.minimum(ws.a.min(axis=0), ws.b.min(axis=0))
-    x1, y1 = np.maximum(ws.a.max(axis=0), ws.b.max(axis=0))
-    cell = max(CULL_CELL_FRACTION * r_min, math.sqrt(max((x1 - x0) * (y1 - y0), 0.0) / CULL_MAX_BOXES))
-    if not (cell > 0 and math.isfinite(cell)):
-        return cf, ci, known_c, known_t
-    cf, ci, known_c, known_t, (_, _, tried, certified) = kernels.cull(ws, cf, ci, known_c, known_t, r_lo, r_hi, cell, cell / 8.0,
-                                                                     tol.AREA_CLEARANCE * scale)
-    stats["curve_pieces"] = int(len(cf))
-    stats["cull_boxes"], stats["cull_boxes_inside"] = int(tried), int(certified)
-    return cf, ci, known_c, known_t
-
-
 def _curve_points(cf: np.ndarray, ci: np.ndarray, c: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Points (n, 2) of curves c at parameters t (vectorised; the kernels' formulas)."""
     f = cf[c]

@@ -204,14 +204,6 @@ AREA_TOLERANCE = 1e-3
 #: tolerance, far above the rounding of crossings refined on the exact curves.
 AREA_SNAP = 1e-9
 
-#: Clearance (relative to 1 plus the workspace scale) of the boxes certified
-#: to lie in a single reading's area: their wall segment keeps this far from
-#: its edge's ends and from the circles' tangency, every other wall keeps
-#: this far from the hull of box and segment, and a curve is dropped only
-#: when this much room around it is certified.  Far above the membership
-#: predicate's blocking slack (RAY_PARAM times a wall's length).
-AREA_CLEARANCE = 1e-8
-
 #: Newton refinement of a crossing of two curves stops when they are this
 #: close (relative to 1 plus the workspace scale).
 AREA_NEWTON = 1e-12

@@ -95,32 +95,6 @@ def prune(ws, cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.n
     return out_f, ci[src], kc, kt
 
 
-def cull(ws, cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, r_lo: float, r_hi: float, cell: float, sag: float,
-         gap: float):
-    """The curves without their pieces that lie inside boxes certified to lie in the region.
-
-    The boxes are a grid of side ``cell`` (metres) over the map, each
-    certified when a curve first needs it, by a convex chain of walls
-    visible from the whole box at the reading's distance (see ``area_cull``
-    in ``areas.cpp``); curves are followed by chords within ``sag``
-    (metres), all clearances are at least ``gap`` (metres).  The dropped
-    pieces have in-faces on both sides: they are never boundary.
-
-    Returns (cf, ci) of the kept pieces (rows of the source curves with
-    their parameter ranges cut; by curve, then along it), the known
-    junctions renumbered to them (known_c, known_t), and the certification:
-    box states (ny, nx) uint8 -- 0 not looked at, 1 certified, 2 not --,
-    the grid's origin (x0, y0), boxes looked at, boxes certified; box
-    (iy, ix) is ``[x0 + ix cell, x0 + (ix + 1) cell] x [y0 + iy cell, ...]``.
-    """
-    src, t0, t1, kc, kt, state, x0, y0, tried, inside = _core.area_cull(area_map(ws), cf, ci, _i(known_c), _f(known_t), float(r_lo),
-                                                                      float(r_hi), float(cell), float(sag), float(gap))
-    out_f = cf[src]
-    out_f[:, 8] = t0
-    out_f[:, 9] = t1
-    return out_f, ci[src], kc, kt, (state, (x0, y0), tried, inside)
-
-
 def splits(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, tol_chord: float, snap: float, newton: float,
            threads: int = 1):
     """The curves cut at their crossings, T-junctions and known junctions.
