@@ -7,15 +7,16 @@
 // flagged `overflow`; callers then keep their larger, sound input instead.
 #pragma once
 
-#include <array>
 #include <cmath>
+#include <cstring>
 
 #include "common.hpp"
 
 namespace rangeloc {
 
+// (Trivial: the scratch arrays of points below are not zero-filled on every call.)
 struct Pt {
-    double x = 0, y = 0;
+    double x, y;
 };
 inline Pt operator+(Pt a, Pt b) { return {a.x + b.x, a.y + b.y}; }
 inline Pt operator-(Pt a, Pt b) { return {a.x - b.x, a.y - b.y}; }
@@ -31,7 +32,16 @@ constexpr int POLY_CAP = 64;
 struct Poly {
     int n = 0;
     bool overflow = false;
-    std::array<Pt, POLY_CAP> v;
+    Pt v[POLY_CAP];
+    // Only the n vertices in use are copied (polygons are passed by value everywhere).
+    Poly() {}
+    Poly(const Poly& o) : n(o.n), overflow(o.overflow) { std::memcpy(v, o.v, sizeof(Pt) * static_cast<size_t>(o.n)); }
+    Poly& operator=(const Poly& o) {
+        n = o.n;
+        overflow = o.overflow;
+        std::memmove(v, o.v, sizeof(Pt) * static_cast<size_t>(o.n));
+        return *this;
+    }
     void push(Pt p) {
         if (n < POLY_CAP) v[n++] = p;
         else overflow = true;
@@ -124,7 +134,21 @@ inline Poly intersect(const Poly& P, const Poly& Q) {
         if (norm(e) <= tiny) continue;
         // Inside is to the left of a -> b: cross(e, x - a) >= 0  <=>  dot(nrm, x) <= dot(nrm, a) with nrm = (e.y, -e.x).
         Pt nrm{e.y, -e.x};
-        out = clip(out, nrm, dot(nrm, a));
+        double c = dot(nrm, a);
+        // (Most edges of Q cut nothing off: no copy then.  Or everything: nothing left.)
+        bool all_in = true, all_out = true;
+        for (int k = 0; k < out.n; ++k) {
+            double f = dot(nrm, out.v[k]) - c;
+            all_in = all_in && f <= 0;
+            all_out = all_out && f > 0;
+        }
+        if (all_in) continue;
+        if (all_out) {
+            Poly none;
+            none.overflow = out.overflow;
+            return none;
+        }
+        out = clip(out, nrm, c);
     }
     return out;
 }
