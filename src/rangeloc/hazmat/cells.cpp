@@ -78,9 +78,26 @@ inline Pt form(Pt m, Pt g) { return {m.x * g.x + m.y * g.y, m.y * g.x - m.x * g.
 // Range of m . R(theta) g over theta in [ta, tb] and g in the polygon G (vertices).
 inline std::pair<double, double> form_range(Pt m, const BeamSpec& B, double ta, double tb) {
     double lo = INF, hi = -INF;
+    if (!(tb - ta < PI)) {
+        for (int q = 0; q < B.nG; ++q) {
+            Pt f = form(m, B.G[q]);
+            auto [l, h] = trig_range(f.x, f.y, ta, tb);
+            lo = std::min(lo, l);
+            hi = std::max(hi, h);
+        }
+        return {lo, hi};
+    }
+    // A slice shorter than a half turn: the form (A, B) . u(theta) is largest (|(A, B)|)
+    // inside it where (A, B) points between u(ta) and u(tb), smallest where -(A, B) does;
+    // else at an end.  (The ends' cosines and sines once for every vertex of G.)
+    Pt ua = unit_at(ta), ub = unit_at(tb);
     for (int q = 0; q < B.nG; ++q) {
         Pt f = form(m, B.G[q]);
-        auto [l, h] = trig_range(f.x, f.y, ta, tb);
+        double va = dot(f, ua), vb = dot(f, ub);
+        double l = std::min(va, vb), h = std::max(va, vb);
+        double ca = crs(ua, f), cb = crs(f, ub);
+        if (ca >= 0 && cb >= 0) h = norm(f);
+        if (ca <= 0 && cb <= 0) l = -norm(f);
         lo = std::min(lo, l);
         hi = std::max(hi, h);
     }
@@ -193,7 +210,7 @@ class CellMaker {
     Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
     int block_test(const Poly& C, const BeamSpec& B, double ta, double tb, const int64_t* known, int64_t n_known,
                    std::vector<int64_t>& ids, std::vector<Poly>& partial);
-    Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb) const;
+    Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub) const;
     bool subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces);
     // The convex pieces of non-free space, and a grid over their bounding boxes.
     Obstacles obs;
@@ -209,6 +226,12 @@ class CellMaker {
     std::vector<int64_t> blockers;  // pool of the cells' blocker lists (one pair at a time)
     void hit_candidates(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>& out);
     void emit(int64_t row, const Cell& c);
+    // Scratch lists, kept from pair to pair and slice to slice (cells are large: no
+    // allocation and copy per slice).
+    std::vector<Cell> stack, pieces, parts, next_parts, next_pieces;
+    std::vector<int64_t> cand_hits, hits, near;
+    std::vector<Poly> partial[MAX_BEAMS];
+    std::vector<int64_t> pids[MAX_BEAMS];
 };
 
 // A convex polygon holding {R(theta) s : theta in [ta, tb]} (the origin's offset path).
@@ -245,8 +268,12 @@ inline Poly sector_hull(double lo, double hi, double pa, double pb) {
     int pieces = std::max(1, static_cast<int>(std::ceil(width / 0.3)));
     double w = width / pieces;
     for (int q = 0; q < pieces; ++q) m += arc_hull_points(hi, pa + q * w, pa + (q + 1) * w, pts + m);
-    pts[m++] = lo * unit_at(pa);
-    pts[m++] = lo * unit_at(pb);
+    if (lo == 0) {
+        pts[m++] = Pt{0, 0};
+    } else {
+        pts[m++] = lo * unit_at(pa);
+        pts[m++] = lo * unit_at(pb);
+    }
     return hull(pts, m);
 }
 
@@ -321,7 +348,10 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
     Poly hullp = hull(pts, m);
     double dt = tb - ta;
     double eps = dt * dt / 8.0 * S + P.margin;
-    Poly cell = minkowski(hullp.n >= 3 ? hullp : msum(hullp, octagon(P.margin)), octagon(eps));
+    // (Near-repeated vertices dropped first: each edge then has a direction; what that
+    // takes off, at most SHORT_EDGE of the extent, is grown back.)
+    Poly clean = without_short_edges(hullp);
+    Poly cell = clean.n >= 3 ? grown(clean, eps + SHORT_EDGE * extent(hullp)) : minkowski(msum(hullp, octagon(P.margin)), octagon(eps));
     // Transverse width at mid-slice, for the chord-error target.
     double tm = 0.5 * (ta + tb), c = std::cos(tm), s = std::sin(tm);
     Pt f1 = form(n1, B1.gbar), f2 = form(n2, B2.gbar);
@@ -385,6 +415,12 @@ static void grid_box(const GridView& g, Pt ref, double x0, double x1, double y0,
         }
 }
 
+struct Box {
+    double x0, x1, y0, y1;
+    // Whether the boxes meet, within g.
+    bool meets(const Box& o, double g) const { return x0 <= o.x1 + g && o.x0 <= x1 + g && y0 <= o.y1 + g && o.y0 <= y1 + g; }
+};
+
 static void bbox(const Poly& C, double& x0, double& x1, double& y0, double& y1) {
     x0 = y0 = INF;
     x1 = y1 = -INF;
@@ -404,11 +440,12 @@ static void bbox(const Poly& C, double& x0, double& x1, double& y0, double& y1) 
 // for an offset origin O = p + R(theta) s, by the hull of the offset's path.
 // A ray meeting non-free space before lo reads less than lo, or starts
 // outside free space: no such pose explains the readings.
-Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb) const {
+// (ua, ub: the unit vectors of the end directions pa, pb.)
+Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub) const {
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
     if (!(B.lo > 0) || pb - pa >= PI - 1e-9 || Q.n < 3) return Poly{};
-    Poly Ka = sweep(Q, -B.lo * unit_at(pa));
-    Poly Kb = sweep(Q, -B.lo * unit_at(pb));
+    Poly Ka = sweep(Q, -B.lo * ua);
+    Poly Kb = sweep(Q, -B.lo * ub);
     Poly K = intersect_inside(Ka, Kb);
     if (K.n < 3 || K.overflow) return Poly{};
     // (The rounding margin is taken off where the region is used: kill and subtraction
@@ -425,6 +462,12 @@ Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, doub
         K = out;
     }
     return K.overflow ? Poly{} : without_short_edges(K);
+}
+
+static Box box_of(const Poly& C) {
+    Box b;
+    bbox(C, b.x0, b.x1, b.y0, b.y1);
+    return b;
 }
 
 // Whether convex polygons meet (separating axes; within the margin).
@@ -458,14 +501,14 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, double ta, double tb
     Poly Om = origin_region(C, B, ta, tb);
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
     Poly swept = msum(Om, sector_hull(0.0, B.lo, pa, pb));
+    Box sb = box_of(swept), cb = box_of(C);
+    Pt ua = unit_at(pa), ub = unit_at(pb);
     const int64_t* list = known;
     int64_t n = n_known;
     if (n_known < 0) {
-        double x0, x1, y0, y1;
-        bbox(swept, x0, x1, y0, y1);
         double g = P.margin;
         ++pstamp;
-        grid_box(pgrid, ref, x0 - g, x1 + g, y0 - g, y1 + g, pseen, pstamp, cand);
+        grid_box(pgrid, ref, sb.x0 - g, sb.x1 + g, sb.y0 - g, sb.y1 + g, pseen, pstamp, cand);
         list = cand.data();
         n = static_cast<int64_t>(cand.size());
     }
@@ -473,12 +516,18 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, double ta, double tb
     for (int64_t q = 0; q < n; ++q) {
         int64_t id = list[q];
         Poly Q = piece_poly(id);
-        if (!polys_meet(swept, Q, P.margin)) continue;
+        // (Boxes first: most pieces near the swept region miss it.)
+        if (!sb.meets(box_of(Q), P.margin) || !polys_meet(swept, Q, P.margin)) continue;
         state = 1;
         ids.push_back(id);
         // (Kq holds positions p, as C does; Om holds the beam's origins.)
-        Poly Kq = blocked_region(Q, B, ta, tb);
-        bool all_in = Kq.n >= 3 && C.n > 0;
+        Poly Kq = blocked_region(Q, B, ta, tb, ua, ub);
+        if (Kq.n < 3) continue;
+        Box kb = box_of(Kq);
+        // (A region that misses the cell's box removes nothing from it.)
+        if (!kb.meets(cb, 0.0)) continue;
+        // All in only if the cell's box is inside the region's.
+        bool all_in = C.n > 0 && cb.x0 >= kb.x0 && cb.x1 <= kb.x1 && cb.y0 >= kb.y0 && cb.y1 <= kb.y1;
         for (int i = 0; i < C.n && all_in; ++i) {
             // Inside the region, clear of its boundary by the margin: to the left of every edge.
             for (int t = 0; t < Kq.n; ++t) {
@@ -508,11 +557,13 @@ bool CellMaker::subtract_blocked(const Cell& c, const std::vector<Poly>* partial
     for (int k = 0; k < K; ++k) {
         for (const Poly& Kb : partial[k]) {
             if (Kb.n < 3) continue;
-            std::vector<Cell> next;
+            Box kbox = box_of(Kb);
+            std::vector<Cell>& next = next_pieces;
+            next.clear();
             bool full = false;
             for (const Cell& piece : pieces) {
-                // (Separating axes first: most pieces miss most blocked regions.)
-                if (!polys_meet(piece.poly, Kb, -P.margin)) {
+                // (Boxes and separating axes first: most pieces miss most blocked regions.)
+                if (!box_of(piece.poly).meets(kbox, 0.0) || !polys_meet(piece.poly, Kb, -P.margin)) {
                     next.push_back(piece);
                     continue;
                 }
@@ -612,7 +663,6 @@ void CellMaker::hit_candidates(const Poly& C, const BeamSpec& B, double ta, doub
     bbox(reach, x0, x1, y0, y1);
     double g = P.margin;
     ++stamp;
-    std::vector<int64_t> near;
     grid_box(grid, ref, x0 - g, x1 + g, y0 - g, y1 + g, seen, stamp, near);
     out.clear();
     Pt ua = unit_at(pa), ub = unit_at(pb);
@@ -632,7 +682,7 @@ void CellMaker::emit(int64_t row, const Cell& c) {
     // Near-repeated vertices dropped (the polygon shrinks by rounding at most), then grown by the margin.
     Poly clean = without_short_edges(c.poly);
     double grow = P.margin + SHORT_EDGE * extent(c.poly);
-    Poly out = minkowski(clean.n >= 3 ? clean : msum(clean, octagon(grow)), octagon(grow));
+    Poly out = clean.n >= 3 ? grown(clean, grow) : minkowski(msum(clean, octagon(grow)), octagon(grow));
     if (out.overflow || out.n < 3) {
         // (Cannot happen with the capacities used; a bounding box stays sound.)
         double x0, x1, y0, y1;
@@ -750,11 +800,7 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
         }
     }
     // Slices: DFS over halvings.
-    std::vector<Cell> stack;
-    std::vector<Cell> pieces;
-    std::vector<int64_t> cand_hits;
-    std::vector<Poly> partial[MAX_BEAMS];
-    std::vector<int64_t> pids[MAX_BEAMS];
+    stack.clear();
     blockers.clear();
     for (int r = 0; r < R.n; ++r) {
         double span = R.hi[r] - R.lo[r];
@@ -814,7 +860,7 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
             continue;
         }
         // Further beams: each must hit a known edge (fixed once chosen) or one of the candidates.
-        std::vector<Cell> parts;
+        parts.clear();
         Cell base = cur;
         base.poly = cell;
         parts.push_back(base);
@@ -823,7 +869,8 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
         bool branch = cur.tb - cur.ta <= BRANCH_SPAN * (1 + 1e-9);
         for (int k = 0; k < K && !parts.empty() && branch; ++k) {
             if (k == k1 || k == k2) continue;
-            std::vector<Cell> next;
+            std::vector<Cell>& next = next_parts;
+            next.clear();
             for (Cell& pc_ : parts) {
                 if (pc_.edges[k] >= 0) {
                     Poly c2 = intersect(pc_.poly, sector_cell(beams[k], pc_.edges[k], pc_.ta, pc_.tb));
@@ -835,7 +882,7 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
                     continue;
                 }
                 hit_candidates(pc_.poly, beams[k], pc_.ta, pc_.tb, cand_hits);
-                std::vector<int64_t> hits = cand_hits;
+                hits = cand_hits;
                 for (int64_t e : hits) {
                     Poly c2 = intersect(pc_.poly, sector_cell(beams[k], e, pc_.ta, pc_.tb));
                     if (c2.overflow) c2 = pc_.poly;

@@ -214,6 +214,18 @@ inline Poly minkowski(const Poly& A, const Poly& B) {
     return h;
 }
 
+// A convex polygon containing P + disk(r) for a convex polygon P (CCW, n >= 3,
+// edges with a direction: see without_short_edges), with fewer vertices than
+// P + octagon(r).  It is the intersection of half-planes tangent to P + disk(r):
+// at each vertex v, the normal cone from the incoming edge's outward normal to
+// the outgoing one's is cut into turns of at most pi / 4, and consecutive
+// tangent lines {x : d . x = d . v + r} meet at v + r (d_a + d_b) / (1 + d_a . d_b)
+// (within r / cos(pi / 8) of v, as the octagon's corners).  Every tangent half-
+// plane holds P + disk(r) (v is where d . x is largest over P for d in v's cone),
+// and so does their intersection.  Rounding off convex (a negative turn) falls
+// back to the Minkowski sum with the circumscribed octagon.
+inline Poly grown(const Poly& P, double r);
+
 inline double area(const Poly& P) {
     double s = 0;
     for (int i = 0; i < P.n; ++i) s += crs(P.v[i], P.v[(i + 1) % P.n]);
@@ -286,6 +298,58 @@ inline Poly octagon(double r) {
         o.push({R * std::cos(t), R * std::sin(t)});
     }
     return o;
+}
+
+inline Poly grown(const Poly& P, double r) {
+    int n = P.n;
+    if (n < 3 || !(r > 0)) return n < 3 ? Poly{} : P;
+    Pt nrm[POLY_CAP];
+    for (int i = 0; i < n; ++i) {
+        Pt e = P.v[(i + 1) % n] - P.v[i];
+        double l = norm(e);
+        if (!(l > 0)) return minkowski(P, octagon(r));
+        nrm[i] = (1.0 / l) * Pt{e.y, -e.x};  // outward for CCW
+    }
+    // Every turn in [0, pi) and one full turn in all (the normals pass angle 0 once,
+    // counter-clockwise): the cones partition the directions.  Else the octagon sum.
+    int passes = 0;
+    for (int i = 0; i < n; ++i) {
+        Pt a = nrm[(i + n - 1) % n], b = nrm[i];
+        double c = crs(a, b);
+        if (c < 0 || (c == 0 && dot(a, b) <= 0)) return minkowski(P, octagon(r));
+        if (a.y < 0 && b.y >= 0) ++passes;
+    }
+    if (passes != 1) return minkowski(P, octagon(r));
+    constexpr double COS_EIGHTH = 0.70710678118654752440;  // cos(pi / 4)
+    Pt pts[2 * POLY_CAP + 2];
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+        Pt a = nrm[(i + n - 1) % n], b = nrm[i];  // incoming, outgoing edge normals at v_i
+        double ab = dot(a, b);
+        if (ab >= COS_EIGHTH) {
+            // (A turn of at most pi / 4: one tangent corner.)
+            if (m + 1 > 2 * POLY_CAP + 2) return minkowski(P, octagon(r));
+            pts[m++] = P.v[i] + (r / (1.0 + ab)) * (a + b);
+            continue;
+        }
+        double turn = std::atan2(crs(a, b), ab);
+        int k = std::max(1, static_cast<int>(std::ceil(turn / (PI / 4))));
+        if (m + k > 2 * POLY_CAP + 2) return minkowski(P, octagon(r));
+        double step = turn / k, cs = std::cos(step), sn = std::sin(step);
+        Pt d = a;
+        for (int q = 0; q < k; ++q) {
+            Pt next = q == k - 1 ? b : rot(d, cs, sn);
+            pts[m++] = P.v[i] + (r / (1.0 + dot(d, next))) * (d + next);
+            d = next;
+        }
+    }
+    // (Counter-clockwise by construction; exact repeats dropped.)
+    Poly h;
+    for (int i = 0; i < m; ++i)
+        if (h.n == 0 || pts[i].x != h.v[h.n - 1].x || pts[i].y != h.v[h.n - 1].y) h.push(pts[i]);
+    while (h.n > 1 && h.v[0].x == h.v[h.n - 1].x && h.v[0].y == h.v[h.n - 1].y) --h.n;
+    h.overflow = h.overflow || P.overflow;
+    return h;
 }
 
 // A convex polygon containing the arc {radius * u(t): t in [ta, tb]} (tb - ta < pi):
