@@ -444,13 +444,16 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
     """
     K = len(query.rig)
     n = len(cells["lo"])
-    cells = _reorder(cells, np.lexsort((cells["lo"], cells["row"])))
+    order = np.lexsort((cells["lo"], cells["row"]))
+    if np.any(order != np.arange(n)):
+        cells = _reorder(cells, order)
     labels = group_cells(cells, K)
     r = int(labels.max()) + 1 if n else 0
-    # Cells by region (stable: by pair and heading within).
-    by = np.argsort(labels, kind="stable")
-    cells = _reorder(cells, by)
-    labels = labels[by]
+    # Cells by region (stable: by pair and heading within; runs of slices already are).
+    if np.any(labels[1:] < labels[:-1]):
+        by = np.argsort(labels, kind="stable")
+        cells = _reorder(cells, by)
+        labels = labels[by]
     bounds = np.searchsorted(labels, np.arange(r + 1))
     first, last = bounds[:-1], bounds[1:] - 1
     edges = np.full((r, K), -1, dtype=np.int64)
@@ -499,9 +502,9 @@ def _centroids(cells: dict) -> np.ndarray:
     return sums / counts[:, None]
 
 
-def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast) -> tuple[np.ndarray, np.ndarray]:
+def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast, origins_free: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Readings (n, K) of poses (n, 3) at the nominal beam directions by ray casting (inf: nothing within reach),
-    and whether every beam origin is in free space (n,)."""
+    and whether every beam origin is in free space (n,; all True unless ``origins_free``, which asks for it)."""
     rig = query.rig
     K = len(rig)
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
@@ -514,7 +517,8 @@ def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast) -> 
         t = poses[:, 2] + rig.angles[k]
         dist, _ = cast(ws, o, np.column_stack([np.cos(t), np.sin(t)]), np.full(len(poses), reach[k]))
         out[:, k] = dist
-        free &= ws.contains(o)
+        if origins_free:
+            free &= ws.contains(o)
     return out, free
 
 
@@ -563,34 +567,39 @@ def fit_poses(ws, query: Query, start: np.ndarray, bbox: np.ndarray, cast, itera
     P = start.copy()
 
     def cost(Q):
-        rd, _ = read_poses(ws, query, Q, reach, cast)
+        rd, _ = read_poses(ws, query, Q, reach, cast, origins_free=False)
         res = np.where(np.isfinite(rd), rd - d, 1e3 * ws.scale)
         return res, np.sum(res * res, axis=1)
 
     res, f = cost(P)
     h = np.array([1e-6, 1e-6, 1e-6])
+    # Poses whose last step was refused stop: from the same pose the same step follows.
+    live = np.arange(len(P))
     for _ in range(iterations):
-        J = np.empty((len(P), len(d), 3))
+        Pl, n = P[live], len(live)
+        # The six displaced copies of every pose, ray cast in one batch.
+        shifted = np.concatenate([Pl + s * h[a] * np.eye(3)[a] for a in range(3) for s in (1.0, -1.0)])
+        rs, _ = cost(shifted)
+        J = np.empty((n, len(d), 3))
         for a in range(3):
-            dP = np.zeros(3)
-            dP[a] = h[a]
-            rp, _ = cost(P + dP)
-            rm, _ = cost(P - dP)
+            rp, rm = rs[(2 * a) * n : (2 * a + 1) * n], rs[(2 * a + 1) * n : (2 * a + 2) * n]
             J[:, :, a] = (rp - rm) / (2 * h[a])
         JtJ = np.einsum("nki,nkj->nij", J, J) + 1e-12 * np.eye(3)
-        Jtr = np.einsum("nki,nk->ni", J, res)
+        Jtr = np.einsum("nki,nk->ni", J, res[live])
         try:
             step = -np.linalg.solve(JtJ, Jtr[..., None])[..., 0]
         except np.linalg.LinAlgError:
             break
-        Q = P + step
-        Q[:, 0] = np.clip(Q[:, 0], bbox[:, 0, 0], bbox[:, 1, 0])
-        Q[:, 1] = np.clip(Q[:, 1], bbox[:, 0, 1], bbox[:, 1, 1])
-        Q[:, 2] = np.clip(Q[:, 2], bbox[:, 0, 2], bbox[:, 1, 2])
+        Q = Pl + step
+        b = bbox[live]
+        Q[:, 0] = np.clip(Q[:, 0], b[:, 0, 0], b[:, 1, 0])
+        Q[:, 1] = np.clip(Q[:, 1], b[:, 0, 1], b[:, 1, 1])
+        Q[:, 2] = np.clip(Q[:, 2], b[:, 0, 2], b[:, 1, 2])
         res_q, f_q = cost(Q)
-        better = f_q < f
-        P[better], res[better], f[better] = Q[better], res_q[better], f_q[better]
-        if not better.any():
+        better = f_q < f[live]
+        live = live[better]
+        P[live], res[live], f[live] = Q[better], res_q[better], f_q[better]
+        if len(live) == 0:
             break
     P[:, 2] = np.mod(P[:, 2], TWO_PI)
     return P
