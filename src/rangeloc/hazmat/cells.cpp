@@ -75,6 +75,8 @@ struct Obstacles {
 // Coefficients (cos, sin) of m . R(theta) g.
 inline Pt form(Pt m, Pt g) { return {m.x * g.x + m.y * g.y, m.y * g.x - m.x * g.y}; }
 
+inline std::pair<double, double> form_range_ends(Pt m, const BeamSpec& B, Pt ua, Pt ub);
+
 // Range of m . R(theta) g over theta in [ta, tb] and g in the polygon G (vertices).
 inline std::pair<double, double> form_range(Pt m, const BeamSpec& B, double ta, double tb) {
     double lo = INF, hi = -INF;
@@ -87,10 +89,14 @@ inline std::pair<double, double> form_range(Pt m, const BeamSpec& B, double ta, 
         }
         return {lo, hi};
     }
-    // A slice shorter than a half turn: the form (A, B) . u(theta) is largest (|(A, B)|)
-    // inside it where (A, B) points between u(ta) and u(tb), smallest where -(A, B) does;
-    // else at an end.  (The ends' cosines and sines once for every vertex of G.)
-    Pt ua = unit_at(ta), ub = unit_at(tb);
+    return form_range_ends(m, B, unit_at(ta), unit_at(tb));
+}
+
+// The same for a slice shorter than a half turn, given the unit vectors of its ends:
+// the form (A, B) . u(theta) is largest (|(A, B)|) inside it where (A, B) points
+// between u(ta) and u(tb), smallest where -(A, B) does; else at an end.
+inline std::pair<double, double> form_range_ends(Pt m, const BeamSpec& B, Pt ua, Pt ub) {
+    double lo = INF, hi = -INF;
     for (int q = 0; q < B.nG; ++q) {
         Pt f = form(m, B.G[q]);
         double va = dot(f, ua), vb = dot(f, ub);
@@ -338,16 +344,25 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
     Pt n1 = N(ei), n2 = N(ej);
     Pt pts[8];
     int m = 0;
-    for (double t : {ta, tb}) {
-        double c = std::cos(t), s = std::sin(t);
-        auto [s1lo, s1hi] = form_range_at(n1, B1, c, s);
-        auto [s2lo, s2hi] = form_range_at(n2, B2, c, s);
+    Pt ends[2] = {unit_at(ta), unit_at(tb)};
+    for (Pt u : ends) {
+        auto [s1lo, s1hi] = form_range_at(n1, B1, u.x, u.y);
+        auto [s2lo, s2hi] = form_range_at(n2, B2, u.x, u.y);
         for (double s1 : {s1lo, s1hi})
             for (double s2 : {s2lo, s2hi}) pts[m++] = pc - s1 * w1 - s2 * w2;
     }
     Poly hullp = hull(pts, m);
     double dt = tb - ta;
-    double eps = dt * dt / 8.0 * S + P.margin;
+    // The curvature bound over this slice: p'' = -(w1 f1 + w2 f2) with f_k = n_k . R(theta) g_k
+    // (sinusoids in theta), so |p''| <= |w1| max |f1| + |w2| max |f2| over the slice and G --
+    // at most the global S (|f_k| <= |g_k|), and much less where a beam meets its wall obliquely.
+    double Sk = S;
+    if (dt < PI) {
+        auto [f1lo, f1hi] = form_range_ends(n1, B1, ends[0], ends[1]);
+        auto [f2lo, f2hi] = form_range_ends(n2, B2, ends[0], ends[1]);
+        Sk = std::min(S, norm(w1) * std::max(-f1lo, f1hi) + norm(w2) * std::max(-f2lo, f2hi));
+    }
+    double eps = dt * dt / 8.0 * Sk + P.margin;
     // (Near-repeated vertices dropped first: each edge then has a direction; what that
     // takes off, at most SHORT_EDGE of the extent, is grown back.)
     Poly clean = without_short_edges(hullp);
@@ -368,7 +383,7 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
     } else {
         width = std::min(norm(e1), norm(e2));
     }
-    dt_target = std::sqrt(8.0 * P.kappa * std::max(width, P.margin) / std::max(S, 1e-300));
+    dt_target = std::sqrt(8.0 * P.kappa * std::max(width, P.margin) / std::max(Sk, 1e-300));
     return cell;
 }
 

@@ -19,8 +19,14 @@ Construction (every step enlarges, none shrinks):
 3. *Sweep.*  At a fixed heading the positions form a parallelogram P(theta)
    (both "hit on the wall's line" conditions are linear in p and in the hit
    points); over a slice the sweep lies in conv(P(a) u P(b)) grown by the
-   chord error eps = (b - a)^2 / 8 * max |p''|, with |p''| <= |w1| max|g1| +
-   |w2| max|g2|.  Nearly parallel walls (|n_i x n_j| < 1e-3), and the further
+   chord error eps = (b - a)^2 / 8 * max |p''|.  For fixed hit points the
+   position is p = pc - w1 f1 - w2 f2 with f_k = n_k . R(theta) g_k, sinusoids
+   in theta, so p'' = w1 f1 + w2 f2 and |p''| <= |w1| max|f1| + |w2| max|f2|,
+   the maxima taken exactly over the slice and the vertices of G (at most
+   |w1| max|g1| + |w2| max|g2|; far less where a beam meets its wall
+   obliquely).  Each cell is then grown by eps as the intersection of the
+   half-planes tangent to the polygon plus a disk of radius eps, in turns of
+   at most pi / 4 at each vertex (convex.hpp ``grown``).  Nearly parallel walls (|n_i x n_j| < 1e-3), and the further
    beams of K >= 3 rigs, use instead the positions from which the beam can hit
    the edge at a distance in [lo, hi] over the slice: the edge plus the
    annular sector of directions, enclosed by a convex polygon.
