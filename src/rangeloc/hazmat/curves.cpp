@@ -24,6 +24,19 @@ inline double break_angle(double p, double c, double s) {
     return t;
 }
 
+// The two points where the line a x + b y + c = 0 meets the unit circle (r2 =
+// a^2 + b^2 > 0, c^2 <= r2 up to rounding): f -+ t (-b, a) / r with
+// f = -c (a, b) / r^2; going counter-clockwise, the condition a cos + b sin +
+// c >= 0 starts to hold at the first point and stops at the second.
+inline void line_circle_points(double a, double b, double c, double r2, double (&px)[2], double (&py)[2]) {
+    double t = std::sqrt(std::max(1.0 - c * c / r2, 0.0)) / std::sqrt(r2);
+    double fx = -c * a / r2, fy = -c * b / r2;
+    px[0] = fx + t * b;
+    py[0] = fy - t * a;
+    px[1] = fx - t * b;
+    py[1] = fy + t * a;
+}
+
 // Runs of angles where a cos + b sin + c >= 0 for every row (a, b, c) of coef[0 .. n_coef).
 //
 // Each condition holds on one arc of the unit circle between the two points
@@ -61,15 +74,10 @@ inline int64_t circle_runs(const double* coef, int64_t n_coef, double min_piece,
             cps[q] = -1.0;
             continue;
         }
-        // The line a x + b y + c = 0 meets the circle at f -+ t (-b, a) / r with
-        // f = -c (a, b) / r^2; going counter-clockwise, the condition starts
-        // to hold at the first point and stops at the second.
-        double r = std::sqrt(r2);
-        double t = std::sqrt(std::max(1.0 - c * c / r2, 0.0)) / r;
-        double fx = -c * a / r2, fy = -c * b / r2;
+        double qx[2], qy[2];
+        line_circle_points(a, b, c, r2, qx, qy);
         for (int side = 0; side < 2; ++side) {
-            double sg = side == 0 ? -1.0 : 1.0;
-            double px = fx - sg * t * b, py = fy + sg * t * a;
+            double px = qx[side], py = qy[side];
             double p = pseudo_angle(px, py);
             if (side == 0)
                 cps[q] = p;
@@ -177,12 +185,10 @@ inline int64_t touch_points(const double* coef, int64_t n_coef, uint32_t strict,
         double a = coef[3 * q], b = coef[3 * q + 1], c = coef[3 * q + 2];
         double r2 = a * a + b * b;
         if (!(r2 > 0.0) || !(c * c <= r2 * (1.0 + touch))) continue;
-        double r = std::sqrt(r2);
-        double t = std::sqrt(std::max(1.0 - c * c / r2, 0.0)) / r;
-        double fx = -c * a / r2, fy = -c * b / r2;
+        double qx[2], qy[2];
+        line_circle_points(a, b, c, r2, qx, qy);
         for (int side = 0; side < 2; ++side) {
-            double sg = side == 0 ? -1.0 : 1.0;
-            double px = fx - sg * t * b, py = fy + sg * t * a;
+            double px = qx[side], py = qy[side];
             double nrm = std::hypot(px, py);
             px /= nrm;
             py /= nrm;
