@@ -309,7 +309,9 @@ def _verify_slivers(ws: Workspace, query: Query, fam, kept: IntervalSet) -> Inte
     not one: a ray entering exactly through the vertex it hits (a single
     invalid pose, which rounding widens into a sliver up to ~1e-10 long, its
     origin outside the map), or nearly parallel walls whose ellipse is
-    ill-conditioned over 1e-13 rad.  Such pieces are checked as isolated poses
+    ill-conditioned over 1e-13 rad; and the single poses where stage 1's
+    conditions touch end to end (a beam aimed exactly at a vertex, lo == hi).
+    Such pieces are checked as isolated poses
     are: beam origins in free space and every reading reproduced by ray
     casting (:func:`_verify_poses`).  Longer pieces need no check.
     """
@@ -470,20 +472,16 @@ def _trim_blocked(ws: Workspace, query: Query, fam, beams: Sequence[int], stats:
     """
     single = fam.lo == fam.hi
     if single.any():
-        # Single poses (stage 1's touching conditions: a beam aimed exactly at a vertex) are
-        # where the blocking kernel's interval reasoning has nothing to hold on: ray casting decides.
+        # Single poses (stage 1's touching conditions: a beam aimed exactly at a vertex) give the
+        # blocking kernel's interval reasoning nothing to hold on: they are passed through whole,
+        # for the callers' ray casting (_verify_slivers) to decide.
         rest = np.flatnonzero(~single)
         kept = _trim_blocked(ws, query, fam.take(rest, fam.lo[rest], fam.hi[rest]), beams, stats, label)
-        kept = IntervalSet(rest[kept.group], kept.lo, kept.hi)
         rows = np.flatnonzero(single)
-        ok = _verify_poses(ws, query, fam.pose(rows, fam.lo[rows]))[0]
-        rows = rows[ok]
-        stats[f"{label}_single_poses"] = stats.get(f"{label}_single_poses", 0) + int(len(rows))
-        order = np.argsort(np.concatenate([kept.group, rows]), kind="stable")
-        return IntervalSet(
-            np.concatenate([kept.group, rows])[order], np.concatenate([kept.lo, fam.lo[rows]])[order],
-            np.concatenate([kept.hi, fam.hi[rows]])[order],
-        )
+        stats[f"{label}_single_candidates"] = stats.get(f"{label}_single_candidates", 0) + int(len(rows))
+        group = np.concatenate([rest[kept.group], rows])
+        order = np.argsort(group, kind="stable")
+        return IntervalSet(group[order], np.concatenate([kept.lo, fam.lo[rows]])[order], np.concatenate([kept.hi, fam.hi[rows]])[order])
     m = len(fam)
     geo, lo_all, hi_all = _kernel_rows(fam)
     hit_edges = np.ascontiguousarray(fam.edges, dtype=np.int64)
@@ -745,7 +743,7 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
                 cont = cont.take(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
         if len(cont):
             beams = list(base) + rest
-            kept = _trim_blocked(ws, query, cont, beams, stats, f"continuum_{label}")
+            kept = _verify_slivers(ws, query, cont, _trim_blocked(ws, query, cont, beams, stats, f"continuum_{label}"))
             blocks.append(_arc_loci(cont, kept, query) if label == "arc" else _segment_loci(cont, kept, query))
     stats["candidate_poses"] = int(sum(len(p) for p in poses))
     if poses:
@@ -797,12 +795,16 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     alive = np.arange(n_all)
     grid = edge_grid(ws)
     pad = tol.BOX_MARGIN * max(ws.scale, 1.0)
+
+    def origin(poses, k):
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        return np.ascontiguousarray(poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]]))
+
     for k in order if order is not None else range(K):
         if len(alive) == 0:
             break
         poses = poses_all[alive]
-        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        o = np.ascontiguousarray(poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]]))
+        o = origin(poses, k)
         dirs = np.ascontiguousarray(np.column_stack([np.cos(poses[:, 2] + ang[k]), np.sin(poses[:, 2] + ang[k])]))
         # Only walls along the expected ray, to a bit past d_k, can be hit first.
         reach = np.full(len(o), d[k] * (1 + 1e-6) + 1e-9 * ws.scale)
@@ -828,9 +830,7 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     for k in range(K):
         if len(alive) == 0:
             break
-        poses = poses_all[alive]
-        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        o = poses[:, :2] + np.column_stack([c * origins[k, 0] - s * origins[k, 1], s * origins[k, 0] + c * origins[k, 1]])
+        o = origin(poses_all[alive], k)
         near = np.maximum(tol.RAY_PARAM * d[k], tol.DIRECTION_ULPS * np.finfo(float).eps * np.abs(o).max(axis=1))
         touching = ws.edge_tree.query(shapely.points(o), predicate="dwithin", distance=near)[0]
         alive = np.delete(alive, touching)
