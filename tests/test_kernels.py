@@ -280,14 +280,19 @@ def test_blocked_runs_match_numpy_and_brute_force(office):
 
 # ----------------------------------------------------------------------
 # stage 1 and candidate pairs
+def _arc_pairs(ws, query):
+    """The base beams, body-frame hits and angles of a query, and its candidate non-parallel edge pairs."""
+    k1, k2 = solver._base_pair(query, ws)
+    g, phi = query.hits_body, query.rig.angles
+    i, j = R.candidate_pairs(ws, float(np.hypot(*(g[k2] - g[k1]))))
+    par = np.abs(cross2(ws.normals[i], ws.normals[j])) < 1e-9
+    return k1, k2, g, phi, i[~par], j[~par]
+
+
 def test_arc_stage1_matches_numpy(office):
     for rig, readings, _ in _queries(office, 6, 31):
         query = Query(rig, tuple(readings))
-        k1, k2 = solver._base_pair(query, office)
-        g, phi = query.hits_body, rig.angles
-        i, j = R.candidate_pairs(office, float(np.hypot(*(g[k2] - g[k1]))))
-        par = np.abs(cross2(office.normals[i], office.normals[j])) < 1e-9
-        i, j = i[~par], j[~par]
+        k1, k2, g, phi, i, j = _arc_pairs(office, query)
         ours, none = solver._stage1(office, i, j, g, phi, k1, k2)
         assert len(none["lo"]) == 0
         ref = R.arc_stage1(office, i, j, g, phi, k1, k2)
@@ -312,11 +317,7 @@ def test_arc_stage1_single_headings_match_numpy():
                     if not ws.contains(np.array([pose[:2]]))[0]:
                         continue
                     query = Query(rig, tuple(solver.simulate(ws, rig, pose)))
-                    k1, k2 = solver._base_pair(query, ws)
-                    g, phi = query.hits_body, rig.angles
-                    i, j = R.candidate_pairs(ws, float(np.hypot(*(g[k2] - g[k1]))))
-                    par = np.abs(cross2(ws.normals[i], ws.normals[j])) < 1e-9
-                    i, j = i[~par], j[~par]
+                    k1, k2, g, phi, i, j = _arc_pairs(ws, query)
                     ours, _ = solver._stage1(ws, i, j, g, phi, k1, k2)
                     ref = R.arc_stage1(ws, i, j, g, phi, k1, k2, touch=tol.TOUCHING)
                     # Headings in [0, 2 pi) (a single heading at 2 pi is the one at 0); runs at these
