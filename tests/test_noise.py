@@ -405,3 +405,29 @@ def test_clusters_are_the_overlap_components_and_stay_bounded():
     # Over budget: the two-reading grouping, runs of consecutive slices of one pair.
     coarse = group_cells(cells, 3, max_pairs=n)
     assert coarse.tolist() == group_cells(cells, 2).tolist()
+
+
+# ----------------------------------------------------------------------
+# convex pieces of non-free space
+@pytest.mark.parametrize("name", ["square1", "square5", "holes", "rectilinear", "star"])
+def test_every_wall_knows_its_convex_piece(maps, name):
+    """edge_piece: the piece with the wall as an edge, on the wall's non-free side (the kernel
+    leaves a wall's own piece out of that wall's blocking tests)."""
+    from rangeloc.obstacles import convex_pieces
+
+    if name.startswith("square"):
+        ws = maps[SQ1 if name == "square1" else SQ5]
+    else:  # (non-convex holes and outer rings: pieces of a triangulation, 10 km from the origin)
+        ws = S.build_map(name, np.random.default_rng(3), 0.7, 4.0, (1e4, -1e4))
+    pieces = convex_pieces(ws)
+    assert pieces.edge_piece.shape == (ws.n_edges,)
+    assert np.all(pieces.edge_piece >= 0)
+    for e, q in enumerate(pieces.edge_piece):
+        ring = pieces.xy[pieces.start[q] : pieces.start[q + 1]]
+        poly = shapely.Polygon(ring)
+        # The wall is one of the piece's edges ...
+        assert poly.exterior.distance(shapely.Point(ws.a[e])) == 0 and poly.exterior.distance(shapely.Point(ws.b[e])) == 0
+        assert shapely.LineString([ws.a[e], ws.b[e]]).within(poly.exterior.buffer(1e-12 * max(ws.scale, 1.0)))
+        # ... and the piece lies on its non-free side (against the free-side normal).
+        mid = 0.5 * (ws.a[e] + ws.b[e])
+        assert poly.contains(shapely.Point(mid - 1e-6 * ws.scale * ws.normals[e]))

@@ -30,12 +30,15 @@ FRAME = 0.1
 class ConvexPieces:
     """Convex polygons (counter-clockwise) covering non-free space near the map.
 
-    ``start`` (n + 1,) offsets into ``xy`` (v, 2); ``grid`` indexes their bounding boxes.
+    ``start`` (n + 1,) offsets into ``xy`` (v, 2); ``grid`` indexes their bounding boxes;
+    ``edge_piece`` (e,) the piece that has workspace edge e as one of its own edges
+    (same end points), -1 if none.
     """
 
     start: np.ndarray
     xy: np.ndarray
     grid: EdgeGrid  # an edge grid over the pieces' bounding-box diagonals
+    edge_piece: np.ndarray
 
     def __len__(self) -> int:
         return len(self.start) - 1
@@ -116,6 +119,24 @@ def _splice(rk: list, rj: list, a, b) -> list | None:
     return out
 
 
+def _edge_pieces(ws, start: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Per workspace edge, the piece with an edge of the same two end points (exactly), else -1.
+
+    The pieces come from an overlay and a triangulation that keep the map's
+    vertices as they are, so every edge is found; one that is not (-1) only
+    loses the kernel a shortcut (``rangeloc.hazmat.cells``: the piece of a
+    beam's own wall is not tested for blocking that beam).
+    """
+    owner: dict = {}
+    for q in range(len(start) - 1):
+        ring = xy[start[q] : start[q + 1]]
+        nxt = np.roll(ring, -1, axis=0)
+        for a, b in zip(map(tuple, ring.tolist()), map(tuple, nxt.tolist())):
+            owner[(a, b)] = owner[(b, a)] = q
+    a, b = ws.a.tolist(), ws.b.tolist()
+    return np.array([owner.get((tuple(p), tuple(r)), -1) for p, r in zip(a, b)], dtype=np.int64)
+
+
 _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
@@ -139,6 +160,6 @@ def convex_pieces(ws) -> ConvexPieces:
     lo = np.array([p.min(axis=0) for p in parts]) if parts else np.zeros((0, 2))
     hi = np.array([p.max(axis=0) for p in parts]) if parts else np.zeros((0, 2))
     # A grid over segments lists those whose bounding box meets a cell: over the boxes' diagonals, the pieces'.
-    got = ConvexPieces(start, xy, EdgeGrid(np.ascontiguousarray(lo), np.ascontiguousarray(hi)))
+    got = ConvexPieces(start, xy, EdgeGrid(np.ascontiguousarray(lo), np.ascontiguousarray(hi)), _edge_pieces(ws, start, xy))
     _CACHE[ws] = got
     return got

@@ -65,11 +65,13 @@ struct Walls {
     const double* len;
 };
 
-// Convex pieces of non-free space: piece q has vertices xy[start[q] .. start[q + 1]) (CCW).
+// Convex pieces of non-free space: piece q has vertices xy[start[q] .. start[q + 1]) (CCW);
+// edge_piece[e]: the piece that has wall e as one of its edges (-1: none known).
 struct Obstacles {
     int64_t n = 0;
     const int64_t* start = nullptr;
     const double* xy = nullptr;
+    const int64_t* edge_piece = nullptr;
 };
 
 // Coefficients (cos, sin) of m . R(theta) g.
@@ -214,7 +216,7 @@ class CellMaker {
     Poly sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly strip_clip(Poly C, const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
-    int block_test(const Poly& C, const BeamSpec& B, double ta, double tb, const int64_t* known, int64_t n_known,
+    int block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
                    std::vector<int64_t>& ids, std::vector<Poly>& partial);
     Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub) const;
     bool subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces);
@@ -508,7 +510,17 @@ static bool polys_meet(const Poly& A, const Poly& B, double margin) {
 // ids to `ids`); 2: one blocks every pose.  The pieces to test come from
 // `known` (the parent's) or, with n_known < 0, from the grid around the swept
 // region.
-int CellMaker::block_test(const Poly& C, const BeamSpec& B, double ta, double tb, const int64_t* known, int64_t n_known,
+//
+// `own` is the wall the cell's poses hit with beam B (-1: not fixed); its convex
+// piece Q (edge_piece) is not tested.  Leaving out a piece is sound: a test only
+// removes poses, and only infeasible ones.  Q in particular can remove little:
+// Q lies on the non-free side of the wall's line, which a ray hitting the wall
+// from the free side reaches first at the wall, so Q meets the ray before lo only
+// where the hit on the wall's line is nearer than lo -- the cell's own slack (its
+// chord-error growth past the band of hits in [lo, hi]).  That slack touches
+// nearly every cell, and testing Q made nearly every slice "blocked in part" and
+// so halved, for little area.
+int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
                           std::vector<int64_t>& ids, std::vector<Poly>& partial) {
     ids.clear();
     partial.clear();
@@ -528,8 +540,10 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, double ta, double tb
         n = static_cast<int64_t>(cand.size());
     }
     int state = 0;
+    int64_t own_piece = own >= 0 && obs.edge_piece ? obs.edge_piece[own] : -1;
     for (int64_t q = 0; q < n; ++q) {
         int64_t id = list[q];
+        if (id == own_piece) continue;
         Poly Q = piece_poly(id);
         // (Boxes first: most pieces near the swept region miss it.)
         if (!sb.meets(box_of(Q), P.margin) || !polys_meet(swept, Q, P.margin)) continue;
@@ -919,7 +933,7 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
             for (int k = 0; k < K; ++k) {
                 const int64_t* known = part.blk_off[k] >= 0 ? blockers.data() + part.blk_off[k] : nullptr;
                 int64_t n_known = part.blk_off[k] >= 0 ? part.blk_len[k] : -1;
-                if (block_test(part.poly, beams[k], part.ta, part.tb, known, n_known, pids[k], partial[k]) == 2) {
+                if (block_test(part.poly, beams[k], part.edges[k], part.ta, part.tb, known, n_known, pids[k], partial[k]) == 2) {
                     dead = true;
                     break;
                 }
@@ -994,7 +1008,7 @@ void bind_cells(nb::module_& m) {
     m.def(
         "noise_cells",
         [](IVec pi, IVec pj, Mat2 a, Mat2 b, Mat2 normals, Mat2 directions, Vec lengths, const EdgeGrid& grid, IVec ob_start, Mat2 ob_xy,
-           const EdgeGrid& ob_grid, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
+           const EdgeGrid& ob_grid, IVec edge_piece, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
            double kappa, double max_span, double min_span, int64_t block_depth, double margin, int64_t budget) {
             int K = static_cast<int>(phi.shape(0));
             if (K > MAX_BEAMS) throw nb::value_error("noise_cells: too many beams");
@@ -1020,7 +1034,10 @@ void bind_cells(nb::module_& m) {
             }
             Walls W{Points(a), Points(b), Points(normals), Points(directions), lengths.data()};
             GridView g = grid.view();
-            Obstacles obs{static_cast<int64_t>(ob_start.shape(0)) - 1, ob_start.data(), ob_xy.data()};
+            if (edge_piece.shape(0) != a.shape(0)) throw nb::value_error("noise_cells: edge_piece must have one entry per edge");
+            Obstacles obs{static_cast<int64_t>(ob_start.shape(0)) - 1, ob_start.data(), ob_xy.data(), edge_piece.data()};
+            for (size_t e = 0; e < edge_piece.shape(0); ++e)
+                if (edge_piece.data()[e] < -1 || edge_piece.data()[e] >= obs.n) throw nb::value_error("noise_cells: edge_piece out of range");
             GridView og = ob_grid.view();
             Params P{kappa, max_span, min_span, static_cast<int>(block_depth), margin, budget};
             CellMaker maker(W, g, obs, og, beams.data(), K, static_cast<int>(k1), static_cast<int>(k2), P);
@@ -1045,7 +1062,7 @@ void bind_cells(nb::module_& m) {
             out["coarse"] = maker.coarse;
             return out;
         },
-        "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "grid"_a, "ob_start"_a, "ob_xy"_a, "ob_grid"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
+        "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "grid"_a, "ob_start"_a, "ob_xy"_a, "ob_grid"_a, "edge_piece"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
         "min_span"_a, "block_depth"_a, "margin"_a, "budget"_a,
         "Bounded-noise cells of the edge pairs (i, j): see rangeloc.hazmat.cells.");
 }

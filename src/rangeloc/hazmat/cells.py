@@ -40,7 +40,9 @@ Construction (every step enlarges, none shrinks):
    every direction between (the meeting points and the segment joining them
    lie in Q); eroded by the rounding margin (and by the path of an offset
    origin), that convex region is subtracted from the cell (the rest splits
-   into convex pieces), and a cell inside one is dropped.
+   into convex pieces), and a cell inside one is dropped.  The piece of the wall a
+   beam hits is not tested for that beam (it can only trim the cell's own
+   slack; leaving out a test only enlarges the cell).
 5. *Refine.*  Slices are halved until the chord error is below ``kappa`` of
    the cell's transverse width, and (``block_depth`` more times) where an edge
    blocks part of a cell; a child cell is intersected with its parent's.  Past
@@ -148,7 +150,7 @@ def noise_cells(
     G, nG = hit_sets(beams)
     return _core.noise_cells(
         np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64),
-        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, grid, pieces.start, pieces.xy, pieces.grid,
+        ws.a, ws.b, ws.normals, ws.directions, ws.lengths, grid, pieces.start, pieces.xy, pieces.grid, pieces.edge_piece,
         np.ascontiguousarray(beams.s, dtype=float), np.ascontiguousarray(beams.phi, dtype=float),
         np.ascontiguousarray(beams.lo, dtype=float), np.ascontiguousarray(beams.hi, dtype=float),
         np.ascontiguousarray(beams.angle, dtype=float), np.ascontiguousarray(beams.gbar, dtype=float),
