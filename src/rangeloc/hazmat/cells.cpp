@@ -230,7 +230,7 @@ class CellMaker {
         for (int64_t v = obs.start[id]; v < obs.start[id + 1]; ++v) Q.push(Pt{obs.xy[2 * v], obs.xy[2 * v + 1]} - ref);
         return Q;
     }
-    void emit_fine(int64_t row, const Cell& part, const std::vector<Cell>& pieces, double dt_target);
+    void emit_fine(int64_t row, const Cell& part, const std::vector<Cell>& pieces, double dt_target, int min_sub);
     std::vector<int64_t> blockers;  // pool of the cells' blocker lists (one pair at a time)
     void hit_candidates(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>& out);
     void emit(int64_t row, const Cell& c);
@@ -627,14 +627,16 @@ bool CellMaker::subtract_blocked(const Cell& c, const std::vector<Poly>* partial
     return removed;
 }
 
-// Emit a slice's pieces as cells no wider than the chord-error target: each
-// sub-slice's sweep (and on-edge strips, and the further beams' sectors),
-// intersected with each piece.  The blocking tests of the slice hold for its
-// sub-slices (their poses are among the slice's).
-void CellMaker::emit_fine(int64_t row, const Cell& part, const std::vector<Cell>& pieces, double dt_target) {
+// Emit a slice's pieces as cells no wider than the chord-error target, and in
+// at least min_sub sub-slices (no narrower than min_span): each sub-slice's
+// sweep (and on-edge strips, and the further beams' sectors), intersected with
+// each piece.  The blocking tests of the slice hold for its sub-slices (their
+// poses are among the slice's).
+void CellMaker::emit_fine(int64_t row, const Cell& part, const std::vector<Cell>& pieces, double dt_target, int min_sub) {
     double dt = part.tb - part.ta;
     int m = 1;
     if (dt_target > 0 && dt > dt_target * (1 + 1e-9)) m = static_cast<int>(std::ceil(dt / std::max(dt_target, P.min_span)));
+    if (min_sub > m) m = std::max(m, std::min(min_sub, static_cast<int>(dt / P.min_span)));
     if (m > 1 && n_emitted + m * static_cast<int64_t>(pieces.size()) > P.budget) {
         m = 1;
         coarse = true;
@@ -949,8 +951,14 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
                 continue;
             }
             double dt = part.tb - part.ta;
-            // Halved where a region ends or is blocked in part, block_depth times.
-            bool refine = (active || at_end) && part.depth < P.block_depth && dt > P.min_span * 2;
+            // Halved where an edge blocks in part, block_depth times: the halves get
+            // blocking tests of their own.  Where a region ends (a hit leaves its
+            // edge), what tightens the cell is the sweep and the on-edge strips of
+            // narrower slices, not more blocking tests: such a slice is emitted in as
+            // many sub-slices as the halvings would have made (2^(block_depth - depth)),
+            // each with its own sweep and strips, intersected with what the slice's
+            // blocking left.
+            bool refine = active && part.depth < P.block_depth && dt > P.min_span * 2;
             if (K > 2 && dt > BRANCH_SPAN * (1 + 1e-9)) refine = true;
             if (refine && n_slices >= P.budget) {
                 refine = false;
@@ -994,7 +1002,8 @@ void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
                     stack.push_back(a);
                 }
             } else {
-                emit_fine(row, part, pieces, dt_target);
+                int min_sub = at_end ? 1 << std::max(0, std::min(P.block_depth - part.depth, 8)) : 1;
+                emit_fine(row, part, pieces, dt_target, min_sub);
             }
         }
     }

@@ -45,7 +45,10 @@ Construction (every step enlarges, none shrinks):
    slack; leaving out a test only enlarges the cell).
 5. *Refine.*  Slices are halved until the chord error is below ``kappa`` of
    the cell's transverse width, and (``block_depth`` more times) where an edge
-   blocks part of a cell; a child cell is intersected with its parent's.  Past
+   blocks part of a cell; a child cell is intersected with its parent's.  A
+   slice where a region ends (the on-edge strips cut its cell) is emitted in
+   2^(block_depth - depth) sub-slices or more, each with its own sweep and
+   strips, intersected with what the slice's blocking left.  Past
    ``budget`` slices no slice is halved any more: the answer stays sound,
    only coarser (``coarse`` in the result).
 
