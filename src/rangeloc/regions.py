@@ -510,6 +510,7 @@ def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast, ori
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     out = np.empty((len(poses), K))
     free = np.ones(len(poses), dtype=bool)
+    tested = set()  # (beams sharing an origin, as a rotating sensor's do, have it tested once)
     for k in range(K):
         ox = poses[:, 0] + c * rig.origins[k, 0] - s * rig.origins[k, 1]
         oy = poses[:, 1] + s * rig.origins[k, 0] + c * rig.origins[k, 1]
@@ -517,7 +518,9 @@ def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast, ori
         t = poses[:, 2] + rig.angles[k]
         dist, _ = cast(ws, o, np.column_stack([np.cos(t), np.sin(t)]), np.full(len(poses), reach[k]))
         out[:, k] = dist
-        if origins_free:
+        origin = tuple(rig.origins[k].tolist())
+        if origins_free and origin not in tested:
+            tested.add(origin)
             free &= ws.contains(o)
     return out, free
 
@@ -547,12 +550,21 @@ def _find_witnesses(ws, query, labels, r, centroids, mids, lo, hi, cast):
     pick = np.clip(np.round(centre + offset), 0, size[owner] - 1).astype(np.int64)
     cand = bounds[owner] + pick
     poses = np.column_stack([centroids[cand], np.mod(mids[cand], TWO_PI)])
-    dist, free = read_poses(ws, query, poses, hi * (1 + 1e-9) + 1e-9, cast)
-    ok = np.flatnonzero(free & np.all((dist >= lo) & (dist <= hi), axis=1))
-    # The first good candidate of each region (candidates come in region order).
-    g, first = np.unique(owner[ok], return_index=True)
-    witness[g] = poses[ok[first]]
-    readings[g] = dist[ok[first]]
+    reach = hi * (1 + 1e-9) + 1e-9
+    # The first good candidate of each region, in rank order: rank by rank, each
+    # round only for the regions still without one (most are settled by the first).
+    found = np.zeros(r, dtype=bool)
+    for t in range(int(m.max())):
+        batch = np.flatnonzero((rank == t) & ~found[owner])
+        if len(batch) == 0:
+            break
+        dist, free = read_poses(ws, query, poses[batch], reach, cast)
+        good = free & np.all((dist >= lo) & (dist <= hi), axis=1)
+        ok = batch[good]
+        g = owner[ok]  # (each region has one candidate of rank t at most)
+        witness[g] = poses[ok]
+        readings[g] = dist[good]
+        found[g] = True
     return witness, readings
 
 

@@ -188,6 +188,8 @@ class CellMaker {
     int64_t n_slices = 0, n_killed = 0, n_empty = 0, n_emitted = 0;
     bool coarse = false;
 
+    // The cells of one pair, appended to the output in increasing order of
+    // their slices' start (stable: a slice's pieces keep their order).
     void pair(int64_t row, int64_t ei, int64_t ej);
 
   private:
@@ -234,6 +236,11 @@ class CellMaker {
     std::vector<int64_t> blockers;  // pool of the cells' blocker lists (one pair at a time)
     void hit_candidates(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>& out);
     void emit(int64_t row, const Cell& c);
+    void pair_cells(int64_t row, int64_t ei, int64_t ej);
+    void sort_from(size_t first);
+    std::vector<size_t> order_;
+    std::vector<int64_t> tmp_edges_;
+    std::vector<double> tmp_lo_, tmp_hi_, tmp_xy_;
     // Scratch lists, kept from pair to pair and slice to slice (cells are large: no
     // allocation and copy per slice).
     std::vector<Cell> stack, pieces, parts, next_parts, next_pieces;
@@ -737,6 +744,51 @@ void CellMaker::emit(int64_t row, const Cell& c) {
 }
 
 void CellMaker::pair(int64_t row, int64_t i, int64_t j) {
+    size_t first = o_lo.size();
+    pair_cells(row, i, j);
+    sort_from(first);
+}
+
+// Output cells first.. in increasing order of lo, stably (the depth-first
+// refinement emits a pair's slices out of order; sorted here, per pair, the
+// caller's grouping into runs of slices needs no sort of its own).
+void CellMaker::sort_from(size_t first) {
+    size_t n = o_lo.size() - first;
+    bool sorted = true;
+    for (size_t c = first + 1; c < o_lo.size() && sorted; ++c) sorted = o_lo[c - 1] <= o_lo[c];
+    if (n < 2 || sorted) return;
+    order_.resize(n);
+    for (size_t c = 0; c < n; ++c) order_[c] = first + c;
+    std::stable_sort(order_.begin(), order_.end(), [this](size_t a, size_t b) { return o_lo[a] < o_lo[b]; });
+    size_t v0 = static_cast<size_t>(o_start[first]);
+    auto vend = [&](size_t c) { return c + 1 < o_lo.size() ? static_cast<size_t>(o_start[c + 1]) : o_xy.size() / 2; };
+    tmp_lo_.clear();
+    tmp_hi_.clear();
+    tmp_edges_.clear();
+    tmp_xy_.clear();
+    for (size_t c : order_) {
+        tmp_lo_.push_back(o_lo[c]);
+        tmp_hi_.push_back(o_hi[c]);
+        for (int k = 0; k < K; ++k) tmp_edges_.push_back(o_edges[c * K + k]);
+        tmp_xy_.insert(tmp_xy_.end(), o_xy.begin() + 2 * o_start[c], o_xy.begin() + 2 * vend(c));
+    }
+    size_t v = v0;
+    for (size_t q = 0; q < n; ++q) {
+        size_t c = order_[q];
+        size_t count = vend(c) - static_cast<size_t>(o_start[c]);
+        order_[q] = count;  // (reused: the vertex count of the q-th cell)
+    }
+    for (size_t q = 0; q < n; ++q) {
+        o_lo[first + q] = tmp_lo_[q];
+        o_hi[first + q] = tmp_hi_[q];
+        for (int k = 0; k < K; ++k) o_edges[(first + q) * K + k] = tmp_edges_[q * K + k];
+        o_start[first + q] = static_cast<int64_t>(v);
+        v += order_[q];
+    }
+    std::copy(tmp_xy_.begin(), tmp_xy_.end(), o_xy.begin() + 2 * v0);
+}
+
+void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
     ei = i;
     ej = j;
     ref = {W.a.x(ei), W.a.y(ei)};
