@@ -180,7 +180,23 @@ class CellMaker {
     CellMaker(const Walls& W, const GridView& grid, const Obstacles& obs, const GridView& pgrid, const BeamSpec* beams, int K, int k1,
               int k2, const Params& P)
         : obs(obs), pgrid(pgrid), pseen(static_cast<size_t>(obs.n), -1), W(W), grid(grid), beams(beams), K(K), k1(k1), k2(k2), P(P),
-          seen(static_cast<size_t>(W.a.n), -1) {}
+          seen(static_cast<size_t>(W.a.n), -1) {
+        // Each piece's bounding box (world frame), for box tests before its vertices are copied.
+        pbox.resize(4 * static_cast<size_t>(obs.n));
+        for (int64_t q = 0; q < obs.n; ++q) {
+            double x0 = INF, x1 = -INF, y0 = INF, y1 = -INF;
+            for (int64_t v = obs.start[q]; v < obs.start[q + 1]; ++v) {
+                x0 = std::min(x0, obs.xy[2 * v]);
+                x1 = std::max(x1, obs.xy[2 * v]);
+                y0 = std::min(y0, obs.xy[2 * v + 1]);
+                y1 = std::max(y1, obs.xy[2 * v + 1]);
+            }
+            pbox[4 * q] = x0;
+            pbox[4 * q + 1] = x1;
+            pbox[4 * q + 2] = y0;
+            pbox[4 * q + 3] = y1;
+        }
+    }
 
     // Output
     std::vector<int64_t> o_row, o_edges, o_start;
@@ -226,6 +242,7 @@ class CellMaker {
     Obstacles obs;
     GridView pgrid;
     std::vector<int64_t> pseen;
+    std::vector<double> pbox;  // per piece: x0, x1, y0, y1 (world frame)
     int64_t pstamp = 0;
     Poly piece_poly(int64_t id) const {
         Poly Q;
@@ -551,9 +568,13 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     for (int64_t q = 0; q < n; ++q) {
         int64_t id = list[q];
         if (id == own_piece) continue;
+        // (Boxes first, before the vertices are copied: most pieces near the swept region miss it.
+        // The piece's box is moved to the local frame as its vertices are, one subtraction each.)
+        const double* pb = &pbox[4 * id];
+        Box qb{pb[0] - ref.x, pb[1] - ref.x, pb[2] - ref.y, pb[3] - ref.y};
+        if (!sb.meets(qb, P.margin)) continue;
         Poly Q = piece_poly(id);
-        // (Boxes first: most pieces near the swept region miss it.)
-        if (!sb.meets(box_of(Q), P.margin) || !polys_meet(swept, Q, P.margin)) continue;
+        if (!polys_meet(swept, Q, P.margin)) continue;
         state = 1;
         ids.push_back(id);
         // (Kq holds positions p, as C does; Om holds the beam's origins.)
