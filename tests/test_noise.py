@@ -431,3 +431,27 @@ def test_every_wall_knows_its_convex_piece(maps, name):
         # ... and the piece lies on its non-free side (against the free-side normal).
         mid = 0.5 * (ws.a[e] + ws.b[e])
         assert poly.contains(shapely.Point(mid - 1e-6 * ws.scale * ws.normals[e]))
+
+
+def test_kernel_cells_come_sorted_by_pair_and_slice(maps, monkeypatch):
+    """The kernel emits each pair's cells by slice start (build_regions then needs no reorder),
+    for two readings and three, with and without angle noise."""
+    import rangeloc.regions as R
+
+    seen = []
+    build = R.build_regions
+
+    def check(ws, query, cells, lo, hi, cast):
+        order = np.lexsort((cells["lo"], cells["row"]))
+        seen.append((len(order), bool(np.all(order == np.arange(len(order))))))
+        return build(ws, query, cells, lo, hi, cast)
+
+    monkeypatch.setattr(R, "build_regions", check)
+    ws = maps[SQ5]
+    for rig, d in ((Rig.rotating(math.radians(45)), (1.0, math.sqrt(2))),
+                   (Rig.two_sensor(math.radians(-45), (-0.1, 0.05)), (1.0, 1.2)),
+                   (Rig.from_beams([((0, 0), 0.0), ((0, 0), math.pi / 2), ((0, 0), math.pi)]), (1.0, 1.0, 1.5))):
+        for noise in (Noise(abs=0.02), Noise(abs=0.01, angle=0.01)):
+            locate(ws, rig, d, noise=noise)
+    assert len(seen) == 6 and all(n > 10 for n, _ in seen)
+    assert all(ok for _, ok in seen), seen
