@@ -16,11 +16,14 @@
 #include <Python.h>
 
 #include <charconv>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <new>
 #include <string>
 #include <thread>
 #include <unordered_map>
+#include <utility>
 
 #include "common.hpp"
 
@@ -71,18 +74,40 @@ namespace {
 // JSON text of scalars
 
 // A growing text buffer: appends check the room once, not per character (half
-// a megabyte a thousand loci, mostly numbers of a dozen characters).
+// a megabyte a thousand loci, mostly numbers of a dozen characters).  Plain
+// malloc/realloc, not std::string: growing never zero-fills, and a large
+// buffer grows by remapping its pages rather than copying them.
 class Text {
-    std::string buf_;  // buf_.size() is the room; the text is buf_[0, n_)
-    size_t n_ = 0;
+    char* buf_ = nullptr;  // [0, n_) the text, [n_, cap_) room
+    size_t n_ = 0, cap_ = 0;
+
+    void grow(size_t need) {
+        size_t cap = std::max(2 * cap_, need + 4096);
+        char* b = static_cast<char*>(std::realloc(buf_, cap));
+        if (!b) throw std::bad_alloc();
+        buf_ = b;
+        cap_ = cap;
+    }
 
   public:
+    Text() = default;
+    Text(const Text&) = delete;
+    Text& operator=(const Text&) = delete;
+    Text(Text&& o) noexcept : buf_(o.buf_), n_(o.n_), cap_(o.cap_) { o.buf_ = nullptr, o.n_ = o.cap_ = 0; }
+    Text& operator=(Text&& o) noexcept {
+        std::swap(buf_, o.buf_);
+        std::swap(n_, o.n_);
+        std::swap(cap_, o.cap_);
+        return *this;
+    }
+    ~Text() { std::free(buf_); }
+
     // Room for k more characters, written from the returned pointer on (then commit()).
     char* room(size_t k) {
-        if (n_ + k > buf_.size()) buf_.resize(std::max(2 * buf_.size(), n_ + k + 4096));
-        return &buf_[n_];
+        if (n_ + k > cap_) grow(n_ + k);
+        return buf_ + n_;
     }
-    void commit(const char* end) { n_ = static_cast<size_t>(end - buf_.data()); }
+    void commit(const char* end) { n_ = static_cast<size_t>(end - buf_); }
     void append(const char* p, size_t k) {
         std::memcpy(room(k), p, k);
         n_ += k;
@@ -106,8 +131,8 @@ class Text {
     }
     size_t size() const { return n_; }
     void resize(size_t k) { n_ = k; }  // truncates only
-    const char* data() const { return buf_.data(); }
-    std::string str() const { return std::string(buf_.data(), n_); }
+    const char* data() const { return buf_; }
+    std::string str() const { return std::string(buf_ ? buf_ : "", n_); }
 };
 
 // A string as JSON text, as json.dumps with ensure_ascii=True: the short
@@ -317,6 +342,10 @@ using ConstantTexts = std::unordered_map<const Column*, std::string>;
 
 struct Writer {
     Text out;
+    // Text written before `out`, in order: the runs of records written on
+    // other threads go here as they are (see parallel_records), not copied
+    // into `out`; bytes() joins everything once.
+    std::vector<Text> done;
     int indent = -1;
     int threads = 1;
     // While writing without the GIL: the text of every constant column.
@@ -398,44 +427,65 @@ struct Writer {
 
     // Records [0, n) of s as items of an open array, on up to `threads`
     // threads without the GIL, each writing a contiguous run of records
-    // (thousands of loci: a thread costs far less than its share).
+    // (thousands of loci: a thread costs far less than its share).  The
+    // calling thread writes the first run on to `out`; the others' runs follow
+    // it in `done`, uncopied.
     bool parallel_records(const Spec& s, bool& first, int level) {
         int t = std::min<int>(threads, static_cast<int>(s.n / 1024));
         if (t < 2 || !pure(s)) return false;
         ConstantTexts texts;
         constant_texts(s, level + 1, texts);
+        // A writer per run, each of its own (neighbours in one cache line would
+        // bounce it between the cores at every character).
         std::vector<Writer> parts(t);
         std::vector<std::exception_ptr> errors(t);
+        parts[0].out = std::move(out);
+        auto run = [&](int k) {
+            try {
+                Writer& w = parts[k];
+                w.indent = indent;
+                w.constants = &texts;
+                size_t lo = s.n * k / t, hi = s.n * (k + 1) / t;
+                w.out.room((hi - lo) * 512);  // about a locus's text; more grows the buffer
+                for (size_t r = lo; r < hi; ++r) {
+                    w.item(first && r == 0, level + 1);
+                    w.record(s, r, level + 1);
+                }
+            } catch (...) {
+                errors[k] = std::current_exception();
+            }
+        };
         {
             nb::gil_scoped_release unlocked;
             std::vector<std::thread> pool;
-            for (int k = 0; k < t; ++k) {
-                pool.emplace_back([&, k] {
-                    try {
-                        // A writer of the thread's own (not parts[k]: neighbours in one
-                        // cache line would bounce it between the cores at every character).
-                        Writer w;
-                        w.indent = indent;
-                        w.constants = &texts;
-                        size_t lo = s.n * k / t, hi = s.n * (k + 1) / t;
-                        w.out.room((hi - lo) * 1024);
-                        for (size_t r = lo; r < hi; ++r) {
-                            w.item(first && r == 0, level + 1);
-                            w.record(s, r, level + 1);
-                        }
-                        parts[k] = std::move(w);
-                    } catch (...) {
-                        errors[k] = std::current_exception();
-                    }
-                });
-            }
+            for (int k = 1; k < t; ++k) pool.emplace_back(run, k);
+            run(0);
             for (auto& th : pool) th.join();
         }
+        out = std::move(parts[0].out);
         for (auto& e : errors)
             if (e) std::rethrow_exception(e);
-        for (const Writer& w : parts) out.append(w.out.data(), w.out.size());
+        for (int k = 1; k < t; ++k) {
+            done.push_back(std::move(out));
+            out = std::move(parts[k].out);
+        }
         first = false;
         return true;
+    }
+
+    // Everything written, as one bytes object (one copy of the text).
+    nb::bytes bytes() const {
+        size_t total = out.size();
+        for (const Text& d : done) total += d.size();
+        PyObject* b = PyBytes_FromStringAndSize(nullptr, static_cast<Py_ssize_t>(total));
+        if (!b) throw nb::python_error();
+        char* w = PyBytes_AS_STRING(b);
+        for (const Text& d : done) {
+            std::memcpy(w, d.data(), d.size());
+            w += d.size();
+        }
+        if (out.size()) std::memcpy(w, out.data(), out.size());
+        return nb::steal<nb::bytes>(b);
     }
 
     void record(const Spec& s, size_t r, int level) {
@@ -678,7 +728,7 @@ nb::bytes dumps(nb::handle obj, int indent, int threads) {
     w.indent = indent;
     w.threads = threads;
     w.value(obj.ptr(), 0);
-    return nb::bytes(w.out.data(), w.out.size());
+    return w.bytes();
 }
 
 }  // namespace
