@@ -613,7 +613,7 @@ def test_records_build_and_dumps_agree_with_python():
     assert json.dumps(got) == json.dumps(want) and len(rec) == n
     assert _core.dumps(rec, 1) == json.dumps(want, indent=1).encode()
     # Thousands of records of numbers go to the threads (without the GIL): the same text.
-    big = 2600
+    big = 4200  # four runs of 1,024 records and more
     cols_big = {"kind": "seg", "e": rng.integers(0, 9, (big, 2)), "t": rng.normal(size=big) * 1e-5, "z": np.zeros((big, 0, 2))}
     wit_big = {"p": rng.normal(size=(big, 2)) * 1e17, "q": {"const": [1, 2.5]}}
     rec_big = _core.Records(big, {**cols_big, "w": _core.Records(big, {"p": wit_big["p"], "q": wit_big["q"]})})
@@ -621,11 +621,16 @@ def test_records_build_and_dumps_agree_with_python():
                  "w": {"p": wit_big["p"][r].tolist(), "q": wit_big["q"]}} for r in range(big)]
     for indent in (-1, 2):
         one = _core.dumps({"loci": rec_big}, indent, 1)
-        assert _core.dumps({"loci": rec_big}, indent, 2) == one
+        for threads in (2, 3, 4):
+            assert _core.dumps({"loci": rec_big}, indent, threads) == one
         assert one == (json.dumps({"loci": want_big}, indent=indent) if indent >= 0 else
                        json.dumps({"loci": want_big}, separators=(",", ":"))).encode()
     chain = _core.JsonChain([rec, [], want[:3], _core.Records(0, {})])
     assert _core.dumps({"loci": chain}, 2) == json.dumps({"loci": want + want[:3]}, indent=2).encode()
+    # Runs of several threads, twice in one document, between text of the calling thread.
+    chain = _core.JsonChain([rec_big, want[:2], rec_big])
+    assert _core.dumps({"loci": chain, "n": 1}, -1, 3) == json.dumps(
+        {"loci": want_big + want[:2] + want_big, "n": 1}, separators=(",", ":")).encode()
     assert _core.dumps(_core.JsonChain([])) == b"[]"
 
 
