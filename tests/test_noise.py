@@ -301,6 +301,32 @@ def test_region_document_and_witnesses(maps):
     assert with_witness >= 1
 
 
+@pytest.mark.parametrize("b", [0.01, 0.05])
+def test_regions_holding_feasible_poses_have_witnesses(maps, b):
+    """On the Figure-1 queries, every region that holds a reference pose whose ray-cast readings are
+    strictly within the bounds has a witness (a region without one may hold feasible poses only on
+    the bounds themselves, or none: it is an over-approximation), and every witness is valid."""
+    for path, alpha, d in PANELS:
+        ws, rig, noise = maps[path], Rig.rotating(math.radians(alpha)), Noise(abs=b)
+        doc = locate(ws, rig, d, noise=noise).to_json()
+        feasible = NR.loci_poses(ws, rig, d, noise, n_levels=3, spacing=4e-3)
+        r, free = NR.readings_at(ws, rig, feasible)
+        margin = 1e-3 * b
+        strict = feasible[free & np.all((r >= np.asarray(d) - b + margin) & (r <= np.asarray(d) + b - margin), axis=1)]
+        assert len(strict) > 1000
+        for reg in doc["loci"]:
+            cells = [(c["theta"][0], c["theta"][1], np.asarray(c["polygon"])) for c in reg["cells"]]
+            w = reg["witness"]
+            if w is None:
+                held = strict[NR.inside(cells, strict)]
+                assert len(held) == 0, f"{path.name} alpha {alpha} b {b}: region {reg['edges']} holds {held[:2]} but no witness"
+                continue
+            pose = np.array([[w["position"][0], w["position"][1], w["theta"]]])
+            assert NR.inside(cells, pose)[0]
+            rw, fw = NR.readings_at(ws, rig, pose)
+            assert fw[0] and np.all(np.abs(rw[0] - np.asarray(d)) <= b), (rw, d)
+
+
 def test_bounds_covering_the_map_finish_soundly(maps):
     """Bounds of a metre on a 4 m square: a coarse but sound answer (or a refusal naming the limit), quickly."""
     ws = maps[SQ5]

@@ -14,9 +14,10 @@ its bounding box in (x, y, theta).
 
 A region's ``witness`` is a pose inside it whose readings (by ray casting, at
 the nominal beam directions) lie within the bounds, with its hits; ``None``
-when the search (the nominal-reading pose and the cell's centroid at
-mid-slice of each cell) found none: cells are removed only where infeasibility
-is proven, so a region may be an over-approximation without a feasible pose.
+when the search (cells' centroids, then poses whose first two beams end on the
+cell's walls at the middle of their bounds) found none: cells are removed only
+where infeasibility is proven, so a region may be an over-approximation without
+a feasible pose.
 """
 
 from __future__ import annotations
@@ -471,7 +472,7 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
         theta = np.array([_covering_arc(cells["lo"][f : l + 1], cells["hi"][f : l + 1]) for f, l in zip(first, last)]).reshape(-1, 2)
     centroids = _centroids(cells)
     mids = 0.5 * (cells["lo"] + cells["hi"])
-    witness, readings = _find_witnesses(ws, query, labels, r, centroids, mids, lo, hi, cast)
+    witness, readings = _find_witnesses(ws, query, cells, labels, r, centroids, mids, lo, hi, cast)
     pose = bbox = None
     if K >= 3 and r:
         vert_region = np.repeat(labels, np.diff(cells["start"]))
@@ -524,35 +525,105 @@ def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast, ori
 
 #: Candidate cells per region tried in the witness search.
 WITNESS_TRIES = 8
+def _spread(bounds: np.ndarray, regions: np.ndarray, tries: int) -> tuple[np.ndarray, np.ndarray]:
+    """Up to ``tries`` cells of each region (cells grouped by region, ``bounds`` their runs), evenly
+    spaced, the middle ones first (far from the region's trimmed ends): (owner region, cell) per try."""
+    size = bounds[regions + 1] - bounds[regions]
+    m = np.minimum(size, tries)
+    owner = np.repeat(regions, m)
+    rank = np.arange(len(owner)) - np.repeat(np.cumsum(m) - m, m)
+    size_o, m_o = np.repeat(size, m), np.repeat(m, m)
+    # Ranks 0, 1, 2, ... map to offsets from the middle: 0, +1, -1, +2, ... in units of size / m.
+    offset = np.where(rank % 2 == 1, (rank + 1) // 2, -(rank // 2)) * (size_o / np.maximum(m_o, 1))
+    pick = np.clip(np.round(0.5 * (size_o - 1) + offset), 0, size_o - 1).astype(np.int64)
+    return owner, bounds[owner] + pick
 
 
-def _find_witnesses(ws, query, labels, r, centroids, mids, lo, hi, cast):
-    """Per region, a pose inside (a cell's centroid at mid-slice) whose readings lie within the bounds."""
+def _accept(ws, query, owner, poses, lo, hi, cast, witness, readings) -> None:
+    """Record, for each region still without one, its first candidate pose whose beam origins
+    are free and whose ray-cast readings lie within [lo, hi]."""
+    if len(poses) == 0:
+        return
+    dist, free = read_poses(ws, query, poses, hi * (1 + 1e-9) + 1e-9, cast)
+    ok = np.flatnonzero(free & np.all((dist >= lo) & (dist <= hi), axis=1))
+    g, first = np.unique(owner[ok], return_index=True)
+    keep = np.isnan(witness[g, 0])
+    witness[g[keep]] = poses[ok[first[keep]]]
+    readings[g[keep]] = dist[ok[first[keep]]]
+
+
+def _on_lines(ws, query, cells, cand, levels) -> tuple[np.ndarray, np.ndarray]:
+    """Poses at the mid-slice heading of cells ``cand`` whose first two beams' end points, at the
+    distances ``levels`` (n, 2) metres, lie on the lines of the cell's walls: (pose (n, 3), ok (n,)).
+
+    For a fixed heading the end point of beam k is linear in the position, so
+    the two line conditions are a 2 x 2 linear system; parallel walls (or the
+    beams' lines) leave it singular (``ok`` False)."""
+    rig = query.rig
+    th = 0.5 * (cells["lo"][cand] + cells["hi"][cand])
+    e = cells["edges"][cand][:, :2]
+    a, b = ws.a[e], ws.b[e]  # (n, 2, 2): beam, xy
+    tang = b - a
+    normal = np.stack([-tang[..., 1], tang[..., 0]], axis=-1)
+    normal /= np.maximum(np.hypot(normal[..., 0], normal[..., 1]), 1e-300)[..., None]
+    c, s = np.cos(th), np.sin(th)
+    rhs = np.einsum("nkj,nkj->nk", normal, a)
+    for k in range(2):
+        ox, oy = rig.origins[k]
+        off = np.column_stack([c * ox - s * oy, s * ox + c * oy])
+        u = np.column_stack([np.cos(th + rig.angles[k]), np.sin(th + rig.angles[k])])
+        rhs[:, k] -= np.einsum("nj,nj->n", normal[:, k], off + levels[:, k, None] * u)
+    det = normal[:, 0, 0] * normal[:, 1, 1] - normal[:, 0, 1] * normal[:, 1, 0]
+    ok = np.abs(det) > 1e-9
+    d = np.where(ok, det, 1.0)
+    x = (rhs[:, 0] * normal[:, 1, 1] - rhs[:, 1] * normal[:, 0, 1]) / d
+    y = (normal[:, 0, 0] * rhs[:, 1] - normal[:, 1, 0] * rhs[:, 0]) / d
+    return np.column_stack([x, y, np.mod(th, TWO_PI)]), ok
+
+
+def _in_cells(cells, cand, xy) -> np.ndarray:
+    """Whether each point xy (n, 2) lies in the convex polygon of cell ``cand`` (n,) (boundary included)."""
+    start = cells["start"]
+    counts = start[cand + 1] - start[cand]
+    ids = np.repeat(np.arange(len(cand)), counts)
+    v = np.repeat(start[cand], counts) + (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts))
+    nxt = np.where(v + 1 < np.repeat(start[cand] + counts, counts), v + 1, np.repeat(start[cand], counts))
+    p, q = cells["xy"][v], cells["xy"][nxt]
+    cross = (q[:, 0] - p[:, 0]) * (xy[ids, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (xy[ids, 0] - p[:, 0])
+    scale = np.abs(q - p).sum(axis=1) * (np.abs(xy[ids] - p).sum(axis=1) + 1.0)
+    lo_ = np.minimum.reduceat(cross / np.maximum(scale, 1e-300), np.cumsum(counts) - counts) if len(ids) else np.zeros(0)
+    hi_ = np.maximum.reduceat(cross / np.maximum(scale, 1e-300), np.cumsum(counts) - counts) if len(ids) else np.zeros(0)
+    # Either orientation: all cross products of one sign (a hair of slack for rounding).
+    return (lo_ >= -1e-12) | (hi_ <= 1e-12)
+
+
+def _find_witnesses(ws, query, cells, labels, r, centroids, mids, lo, hi, cast):
+    """Per region, a pose inside whose readings lie within the bounds (NaN rows: none found).
+
+    First a cell's centroid at mid-slice, for up to :data:`WITNESS_TRIES`
+    cells of each region; then, for the regions still without one, the poses
+    at those cells' mid-slice headings whose first two beams end on the
+    cell's walls at the middle of their bounds, where they fall inside the
+    cell: on the feasible poses themselves where the walls are not blocked,
+    which a thin region's centroids miss (more levels of the readings found
+    more witnesses at five times the cost: measured on office maps)."""
     K = len(query.rig)
     witness = np.full((r, 3), np.nan)
     readings = np.full((r, K), np.nan)
     if r == 0:
         return witness, readings
-    # Cells come grouped by region.  Up to WITNESS_TRIES per region, evenly spaced,
-    # middle ones first (far from the region's trimmed ends).
     bounds = np.searchsorted(labels, np.arange(r + 1))
-    size = np.diff(bounds)
-    m = np.minimum(size, WITNESS_TRIES)
-    owner = np.repeat(np.arange(r), m)
-    rank = np.arange(len(owner)) - np.repeat(np.cumsum(m) - m, m)
-    # Ranks 0, 1, 2, ... map to offsets from the middle: 0, +1, -1, +2, ... in units of size / m.
-    step = size[owner] / m[owner]
-    centre = 0.5 * (size[owner] - 1)
-    offset = np.where(rank % 2 == 1, (rank + 1) // 2, -(rank // 2)) * step
-    pick = np.clip(np.round(centre + offset), 0, size[owner] - 1).astype(np.int64)
-    cand = bounds[owner] + pick
+    owner, cand = _spread(bounds, np.arange(r), WITNESS_TRIES)
     poses = np.column_stack([centroids[cand], np.mod(mids[cand], TWO_PI)])
-    dist, free = read_poses(ws, query, poses, hi * (1 + 1e-9) + 1e-9, cast)
-    ok = np.flatnonzero(free & np.all((dist >= lo) & (dist <= hi), axis=1))
-    # The first good candidate of each region (candidates come in region order).
-    g, first = np.unique(owner[ok], return_index=True)
-    witness[g] = poses[ok[first]]
-    readings[g] = dist[ok[first]]
+    _accept(ws, query, owner, poses, lo, hi, cast, witness, readings)
+    missing = np.flatnonzero(np.isnan(witness[:, 0]))
+    if len(missing) == 0 or np.any(cells["edges"] < 0):
+        return witness, readings
+    owner, cand = _spread(bounds, missing, WITNESS_TRIES)
+    levels = np.broadcast_to(0.5 * (lo[:2] + hi[:2]), (len(cand), 2))
+    poses, ok = _on_lines(ws, query, cells, cand, levels)
+    ok &= _in_cells(cells, cand, poses[:, :2])
+    _accept(ws, query, owner[ok], poses[ok], lo, hi, cast, witness, readings)
     return witness, readings
 
 
