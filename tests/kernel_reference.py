@@ -565,9 +565,35 @@ def segment_stage1(ws, i, j, g, phi, k1, k2):
     r_a, r_b = (0.0 - q2) / kappa, (ws.lengths[j] - q2) / kappa
     lo = np.maximum(lo1, np.minimum(r_a, r_b))
     hi = np.minimum(hi1, np.maximum(r_a, r_b))
-    facing = (np.einsum("ij,ij->i", ni, e1) < 0) & (np.einsum("ij,ij->i", nj, e2) < 0)
-    ok = facing & (hi - lo > tol.MIN_PIECE * max(ws.scale, 1.0))
-    return dict(i=i[ok], j=j[ok], p0=p0[ok], tau=tau[ok], theta=np.mod(th[ok], TWO_PI), lo=lo[ok], hi=hi[ok])
+    f1, f2 = np.einsum("ij,ij->i", ni, e1), np.einsum("ij,ij->i", nj, e2)
+    facing = (f1 < 0) & (f2 < 0)
+    seg_min = tol.MIN_PIECE * max(ws.scale, 1.0)
+    slack = tol.TOUCHING * (1.0 + ws.lengths[i] + ws.lengths[j])
+    # Slide ranges touching end to end: one pose at their middle.
+    touching = facing & ~(hi - lo > seg_min) & (hi - lo >= -slack)
+    mid = 0.5 * (lo + hi)
+    lo, hi = np.where(touching, mid, lo), np.where(touching, mid, hi)
+    # A beam parallel to its wall (within the touching slack and the walls' direction
+    # uncertainty) runs along the wall's line: single poses where that beam's hit is at an
+    # end of its edge, if the other beam faces its wall.
+    graze = tol.TOUCHING + ws.direction_error[i] + ws.direction_error[j]
+    g1, g2 = np.abs(f1) <= graze, np.abs(f2) <= graze
+    grazing = g1 | g2
+    ok = ~grazing & ((facing & (hi - lo > seg_min)) | touching)
+    rows_out = [(int(r), 0, float(lo[r]), float(hi[r])) for r in np.flatnonzero(ok)]
+    rlo, rhi = np.minimum(r_a, r_b), np.maximum(r_a, r_b)
+    for r in np.flatnonzero(grazing & (g1 | (f1 < 0)) & (g2 | (f2 < 0))):
+        ends = ([lo1[r], hi1[r]] if g1[r] else []) + ([rlo[r], rhi[r]] if g2[r] else [])
+        for k, sv in enumerate(ends):
+            inside = lo1[r] - slack[r] <= sv <= hi1[r] + slack[r] and rlo[r] - slack[r] <= sv <= rhi[r] + slack[r]
+            if inside and not any(abs(e - sv) <= slack[r] for e in ends[:k]):
+                rows_out.append((int(r), 1 + k, float(sv), float(sv)))
+    rows_out.sort(key=lambda t: (t[0], t[1]))
+    sel = np.array([t[0] for t in rows_out], dtype=np.int64)
+    lo_out = np.array([t[2] for t in rows_out])
+    hi_out = np.array([t[3] for t in rows_out])
+    return dict(i=i[sel], j=j[sel], p0=p0[sel].reshape(-1, 2), tau=tau[sel].reshape(-1, 2), theta=np.mod(th[sel], TWO_PI),
+                lo=lo_out, hi=hi_out)
 
 
 def split(fam, max_span: float):

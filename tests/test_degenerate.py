@@ -472,6 +472,27 @@ def test_nearly_collinear_walls_far_from_origin():
     _locate_checked(ws, rig, pose)
 
 
+def test_opposite_beams_along_collinear_walls_far_from_origin():
+    """Two collinear walls (edges 1, 2) of a 5 cm room at 129 m from the origin and opposite beams:
+    the heading where both beams run along the walls' line solves the parallel pair's equation, and
+    the slide of poses there put the sensor on the wall (a segment locus whose poses do not
+    reproduce the readings).  A beam along its wall's line stops at the wall's nearer end: only
+    single poses, verified by ray casting.  Found by a randomized run of the property tests."""
+    ring = [
+        (1.9832577943883076, 128.99414679842724), (1.9720536036875393, 128.99950106799372),
+        (1.9675228663756308, 128.99002017723404), (1.9666638972275559, 128.98822272306748),
+        (2.000498932006272, 128.97205360368753), (1.9989047469327064, 128.96871765779338),
+        (1.9983241811599586, 128.96750278253327), (1.9951092255462888, 128.9607752587613),
+        (2.0046717902311153, 128.9562054910345), (2.0063875704725276, 128.95538555230132),
+        (2.0131404320039765, 128.96951639637535), (2.017166983392494, 128.9779422421538),
+    ]
+    ws = Workspace([[ring]])
+    rig = Rig.rotating(math.pi)
+    pose = (1.9700555838189897, 128.9917019835915, 2.183102587260007)
+    res = _locate_checked(ws, rig, pose)
+    assert not [loc for loc in res.loci if loc.kind == "segment" and set(loc.edges) == {1, 2}]
+
+
 # ----------------------------------------------------------------------
 # a performance bug that is a correctness bug in practice
 HANG = """

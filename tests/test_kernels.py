@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 import kernel_reference as R  # noqa: E402
 from bench import make_rig, office_map, simulated_pose  # noqa: E402
 
-from rangeloc import Rig, locate, simulate, solver  # noqa: E402
+from rangeloc import Rig, Workspace, locate, simulate, solver  # noqa: E402
 from rangeloc.io.maps import load_workspace  # noqa: E402
 from rangeloc import tolerance as tol  # noqa: E402
 from rangeloc.hazmat import blocking, curves, pairs, raycast, roots  # noqa: E402
@@ -357,6 +357,29 @@ def test_segment_stage1_matches_numpy(office):
         np.testing.assert_allclose(ours["geo"][:, 4], ref["theta"], rtol=0, atol=1e-12)
         checked += len(ours["lo"])
     assert checked > 10
+
+
+def test_segment_stage1_grazing_beams_match_numpy():
+    """Opposite beams along collinear walls (and beams along one wall of a square): the kernel's
+    single poses at the walls' ends, and its touching slide ranges, against the numpy reference."""
+    walls = Workspace([[[(0, 0), (1, 0), (2, 0), (2, 1), (1, 1), (0, 1)]]])  # collinear floor and ceiling edges
+    checked = 0
+    for rig, readings in ((Rig.rotating(math.pi), (0.3, 0.7)), (Rig.rotating(math.pi), (1.0, 1.0)), (Rig.rotating(math.pi / 2), (0.5, 0.5)),
+                          (Rig.rotating(math.pi), (0.25, 1.0))):
+        query = Query(rig, tuple(readings))
+        k1, k2 = solver._base_pair(query, walls)
+        g, phi = query.hits_body, rig.angles
+        i, j = np.meshgrid(np.arange(len(walls.a)), np.arange(len(walls.a)), indexing="ij")
+        i, j = i.ravel(), j.ravel()
+        par = np.abs(cross2(walls.normals[i], walls.normals[j])) < tol.PARALLEL_SIN + walls.direction_error[i] + walls.direction_error[j]
+        i, j = i[par], j[par]
+        _, ours = solver._stage1(walls, i, j, g, phi, k1, k2)
+        ref = R.segment_stage1(walls, i, j, g, phi, k1, k2)
+        assert np.array_equal(ours["i"], ref["i"]) and np.array_equal(ours["j"], ref["j"])
+        np.testing.assert_allclose(ours["lo"], ref["lo"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours["hi"], ref["hi"], rtol=0, atol=1e-12)
+        checked += int(np.sum(ours["lo"] == ours["hi"]))
+    assert checked > 0
 
 
 def _answer(res):

@@ -272,8 +272,39 @@ static void segment_pieces(int64_t r, int64_t ei, int64_t ej, const Edges& E, do
         double r_a = (0.0 - q2) / kappa, r_b = (E.lengths[ej] - q2) / kappa;
         double lo = std::max(lo1, std::min(r_a, r_b));
         double hi = std::min(hi1, std::max(r_a, r_b));
-        bool facing = (n1x * std::cos(th + phi1) + n1y * std::sin(th + phi1) < 0) &&
-                      (n2x * std::cos(th + phi2) + n2y * std::sin(th + phi2) < 0);
+        double f1 = n1x * std::cos(th + phi1) + n1y * std::sin(th + phi1);
+        double f2 = n2x * std::cos(th + phi2) + n2y * std::sin(th + phi2);
+        // (Within rounding: the touching slack plus the walls' direction uncertainty, as
+        // for parallel walls.)
+        double graze = touch + E.dir_err[ei] + E.dir_err[ej];
+        if (std::fabs(f1) <= graze || std::fabs(f2) <= graze) {
+            // A beam parallel to its wall within rounding runs along the wall's line, its
+            // origin on that line (identical walls and opposite beams, say): ray casting
+            // stops it at the wall's nearer end, so no slide of poses holds, only the
+            // single poses where that beam's hit is at an end of its edge, for the caller
+            // to verify (as touch points are).  The other beam must face its wall.
+            bool graze1 = std::fabs(f1) <= graze, graze2 = std::fabs(f2) <= graze;
+            if ((!graze1 && !(f1 < 0)) || (!graze2 && !(f2 < 0))) continue;
+            double slack = touch * (1.0 + E.lengths[ei] + E.lengths[ej]);
+            double rlo = std::min(r_a, r_b), rhi = std::max(r_a, r_b);
+            double ends[4];
+            int n_ends = 0;
+            if (graze1) ends[n_ends++] = lo1, ends[n_ends++] = hi1;
+            if (graze2) ends[n_ends++] = rlo, ends[n_ends++] = rhi;
+            for (int k = 0; k < n_ends; ++k) {
+                double sv = ends[k];
+                bool inside = sv >= lo1 - slack && sv <= hi1 + slack && sv >= rlo - slack && sv <= rhi + slack;
+                bool repeated = false;
+                for (int e = 0; e < k; ++e) repeated |= std::fabs(ends[e] - sv) <= slack;
+                if (!inside || repeated) continue;
+                out.s_row.push_back(r);
+                out.s_lo.push_back(sv);
+                out.s_hi.push_back(sv);
+                out.s_geo.insert(out.s_geo.end(), {p0x, p0y, tx, ty, pmod(th, TWO_PI)});
+            }
+            continue;
+        }
+        bool facing = f1 < 0 && f2 < 0;
         if (facing && !(hi - lo > seg_min) && hi - lo >= -touch * (1.0 + E.lengths[ei] + E.lengths[ej])) {
             // Slide ranges touching end to end (both hits at edge ends): a single pose, for the
             // caller to verify (see touch_points).
