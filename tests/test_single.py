@@ -187,6 +187,26 @@ def test_random_maps_match_reference(data, fraction, noisy):
     assert_matches_reference(ws, reading, noise, n=18, tolerance=2e-4 * ws.scale)
 
 
+@pytest.mark.xfail(strict=True, reason="known bug, open: the arrangement merges the inside of one hole with the free space around it "
+                   "(both sides of its walls 4, 5 and part of 10 fall in one face cycle), so the answer covers that hole")
+def test_random_holes_map_hole_interior_is_not_in_the_region():
+    """Found by a randomized run of test_random_maps_match_reference (hypothesis): a rotated square
+    with three holes, one reading of 38.3 m; the answer covers the interior of the first hole."""
+    shell = [(30.104443959536702, -18.539753339435613), (-18.539753339435613, -30.104443959536702),
+             (-30.104443959536702, 18.539753339435613), (18.539753339435613, 30.104443959536702)]
+    holes = [
+        [(-11.063315809201441, 13.437655641946918), (-8.67876824602631, 12.448671659682255), (-8.862101968201802, 10.238932747602156),
+         (-9.118953329754929, 7.7000260114540335), (-14.642663846314258, 8.675447794804773), (-20.016525034294613, 9.757261568094716),
+         (-17.992276142663837, 15.657703644235019)],
+        [(-11.806164838133396, -16.159995012250928), (-13.049458671719336, -16.120266663304395), (-14.019680864722325, -14.312410955449792),
+         (-14.527375160925388, -11.527380451882198), (-10.37984753545808, -12.026173417127014)],
+        [(21.353075944430213, -5.69190047270356), (15.457989890291898, -13.82947497115971), (10.575445191218208, -10.29242333867672),
+         (16.470531245356522, -2.15484884022057)],
+    ]
+    ws = Workspace([[shell, *holes]], source="random-holes")
+    assert_matches_reference(ws, 38.316701641749844, None, n=18, tolerance=0.01702964517411104)
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])
