@@ -187,11 +187,13 @@ def test_random_maps_match_reference(data, fraction, noisy):
     assert_matches_reference(ws, reading, noise, n=18, tolerance=2e-4 * ws.scale)
 
 
-@pytest.mark.xfail(strict=True, reason="known bug, open: the arrangement merges the inside of one hole with the free space around it "
-                   "(both sides of its walls 4, 5 and part of 10 fall in one face cycle), so the answer covers that hole")
 def test_random_holes_map_hole_interior_is_not_in_the_region():
     """Found by a randomized run of test_random_maps_match_reference (hypothesis): a rotated square
-    with three holes, one reading of 38.3 m; the answer covers the interior of the first hole."""
+    with three holes, one reading of 38.3 m.  An occlusion conchoid about a hole's corner ends on
+    the hole's wall at both ends, 0.3 mm from it in between: its one chord lay on the wall's, the
+    two chords' "crossing" came out anywhere along them with parameters of two different points,
+    and the split there folded the wall's stretch back on itself -- the hole's inside and the free
+    space around it became one face, and the answer covered the hole."""
     shell = [(30.104443959536702, -18.539753339435613), (-18.539753339435613, -30.104443959536702),
              (-30.104443959536702, 18.539753339435613), (18.539753339435613, 30.104443959536702)]
     holes = [

@@ -1265,6 +1265,14 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         if (ok) {
                             s = s_try;
                             u = u_try;
+                        } else if (std::fabs(den) <= ATOL.tangent_angle * std::hypot(d1x, d1y) * std::hypot(d2x, d2y)) {
+                            // Chords along one line (a curve ending on a wall at both ends of a
+                            // chord that lies on it, say) and curves that do not cross there: the
+                            // chords' "crossing" is anywhere along their overlap, and its two
+                            // parameters need not describe one point -- a split there would fold
+                            // a stretch back on itself.  The overlap's ends are T-junctions
+                            // (pass 1), which is all the arrangement needs.
+                            continue;
                         } else {
                             ++napprox[th];
                         }
