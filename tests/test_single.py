@@ -209,6 +209,27 @@ def test_random_holes_map_hole_interior_is_not_in_the_region():
     assert_matches_reference(ws, 38.316701641749844, None, n=18, tolerance=0.01702964517411104)
 
 
+def test_slit_between_collinear_walls_seen_edge_on_with_noise():
+    """Found by a randomized run of test_random_maps_match_reference (hypothesis): a rotated
+    rectilinear room whose walls 4 and 8 lie on one line with a gap between them; from beyond
+    wall 4's start, a wall is read through the gap, edge-on, within the bounds.  That reading
+    vanishes as the position crosses the line, so the extension of wall 4 bounds the region there
+    although wall 4 itself is read only nearer than the bounds: the grazing line was cut where wall
+    4's own distances leave the bounds, and a face of the region went missing (a containment failure)."""
+    ring = [
+        (0.013507557646703494, 0.021036774620197415), (-0.013507557646703494, -0.021036774620197415),
+        (-0.045062719576999616, -0.0007754381501421715), (-0.03830894075364787, 0.009742949159956535),
+        (-0.017272166133450454, -0.0037646084867469596), (-0.0037646084867469596, 0.017272166133450454),
+        (-0.03531977041704308, 0.0375335026035057), (-0.021812212770339585, 0.05857027722370311),
+        (0.009742949159956535, 0.038308940753647866), (0.002989170336604788, 0.027790553443549162),
+    ]
+    ws = Workspace([[ring]], source="random-rectilinear")
+    reading = 0.049415989510832675
+    noise = Noise(abs=0.05 * reading)
+    assert_matches_reference(ws, reading, noise, n=18, tolerance=2e-4 * ws.scale)
+    assert_matches_reference(ws, reading, noise, n=60, tolerance=2e-4 * ws.scale)
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])

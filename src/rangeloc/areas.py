@@ -38,7 +38,9 @@ them):
   line along it: ``p(phi) = v + (T(phi) - R) w(phi)``, for T < R;
 * ``line``, role ``grazing``: the extension of a wall beyond an end where the
   next wall turns away (the wall is seen edge-on: it appears or disappears
-  whole);
+  whole, and with it whatever the line meets past the far end of the wall's
+  collinear chain when that end is an occluding vertex it goes on by: walls
+  on the same line across a gap, and, with noise, the wall it lands on);
 * ``line``, role ``wall``: the walls themselves (free space ends there).
 
 With noise the candidates are those of ``R_lo`` and ``R_hi`` (parallel lines

@@ -616,14 +616,63 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
         if (!(nx * odx + ny * ody < -straight)) continue;
         // The wall seen edge-on is the whole chain of collinear walls that ends here.
         double chain = L;
+        Vertex far = vertex_of(M, end == 0 ? e : nxt[e]);  // the chain's other end
         for (int64_t f = e, steps = 0; steps < M.m; ++steps) {
             int64_t g = end == 0 ? M.prev[f] : nxt[f];
             Vertex w = vertex_of(M, end == 0 ? f : g);  // the vertex between f and g
+            far = w;
             if (w.kind != 0 || g == e) break;
             chain += M.len(g);
             f = g;
         }
-        double mu0 = std::max(0.0, r_lo - chain), mu1 = r_hi;
+        // Past that end, if it is an occluding vertex the line goes on by, what the line
+        // meets next is seen edge-on from the line too, and vanishes with the chain as p
+        // crosses it (a slit between collinear walls, with a wall read through it): the
+        // line is a candidate wherever any of that is read within the bounds.
+        double reach = chain;
+        double ux = -dx, uy = -dy;  // from the end vertex along the chain
+        auto along = [&](int64_t f, double sgn) {  // wall f runs along the line (sgn: its direction's sense)
+            double lf = M.len(f);
+            double c = (sgn * M.dirx(f) * uy - sgn * M.diry(f) * ux) / lf;
+            double dot = (sgn * M.dirx(f) * ux + sgn * M.diry(f) * uy) / lf;
+            double slack = ATOL.direction_ulps * std::numeric_limits<double>::epsilon() *
+                           (std::max(std::fabs(M.a.x(f)), std::fabs(M.a.y(f))) + M.scale) / lf;
+            return dot > 0 && std::fabs(c) <= slack;
+        };
+        for (int hop = 0; hop < 64 && far.kind > 0 && reach < r_hi && in_free_cone(far, ux, uy); ++hop) {
+            Hit h = first_hit(M, far.x, far.y, ux, uy, 0.0, r_hi - reach, far.e_in, far.e_out, S);
+            if (h.e < 0) break;  // the rest is read beyond the bounds
+            double hx = far.x + h.t * ux, hy = far.y + h.t * uy;
+            // Met at a vertex where a wall runs on along the line: that wall is read edge-on
+            // over its length, and its chain is next.  Met across a wall (or at a vertex
+            // with none running on): near the line that reading is one distance, which
+            // bounds a region of positive area only between two bounds (with noise).
+            double tol_v = ATOL.ray_param * (h.t + M.len(h.e));
+            int64_t at = -1;
+            if (std::hypot(hx - M.a.x(h.e), hy - M.a.y(h.e)) <= tol_v) at = h.e;
+            else if (std::hypot(hx - M.b.x(h.e), hy - M.b.y(h.e)) <= tol_v) at = nxt[h.e];
+            int64_t f = -1;
+            int step_end = 0;  // 0: on forward (from a wall's start to its end), 1: backward
+            if (at >= 0) {
+                Vertex U = vertex_of(M, at);
+                if (along(U.e_out, 1.0)) f = U.e_out;
+                else if (along(U.e_in, -1.0)) f = U.e_in, step_end = 1;
+            }
+            if (f < 0) {
+                if (r_hi > r_lo) reach += h.t;
+                break;
+            }
+            reach += h.t + M.len(f);
+            for (int64_t steps = 0; steps < M.m; ++steps) {
+                int64_t g = step_end == 0 ? nxt[f] : M.prev[f];
+                Vertex w = vertex_of(M, step_end == 0 ? g : f);  // the vertex after f along the line
+                far = w;
+                if (w.kind != 0) break;
+                reach += M.len(g);
+                f = g;
+            }
+        }
+        double mu0 = std::max(0.0, r_lo - reach), mu1 = r_hi;
         Hit h = first_hit(M, ox, oy, dx, dy, 0.0, mu1, e, other, S);
         if (h.e >= 0) mu1 = std::min(mu1, h.t);
         if (mu1 - mu0 <= out.min_len) continue;
