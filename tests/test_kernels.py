@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 import kernel_reference as R  # noqa: E402
 from bench import make_rig, office_map, simulated_pose  # noqa: E402
 
-from rangeloc import Rig, locate, simulate, solver  # noqa: E402
+from rangeloc import Rig, Workspace, locate, simulate, solver  # noqa: E402
 from rangeloc.io.maps import load_workspace  # noqa: E402
 from rangeloc import tolerance as tol  # noqa: E402
 from rangeloc.hazmat import blocking, curves, pairs, raycast, roots  # noqa: E402
@@ -359,6 +359,29 @@ def test_segment_stage1_matches_numpy(office):
     assert checked > 10
 
 
+def test_segment_stage1_grazing_beams_match_numpy():
+    """Opposite beams along collinear walls (and beams along one wall of a square): the kernel's
+    single poses at the walls' ends, and its touching slide ranges, against the numpy reference."""
+    walls = Workspace([[[(0, 0), (1, 0), (2, 0), (2, 1), (1, 1), (0, 1)]]])  # collinear floor and ceiling edges
+    checked = 0
+    for rig, readings in ((Rig.rotating(math.pi), (0.3, 0.7)), (Rig.rotating(math.pi), (1.0, 1.0)), (Rig.rotating(math.pi / 2), (0.5, 0.5)),
+                          (Rig.rotating(math.pi), (0.25, 1.0))):
+        query = Query(rig, tuple(readings))
+        k1, k2 = solver._base_pair(query, walls)
+        g, phi = query.hits_body, rig.angles
+        i, j = np.meshgrid(np.arange(len(walls.a)), np.arange(len(walls.a)), indexing="ij")
+        i, j = i.ravel(), j.ravel()
+        par = np.abs(cross2(walls.normals[i], walls.normals[j])) < tol.PARALLEL_SIN + walls.direction_error[i] + walls.direction_error[j]
+        i, j = i[par], j[par]
+        _, ours = solver._stage1(walls, i, j, g, phi, k1, k2)
+        ref = R.segment_stage1(walls, i, j, g, phi, k1, k2)
+        assert np.array_equal(ours["i"], ref["i"]) and np.array_equal(ours["j"], ref["j"])
+        np.testing.assert_allclose(ours["lo"], ref["lo"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ours["hi"], ref["hi"], rtol=0, atol=1e-12)
+        checked += int(np.sum(ours["lo"] == ours["hi"]))
+    assert checked > 0
+
+
 def _answer(res):
     """A locate result as plain values, bit for bit: every locus and the stage counters."""
     loci = []
@@ -613,7 +636,7 @@ def test_records_build_and_dumps_agree_with_python():
     assert json.dumps(got) == json.dumps(want) and len(rec) == n
     assert _core.dumps(rec, 1) == json.dumps(want, indent=1).encode()
     # Thousands of records of numbers go to the threads (without the GIL): the same text.
-    big = 2600
+    big = 4200  # four runs of 1,024 records and more
     cols_big = {"kind": "seg", "e": rng.integers(0, 9, (big, 2)), "t": rng.normal(size=big) * 1e-5, "z": np.zeros((big, 0, 2))}
     wit_big = {"p": rng.normal(size=(big, 2)) * 1e17, "q": {"const": [1, 2.5]}}
     rec_big = _core.Records(big, {**cols_big, "w": _core.Records(big, {"p": wit_big["p"], "q": wit_big["q"]})})
@@ -621,11 +644,16 @@ def test_records_build_and_dumps_agree_with_python():
                  "w": {"p": wit_big["p"][r].tolist(), "q": wit_big["q"]}} for r in range(big)]
     for indent in (-1, 2):
         one = _core.dumps({"loci": rec_big}, indent, 1)
-        assert _core.dumps({"loci": rec_big}, indent, 2) == one
+        for threads in (2, 3, 4):
+            assert _core.dumps({"loci": rec_big}, indent, threads) == one
         assert one == (json.dumps({"loci": want_big}, indent=indent) if indent >= 0 else
                        json.dumps({"loci": want_big}, separators=(",", ":"))).encode()
     chain = _core.JsonChain([rec, [], want[:3], _core.Records(0, {})])
     assert _core.dumps({"loci": chain}, 2) == json.dumps({"loci": want + want[:3]}, indent=2).encode()
+    # Runs of several threads, twice in one document, between text of the calling thread.
+    chain = _core.JsonChain([rec_big, want[:2], rec_big])
+    assert _core.dumps({"loci": chain, "n": 1}, -1, 3) == json.dumps(
+        {"loci": want_big + want[:2] + want_big, "n": 1}, separators=(",", ":")).encode()
     assert _core.dumps(_core.JsonChain([])) == b"[]"
 
 

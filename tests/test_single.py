@@ -187,6 +187,49 @@ def test_random_maps_match_reference(data, fraction, noisy):
     assert_matches_reference(ws, reading, noise, n=18, tolerance=2e-4 * ws.scale)
 
 
+def test_random_holes_map_hole_interior_is_not_in_the_region():
+    """Found by a randomized run of test_random_maps_match_reference (hypothesis): a rotated square
+    with three holes, one reading of 38.3 m.  An occlusion conchoid about a hole's corner ends on
+    the hole's wall at both ends, 0.3 mm from it in between: its one chord lay on the wall's, the
+    two chords' "crossing" came out anywhere along them with parameters of two different points,
+    and the split there folded the wall's stretch back on itself -- the hole's inside and the free
+    space around it became one face, and the answer covered the hole."""
+    shell = [(30.104443959536702, -18.539753339435613), (-18.539753339435613, -30.104443959536702),
+             (-30.104443959536702, 18.539753339435613), (18.539753339435613, 30.104443959536702)]
+    holes = [
+        [(-11.063315809201441, 13.437655641946918), (-8.67876824602631, 12.448671659682255), (-8.862101968201802, 10.238932747602156),
+         (-9.118953329754929, 7.7000260114540335), (-14.642663846314258, 8.675447794804773), (-20.016525034294613, 9.757261568094716),
+         (-17.992276142663837, 15.657703644235019)],
+        [(-11.806164838133396, -16.159995012250928), (-13.049458671719336, -16.120266663304395), (-14.019680864722325, -14.312410955449792),
+         (-14.527375160925388, -11.527380451882198), (-10.37984753545808, -12.026173417127014)],
+        [(21.353075944430213, -5.69190047270356), (15.457989890291898, -13.82947497115971), (10.575445191218208, -10.29242333867672),
+         (16.470531245356522, -2.15484884022057)],
+    ]
+    ws = Workspace([[shell, *holes]], source="random-holes")
+    assert_matches_reference(ws, 38.316701641749844, None, n=18, tolerance=0.01702964517411104)
+
+
+def test_slit_between_collinear_walls_seen_edge_on_with_noise():
+    """Found by a randomized run of test_random_maps_match_reference (hypothesis): a rotated
+    rectilinear room whose walls 4 and 8 lie on one line with a gap between them; from beyond
+    wall 4's start, a wall is read through the gap, edge-on, within the bounds.  That reading
+    vanishes as the position crosses the line, so the extension of wall 4 bounds the region there
+    although wall 4 itself is read only nearer than the bounds: the grazing line was cut where wall
+    4's own distances leave the bounds, and a face of the region went missing (a containment failure)."""
+    ring = [
+        (0.013507557646703494, 0.021036774620197415), (-0.013507557646703494, -0.021036774620197415),
+        (-0.045062719576999616, -0.0007754381501421715), (-0.03830894075364787, 0.009742949159956535),
+        (-0.017272166133450454, -0.0037646084867469596), (-0.0037646084867469596, 0.017272166133450454),
+        (-0.03531977041704308, 0.0375335026035057), (-0.021812212770339585, 0.05857027722370311),
+        (0.009742949159956535, 0.038308940753647866), (0.002989170336604788, 0.027790553443549162),
+    ]
+    ws = Workspace([[ring]], source="random-rectilinear")
+    reading = 0.049415989510832675
+    noise = Noise(abs=0.05 * reading)
+    assert_matches_reference(ws, reading, noise, n=18, tolerance=2e-4 * ws.scale)
+    assert_matches_reference(ws, reading, noise, n=60, tolerance=2e-4 * ws.scale)
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])
