@@ -230,6 +230,29 @@ def test_slit_between_collinear_walls_seen_edge_on_with_noise():
     assert_matches_reference(ws, reading, noise, n=60, tolerance=2e-4 * ws.scale)
 
 
+@pytest.mark.xfail(strict=True, reason="known bug, open: a face of the arrangement below a hole's wall holds both a "
+                   "wedge the reading cannot be made from and positions it can (its boundary leaks; 22 of 342 crossings "
+                   "there are approximate), and is decided as one by its probe")
+def test_wedge_below_a_hole_far_from_origin_is_not_in_the_region():
+    """Found by a randomized run of test_random_maps_match_reference (hypothesis): a convex room with
+    two holes at 8.2 km from the origin, one exact reading of 41 mm.  The wedge between the hole's
+    bottom wall, an occlusion conchoid and the parallel line of the floor reads nothing at 41 mm
+    (the membership kernel agrees with the reference), but the answer covers it."""
+    shell = [(0.06519480438712223, 8220.974512013008), (-0.06004324842367185, 8220.964016554935),
+             (-0.06998359992769712, 8221.001515170341), (-0.05091819684125331, 8221.048034750238),
+             (0.046902915508486284, 8221.051962645399), (0.06893827254097239, 8221.012145557997)]
+    holes = [
+        [(0.032815577745825185, 8221.015373444909), (0.008481099017212388, 8221.015731428248),
+         (0.008695889019742447, 8221.030332115484), (0.03303036774835524, 8221.029974132147)],
+        [(0.031578914592549384, 8220.976281928191), (0.02865061567268437, 8220.97812240627),
+         (0.027817823023854295, 8220.978642125832), (0.025339737418995856, 8220.978676259789),
+         (0.026706646512995626, 8220.981159003262), (0.03130365251036401, 8220.980756239931),
+         (0.03176366269963448, 8220.980312195286), (0.03147796572710074, 8220.979696173721)],
+    ]
+    ws = Workspace([[shell, *holes]], source="random-holes_convex")
+    assert_matches_reference(ws, 0.04110489742567642, None, n=18, tolerance=2e-4 * ws.scale)
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])
