@@ -442,6 +442,37 @@ def test_ray_first_hits_matches_casting_against_every_edge(office):
     np.testing.assert_allclose(got_d[want_d <= 0.5], want_d[want_d <= 0.5], rtol=1e-12)
 
 
+
+def test_first_hits_near_is_first_hits_within_its_reach(office):
+    """Casting only at the edges within the reach gives casting at every edge's hits there (distance and edge)."""
+    from rangeloc.hazmat.raycast import first_hits, first_hits_near
+
+    rng = np.random.default_rng(13)
+    n = 3000
+    x0, y0, x1, y1 = office.bounds
+    o = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+    # rays from vertices and from edge midpoints, some along their walls (the collinear rule)
+    k = office.n_edges
+    o = np.vstack([o, office.a, 0.5 * (office.a + office.b)])
+    ang = rng.uniform(0, TWO_PI, len(o))
+    d = np.column_stack([np.cos(ang), np.sin(ang)])
+    along = (office.b - office.a) / np.hypot(*(office.b - office.a).T)[:, None]
+    d[n:n + k] = along
+    d[n + k:] = -along
+    # and some aimed exactly at vertices (a hit shared by two edges: the lower index)
+    v = office.a[rng.integers(0, k, n // 10)]
+    w = v - o[: n // 10]
+    d[: n // 10] = w / np.hypot(*w.T)[:, None]
+    want_d, want_e = first_hits(o, d, office.a, office.b)
+    for reach in (0.3, 2.0, 0.6 * office.scale):
+        got_d, got_e = raycast.first_hits_near(o, d, office.a, office.b, reach, office.edge_tree)
+        inside = want_d <= reach
+        assert 0 < inside.sum() and (reach < office.scale * 0.5 or inside.mean() > 0.9)
+        assert np.array_equal(got_d[inside], want_d[inside]) and np.array_equal(got_e[inside], want_e[inside])
+        assert np.all(got_d[~inside] > reach)
+    got_d, got_e = raycast.first_hits_near(o[:0], d[:0], office.a, office.b, 1.0, office.edge_tree)
+    assert len(got_d) == 0 and len(got_e) == 0
+
 def test_ray_first_hits_along_wall_lines_against_the_reference():
     """Rays running exactly along a wall's line (lattice maps: every diagonal from a grid point)
     stop at the wall's nearer end, as the tests' independent ray cast says; the compiled caster

@@ -106,7 +106,7 @@ import shapely
 from . import tolerance as tol
 from .errors import InputError
 from .hazmat import areas as kernels
-from .hazmat.raycast import first_hits
+from .hazmat.raycast import first_hits, first_hits_near
 from .loci import Locus, LocusBlock, Query, Witness, _no_gc, records, register_block
 from .noise import Noise, as_noise
 from .workspace import Workspace
@@ -275,9 +275,13 @@ def _assemble(ws, query, tol_out, bounds, cf, ci, curve, t0, t1, coords, ring_st
         ring_geoms[live] = shapely.linearrings(pts, indices=ids)
     if len(ext) and len(holes):
         ext_polys = shapely.polygons(ring_geoms[ext])
-        tree = shapely.STRtree(ext_polys)
         inner = shapely.point_on_surface(shapely.polygons(ring_geoms[holes]))
-        hi_idx, ex_idx = tree.query(inner, predicate="within")
+        # the points in a tree, each exterior asking which it contains: shapely prepares
+        # the querying geometry (one point-in-polygon index per exterior, not a full
+        # test of a large exterior per point)
+        ex_idx, hi_idx = shapely.STRtree(inner).query(ext_polys, predicate="contains")
+        by_hole = np.lexsort((ex_idx, hi_idx))
+        ex_idx, hi_idx = ex_idx[by_hole], hi_idx[by_hole]
         best = np.full(len(holes), -1, dtype=np.int64)
         best_area = np.full(len(holes), np.inf)
         area_ext = signed[ext]
@@ -475,8 +479,9 @@ def _round_trip_ok(ws: Workspace, poses: np.ndarray, hits: np.ndarray, bounds: t
     if len(poses) == 0:
         return np.zeros(0, dtype=bool)
     d = np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
-    dist, _ = first_hits(poses[:, :2], d, ws.a, ws.b)
     slack = tol.READING_REL * bounds[1] + 1e-9 * (1 + ws.scale)
+    # a ray that passes stops within bounds[1] + slack: only the edges that near can decide it
+    dist, _ = first_hits_near(poses[:, :2], d, ws.a, ws.b, bounds[1] + slack, ws.edge_tree)
     ok = (dist >= bounds[0] - slack) & (dist <= bounds[1] + slack)
     ok &= np.hypot(*(poses[:, :2] + dist[:, None] * d - hits).T) <= slack
     return ok & ws.contains(poses[:, :2])
