@@ -10,6 +10,8 @@
 //                   vertices), each trimmed to where its feature exists;
 //   area_prune      the curves without the arcs of vertex circles that
 //                   cannot be boundary;
+//   area_interior   the curves without their pieces proven inside the
+//                   region (boxes from which one wall is seen at distance R);
 //   area_splits     polylines of the curves, their crossings (found on the
 //                   polylines, refined by Newton steps on the exact forms)
 //                   and T-junctions (a curve ending on another);
@@ -154,8 +156,11 @@ void edges_near(const Map& M, double px, double py, double rin, double rout, Scr
             if (ix == g.nx - 1) cx1 = INF;
             double dx = px < cx0 ? cx0 - px : (px > cx1 ? px - cx1 : 0.0);
             if (dx * dx + dy * dy > rout2) continue;
-            // farthest point of the cell (a cell wholly inside the inner disc holds
-            // only edges that reach out of it, and those are listed elsewhere too)
+            // a cell wholly inside the inner disc (its farthest point nearer than rin)
+            // holds only edges that are either inside it too or reach out of the cell,
+            // and those are listed in the cells they pass through as well
+            double fx = std::max(std::fabs(px - cx0), std::fabs(px - cx1)), fy = std::max(std::fabs(py - cy0), std::fabs(py - cy1));
+            if (fx * fx + fy * fy < rin2) continue;
             int64_t c = iy * g.nx + ix;
             for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
                 int64_t e = g.items[s];
@@ -926,6 +931,224 @@ void prune_circle(const Map& M, const Curve& C, double margin, std::vector<std::
         if (from >= C.t1) break;
     }
     if (from < C.t1) kept.push_back({from, C.t1});
+}
+
+
+// ----------------------------------------------------------------------
+// stage 1b: the pieces of curves that lie inside the region
+//
+// A closed axis-aligned box B lies inside the region when one wall e (a, b,
+// unit direction t, free unit normal n, length L) carries a visible point at
+// distance R from every p in B.  Write h(p) = n . (p - a) (distance to e's
+// line, on its free side when positive) and f(p) = t . (p - a) (the foot of
+// the perpendicular along e); both are linear, so over B they lie between
+// their values at the corners.  If 0 < h < R on B, the circle of radius R
+// about p meets e's line at s(p) = f(p) + sigma sqrt(R^2 - h(p)^2) (either
+// branch sigma), so s lies in [s_lo, s_hi] from the corner values.  If that
+// interval is inside (0, L), q(p) = a + s(p) t is a point of e's segment at
+// distance R from p, approached from e's free side, and the segment p q(p)
+// lies in the convex hull H of B's corners and a + s_lo t, a + s_hi t.  If
+// no other edge meets H, the open segment is in free space: q(p) is visible,
+// p is in the region (with noise: for any R in [R_lo, R_hi]).  Every edge
+// that could carry such points meets the annulus R -+ (B's half diagonal)
+// about B's centre: those are tried.
+
+// Convex hull of the n <= 8 points p (counter-clockwise, no repeated point) into h; returns its size.
+int convex_hull(Point2* p, int n, Point2* h) {
+    std::sort(p, p + n, [](const Point2& u, const Point2& v) { return u.x < v.x || (u.x == v.x && u.y < v.y); });
+    auto turn = [](const Point2& o, const Point2& u, const Point2& v) { return (u.x - o.x) * (v.y - o.y) - (u.y - o.y) * (v.x - o.x); };
+    int k = 0;
+    for (int i = 0; i < n; ++i) {
+        while (k >= 2 && turn(h[k - 2], h[k - 1], p[i]) <= 0) --k;
+        h[k++] = p[i];
+    }
+    for (int i = n - 2, lower = k + 1; i >= 0; --i) {
+        while (k >= lower && turn(h[k - 2], h[k - 1], p[i]) <= 0) --k;
+        h[k++] = p[i];
+    }
+    return std::max(1, k - 1);  // the last point repeats the first
+}
+
+// A convex polygon (m <= 8 vertices) with the extent of its vertices along
+// each edge normal, for separating-axis tests against many segments.
+struct Hull {
+    Point2 v[8];
+    double ux[8], uy[8], lo[8], hi[8];
+    int m = 0;
+    void set(const Point2* h, int n) {
+        m = n;
+        for (int k = 0; k < m; ++k) v[k] = h[k];
+        for (int k = 0; k < m; ++k) {
+            const Point2& a = v[k];
+            const Point2& b = v[(k + 1) % m];
+            ux[k] = b.y - a.y, uy[k] = a.x - b.x;
+            lo[k] = INF, hi[k] = -INF;
+            for (int j = 0; j < m; ++j) {
+                double p = v[j].x * ux[k] + v[j].y * uy[k];
+                lo[k] = std::min(lo[k], p), hi[k] = std::max(hi[k], p);
+            }
+        }
+    }
+    // Whether segment (a, b) is farther than pad from the polygon along a
+    // separating axis (an edge normal, or the segment's normal).  False
+    // whenever they meet (and when they nearly do).
+    bool apart(double ax, double ay, double bx, double by, double pad) const {
+        for (int k = 0; k < m; ++k) {
+            double norm = std::sqrt(ux[k] * ux[k] + uy[k] * uy[k]);
+            if (!(norm > 0)) continue;
+            double s0 = ax * ux[k] + ay * uy[k], s1 = bx * ux[k] + by * uy[k];
+            if (std::min(s0, s1) > hi[k] + pad * norm || std::max(s0, s1) < lo[k] - pad * norm) return true;
+        }
+        double wx = by - ay, wy = ax - bx;
+        double norm = std::sqrt(wx * wx + wy * wy);
+        if (!(norm > 0)) return false;
+        double s = ax * wx + ay * wy, plo = INF, phi = -INF;
+        for (int j = 0; j < m; ++j) {
+            double p = v[j].x * wx + v[j].y * wy;
+            plo = std::min(plo, p), phi = std::max(phi, p);
+        }
+        return s > phi + pad * norm || s < plo - pad * norm;
+    }
+};
+
+// Whether no edge other than skip comes within pad of the convex polygon h (m vertices).
+bool hull_free(const Map& M, const Hull& H, int64_t skip, double pad, Scratch& S) {
+    const GridView& g = M.g;
+    const Point2* h = H.v;
+    int m = H.m;
+    int64_t stamp = S.next_stamp();
+    double ylo = INF, yhi = -INF;
+    for (int k = 0; k < m; ++k) ylo = std::min(ylo, h[k].y), yhi = std::max(yhi, h[k].y);
+    int64_t iy1 = g.row(yhi + pad);
+    for (int64_t iy = g.row(ylo - pad); iy <= iy1; ++iy) {
+        // the x extent of h within the row's strip (grown by pad): its edges clipped to the strip
+        double yb0 = std::max(ylo, (iy == 0 ? -INF : g.y0 + iy * g.size) - pad);
+        double yb1 = std::min(yhi, (iy == g.ny - 1 ? INF : g.y0 + (iy + 1) * g.size) + pad);
+        if (yb0 > yb1) continue;
+        double xlo = INF, xhi = -INF;
+        for (int k = 0; k < m; ++k) {
+            const Point2& u = h[k];
+            const Point2& v = h[(k + 1) % m];
+            double e0 = std::max(std::min(u.y, v.y), yb0), e1 = std::min(std::max(u.y, v.y), yb1);
+            if (e0 > e1) continue;
+            if (u.y == v.y) {
+                xlo = std::min({xlo, u.x, v.x});
+                xhi = std::max({xhi, u.x, v.x});
+                continue;
+            }
+            double slope = (v.x - u.x) / (v.y - u.y);
+            double xa = u.x + (e0 - u.y) * slope, xb = u.x + (e1 - u.y) * slope;
+            xlo = std::min({xlo, xa, xb});
+            xhi = std::max({xhi, xa, xb});
+        }
+        if (xlo > xhi) continue;
+        int64_t ix1 = g.col(xhi + pad);
+        for (int64_t ix = g.col(xlo - pad); ix <= ix1; ++ix) {
+            int64_t c = iy * g.nx + ix;
+            for (int64_t q = g.start[c]; q < g.start[c + 1]; ++q) {
+                int64_t e = g.items[q];
+                if (e == skip || S.seen[e] == stamp) continue;
+                S.seen[e] = stamp;
+                if (!H.apart(M.a.x(e), M.a.y(e), M.b.x(e), M.b.y(e), pad)) return false;
+            }
+        }
+    }
+    return true;
+}
+
+// Whether every point of the box [x0, x1] x [y0, y1] sees a wall point at
+// distance R (the certificate above; pad: rounding slack, metres).
+// Whether wall e carries, for every point of the box, a visible point at distance R (the certificate above).
+bool wall_carries(const Map& M, int64_t e, double x0, double x1, double y0, double y1, double R, double pad, Scratch& S) {
+    double ex = M.dirx(e), ey = M.diry(e);
+    double L = std::sqrt(ex * ex + ey * ey);
+    if (!(L > 2.0 * pad)) return false;
+    double tx = ex / L, ty = ey / L, nx = M.n.x(e), ny = M.n.y(e), ax = M.a.x(e), ay = M.a.y(e);
+    const double corner[4][2] = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+    double hmin = INF, hmax = -INF, fmin = INF, fmax = -INF;
+    for (const auto& c : corner) {
+        double h = nx * (c[0] - ax) + ny * (c[1] - ay), f = tx * (c[0] - ax) + ty * (c[1] - ay);
+        hmin = std::min(hmin, h), hmax = std::max(hmax, h), fmin = std::min(fmin, f), fmax = std::max(fmax, f);
+    }
+    if (!(hmin > pad && hmax < R - pad)) return false;
+    double rlo = std::sqrt(R * R - hmax * hmax), rhi = std::sqrt(R * R - hmin * hmin);
+    for (int sigma = -1; sigma <= 1; sigma += 2) {
+        double slo = sigma > 0 ? fmin + rlo : fmin - rhi, shi = sigma > 0 ? fmax + rhi : fmax - rlo;
+        slo -= pad, shi += pad;
+        if (!(slo > pad && shi < L - pad)) continue;
+        Point2 pts[6] = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}, {ax + slo * tx, ay + slo * ty}, {ax + shi * tx, ay + shi * ty}};
+        Point2 hull[8];
+        Hull H;
+        H.set(hull, convex_hull(pts, 6, hull));
+        if (hull_free(M, H, e, pad, S)) return true;
+    }
+    return false;
+}
+
+// Whether every point of the box [x0, x1] x [y0, y1] sees a wall point at
+// distance R (the certificate above; pad: rounding slack, metres).  The wall
+// `hint` (that of a neighbouring box, -1: none) is tried first; the wall
+// that carries is left there.
+bool box_inside(const Map& M, double x0, double x1, double y0, double y1, double R, double pad, Scratch& S, int64_t& hint) {
+    if (hint >= 0 && wall_carries(M, hint, x0, x1, y0, y1, R, pad, S)) return true;
+    double cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1), rad = 0.5 * std::hypot(x1 - x0, y1 - y0);
+    edges_near(M, cx, cy, std::max(0.0, R - rad - pad), R + rad + pad, S);
+    std::vector<int64_t>& near = S.near;  // (hull_free takes stamps of its own)
+    near.assign(S.list.begin(), S.list.end());
+    for (int64_t e : near)
+        if (e != hint && wall_carries(M, e, x0, x1, y0, y1, R, pad, S)) {
+            hint = e;
+            return true;
+        }
+    return false;
+}
+
+// The pieces of curve C (parameter intervals, in order, appended to kept)
+// left when those inside the region are cut out: C is halved until a piece's
+// box -- the box of its chord grown by the chord's error bound M h^2 / 8 (M
+// the bound of |p''|) and by margin -- is inside the region (box_inside: the
+// piece is then at least margin from the region's boundary) or its chord's
+// box is below box_min across (kept); pieces above box_max across are not
+// tried.  Walls bound free space: always kept.
+void interior_clip(const Map& M, const Curve& C, double R, double margin, double box_max, double box_min, double pad, Scratch& S,
+                   std::vector<std::pair<double, double>>& kept) {
+    if (C.role == WALL || !(C.t1 > C.t0) || !(R > 0)) {
+        kept.push_back({C.t0, C.t1});
+        return;
+    }
+    auto keep = [&](double a, double b) {
+        if (!kept.empty() && kept.back().second == a)
+            kept.back().second = b;
+        else
+            kept.push_back({a, b});
+    };
+    struct Job {
+        double a, b;
+        int depth;
+    };
+    std::vector<Job> stack{{C.t0, C.t1, 0}};
+    int64_t hint = -1;
+    while (!stack.empty()) {
+        Job J = stack.back();
+        stack.pop_back();
+        Point2 pa = at(C, J.a), pb = at(C, J.b);
+        double h = J.b - J.a;
+        double dev = curvature_bound(C, J.a, J.b) * h * h / 8.0;
+        double x0 = std::min(pa.x, pb.x) - dev, x1 = std::max(pa.x, pb.x) + dev;
+        double y0 = std::min(pa.y, pb.y) - dev, y1 = std::max(pa.y, pb.y) + dev;
+        double size = std::max(x1 - x0, y1 - y0);
+        bool small = !(size > box_min) || J.depth >= 48 || !(h > 1e-9 * (1.0 + std::fabs(J.a)));
+        if (std::isfinite(size) && size <= box_max &&
+            box_inside(M, x0 - margin, x1 + margin, y0 - margin, y1 + margin, R, pad, S, hint))
+            continue;  // inside the region: cut out
+        if (small) {
+            keep(J.a, J.b);
+            continue;
+        }
+        double mid = 0.5 * (J.a + J.b);
+        stack.push_back({mid, J.b, J.depth + 1});
+        stack.push_back({J.a, mid, J.depth + 1});
+    }
 }
 
 }  // namespace
@@ -1765,6 +1988,36 @@ nb::tuple area_prune(const MapArgs& A, const Mat& cf, const IMat& ci, IVec known
                           to_numpy(std::move(P.kt)));
 }
 
+// Stage 1b: the curves without their pieces inside the region (interior_clip:
+// never boundary), at the reading R (any distance the noise allows).  Runs
+// on `threads` threads of its own.  Returns the kept pieces (source curve,
+// t0, t1) and the known junctions renumbered to them (curve, t).
+nb::tuple area_interior(const MapArgs& A, const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, double R, double margin, double box_max,
+                        double box_min, int threads) {
+    std::vector<Curve> cs = curves_of(cf, ci);
+    int64_t nk = len(known_c);
+    require(len(known_t) == nk && indices_in(known_c.data(), nk, 0, static_cast<int64_t>(cs.size())), "area_interior: bad known junctions");
+    require(margin >= 0 && box_min >= 0 && box_max >= box_min, "area_interior: bad margin or box sizes");
+    Map M = A.view();
+    Pieces P;
+    {
+        nb::gil_scoped_release unlocked;
+        double pad = 1e-9 * (1.0 + M.scale);
+        std::vector<std::vector<std::pair<double, double>>> kept(cs.size());
+        // (whole curves per chunk: the clip of a curve does not depend on the chunks)
+        parallel_chunks(cs.size() * 16, threads, [&](size_t lo, size_t hi, int) {
+            Scratch S(M.m);
+            for (size_t k = lo / 16; k < hi / 16; ++k) interior_clip(M, cs[k], R, margin, box_max, box_min, pad, S, kept[k]);
+        });
+        P.build(cs, known_c, known_t, [&](const Curve& C, std::vector<std::pair<double, double>>& out) {
+            size_t k = static_cast<size_t>(&C - cs.data());
+            out = kept[k];
+        });
+    }
+    return nb::make_tuple(to_numpy(std::move(P.src)), to_numpy(std::move(P.t0)), to_numpy(std::move(P.t1)), to_numpy(std::move(P.kc)),
+                          to_numpy(std::move(P.kt)));
+}
+
 void bind_areas(nb::module_& m) {
     using namespace nb::literals;
     nb::class_<MapArgs>(m, "AreaMap")
@@ -1783,6 +2036,10 @@ void bind_areas(nb::module_& m) {
           "Candidate boundary curves of the edges lo..hi and the vertices at their starts: (float table, int table, split curve, split t).");
     m.def("area_prune", &area_prune, "map"_a, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "margin"_a,
           "The curves without the arcs of vertex circles where a crossing passes from one edge to the next (never boundary): "
+          "(piece source curve, t0, t1, known junction piece, t).");
+    m.def("area_interior", &area_interior, "map"_a, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "r"_a, "margin"_a, "box_max"_a, "box_min"_a,
+          "threads"_a = 1,
+          "The curves without their pieces whose boxes (grown by margin) lie inside the region at reading r (never boundary): "
           "(piece source curve, t0, t1, known junction piece, t).");
     m.def("area_splits", &area_splits, "cf"_a, "ci"_a, "known_c"_a, "known_t"_a, "tol"_a, "snap"_a, "newton"_a, "threads"_a = 1,
           "The curves cut at their crossings and T-junctions: stretches (curve, t0, t1, p0, p1), their polylines (points, starts) "
