@@ -428,59 +428,21 @@ def test_pruning_keeps_the_answer(square5, name, reading, bound):
 
 
 
-@pytest.mark.parametrize("reading,bound", [(0.7, 0.0), (1.6, 0.0), (2.9, 0.0), (1.2, 0.05)])
-def test_interior_kernel_cuts_only_pieces_inside_the_region(reading, bound):
-    """Every piece the interior kernel cuts out lies inside the region with its margin: points along it and up to
-    0.9 margins off it read the distance, by the predicate and (a subsample) by the reference sweep; walls stay
-    whole, the kept pieces are the rest of each curve, and the junctions kept lie on them."""
-    from rangeloc.areas import _curve_points
-    from rangeloc.hazmat import _core
-
+@pytest.mark.parametrize("reading,bound", [(0.8, 0.0), (4.0, 0.0), (7.5, 0.0), (4.0, 0.3)])
+def test_member_kernel_is_the_reference_at_long_readings(reading, bound):
+    """The membership predicate (which looks only at the grid cells that meet the annulus [R_lo, R_hi], skipping
+    those inside its inner disc) classifies random points as the reference sweep does."""
     ws = office_map(300, seed=4)
+    rng = np.random.default_rng(23)
+    x0, y0, x1, y1 = ws.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, 400), rng.uniform(y0, y1, 400)])
+    pts = pts[ws.contains(pts)]
     lo, hi = reading - bound, reading + bound
-    cf, ci, kc, kt = kernels.curves(ws, lo, hi, 0, ws.n_edges, 1e-10)
-    margin = 0.01
-    src, t0, t1, kc2, kt2 = _core.area_interior(kernels.area_map(ws), cf, ci, kc, kt, 0.5 * (lo + hi), margin, 0.5 * hi, hi / 16, 2)
-    assert np.all(np.diff(src) >= 0) and np.all(t1 >= t0)
-    assert np.all((kt2 > t0[kc2]) & (kt2 < t1[kc2]))
-    first = np.searchsorted(src, np.arange(len(cf) + 1))
-    walls = np.flatnonzero(ci[:, 1] == kernels.WALL)
-    assert np.all(first[walls + 1] - first[walls] == 1) and np.array_equal(t0[first[walls]], cf[walls, 8])
-    rng = np.random.default_rng(17)
-    pts, n_cut = [], 0
-    for k in range(len(cf)):
-        ends = [cf[k, 8]] + [v for r in range(first[k], first[k + 1]) for v in (t0[r], t1[r])] + [cf[k, 9]]
-        assert np.all(np.diff(ends) >= 0)  # pieces in order, within the curve's range
-        for a, b in zip(ends[0::2], ends[1::2]):
-            if b <= a:
-                continue
-            n_cut += 1
-            t = np.linspace(a, b, 6)
-            on = _curve_points(np.repeat(cf[k:k + 1], 6, axis=0), np.repeat(ci[k:k + 1], 6, axis=0), np.arange(6), t)
-            ang = rng.uniform(0, 2 * math.pi, 6)
-            off = on + 0.9 * margin * rng.uniform(0, 1, 6)[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
-            pts += [on, off]
-    assert n_cut > 50
-    pts = np.concatenate(pts)
-    inside, _, _ = kernels.member(ws, pts, lo, hi)
-    assert inside.all()
-    some = pts[rng.choice(len(pts), size=min(len(pts), 200), replace=False)]
-    assert AR.can_read(ws, some, lo, hi).all()
-
-
-@pytest.mark.parametrize("name,reading,bound", [("office", 0.6, 0.0), ("office", 1.3, 0.0), ("office", 0.9, 0.1), ("square5", 1.5, 0.0)])
-def test_interior_cut_keeps_the_answer(square5, name, reading, bound):
-    """With the pieces inside the region cut out, the faces are those of the full arrangement (as many, the same
-    region within the tolerance), from fewer stretches."""
-    from rangeloc.areas import single_reading_area
-    from rangeloc.loci import Query
-
-    ws = office_map(150, seed=3) if name == "office" else square5
-    query = Query(Rig.single(), (reading,), Noise(abs=bound) if bound else None)
-    full, s_full = single_reading_area(ws, query, interior=False)
-    cut, s_cut = single_reading_area(ws, query, interior=True)
-    assert s_cut["faces"] < s_full["faces"] if name == "office" else s_cut["faces"] <= s_full["faces"]
-    assert_same_region(ws, full, cut)
+    inside, hit, _ = kernels.member(ws, pts, lo, hi)
+    assert 0.05 < inside.mean() < 0.995
+    assert np.array_equal(inside, AR.can_read(ws, pts, lo, hi))
+    d = np.hypot(*(hit[inside] - pts[inside]).T)
+    assert np.all((d >= lo * (1 - 1e-9)) & (d <= hi * (1 + 1e-9)))
 
 def test_split_kernel_polylines_are_within_the_chord_tolerance(square5):
     """Each stretch's polyline stays within the chord error of its exact curve between its ends, and its exact

@@ -59,13 +59,7 @@ The algorithm
    position is strictly in front of both edges and the distance runs
    monotonically along them through the vertex; then a visible wall point
    at distance R is there on both sides of the circle, which is never
-   boundary there).  Optionally (:data:`INTERIOR`, off by default), pieces
-   of curves proven inside the region are cut out too (C++
-   ``area_interior``): a piece's box (its chord's box grown by the chord's
-   error bound and a margin) is inside when one wall carries, for every
-   point of the box, a point at distance R on the same branch of the
-   circle-line crossing, and no other edge meets the convex hull of the box
-   and those points (so all of them are visible).
+   boundary there).
 2. *Splits* (C++).  The curves are sampled into polylines with chords within
    half the tolerance (exact bounds of the second derivative: ``r`` for
    circles, ``h sec a (2 sec^2 a - 1) + 2 h sec a |tan a| + max(R, h sec a)``
@@ -140,7 +134,7 @@ def reading_bounds(reading: float, noise: Noise | None) -> tuple[float, float]:
 # the query
 def single_reading_area(
     ws: Workspace, query: Query, tolerance: float | None = None, run: ChunkRunner | None = None, threads: int = 1,
-    prune: bool | None = None, interior: bool | None = None
+    prune: bool | None = None
 ) -> tuple["AreaBlock", dict]:
     """Every position from which some heading reads ``query.readings[0]`` (within its noise).
 
@@ -161,9 +155,6 @@ def single_reading_area(
         Drop the arcs of vertex circles where a crossing only passes from
         one edge to the next (they are never boundary); default
         :data:`PRUNE`.
-    interior : bool, optional
-        Cut out the pieces of curves proven to lie inside the region (they
-        are never boundary); default :data:`INTERIOR`.
 
     Returns
     -------
@@ -201,12 +192,6 @@ def single_reading_area(
         cf, ci, known_c, known_t = kernels.prune(ws, cf, ci, known_c, known_t, PRUNE_MARGIN * chord)
         stats["pruned_curves"] = int(len(cf))
     lap("prune")
-    # 1b. pieces of curves proven inside the region (a wall seen at the reading's distance from all of a box) are never boundary
-    if (INTERIOR if interior is None else interior) and len(cf):
-        cf, ci, known_c, known_t = kernels.interior(ws, cf, ci, known_c, known_t, 0.5 * (r_lo + r_hi), PRUNE_MARGIN * chord,
-                                                    INTERIOR_BOX_MAX * r_hi, INTERIOR_BOX_MIN * r_hi, threads)
-        stats["interior_curves"] = int(len(cf))
-    lap("interior")
     # 2. crossings and T-junctions: the curves cut into stretches
     curve, t0, t1, p0, p1, lines, line_t, line_starts, counters = kernels.splits(cf, ci, known_c, known_t, chord, snap, tol.AREA_NEWTON * scale, threads)
     stats["crossings"], stats["approximate_crossings"], stats["t_junctions"] = (int(c) for c in counters)
@@ -243,22 +228,8 @@ def single_reading_area(
 #: Whether single_reading_area prunes vertex circles by default.
 PRUNE = True
 #: The pruned arcs of vertex circles are shrunk at each end by this many
-#: chords' errors (half the tolerance): their ends lie on other curves.  The
-#: pieces cut out as inside the region are proven so with this margin around
-#: them.
+#: chords' errors (half the tolerance): their ends lie on other curves.
 PRUNE_MARGIN = 20.0
-#: Whether single_reading_area cuts out the pieces of curves inside the region by default.
-#: Off: the cut is sound (tests/test_single.py checks every cut piece against
-#: the reference), but on office-1000 with long readings (R > 5 m) the
-#: answer already differs from the predicate by ~1-2.5 m^2 without it (cause
-#: not found yet; a face that straddles the region's boundary is decided by
-#: its one probe); merging the interior faces moves those errors (less
-#: missed area in some queries, more in others), so it waits for that fix.
-INTERIOR = False
-#: Pieces of curves are tried as inside the region when their boxes are at
-#: most this many R_hi across, and halved down to this many R_hi.
-INTERIOR_BOX_MAX = 0.25
-INTERIOR_BOX_MIN = 0.25
 def _curve_points(cf: np.ndarray, ci: np.ndarray, c: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Points (n, 2) of curves c at parameters t (vectorised; the kernels' formulas)."""
     f = cf[c]

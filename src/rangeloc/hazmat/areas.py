@@ -95,27 +95,6 @@ def prune(ws, cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.n
     return out_f, ci[src], kc, kt
 
 
-
-def interior(ws, cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, r: float, margin: float, box_max: float,
-             box_min: float, threads: int = 1):
-    """The curves without their pieces that lie inside the region (never boundary).
-
-    Each curve (walls excepted) is halved until a piece's box -- its chord's
-    box grown by the chord's error bound and by ``margin`` metres -- is
-    proven inside the region at reading ``r`` metres (one wall carries a
-    visible point at distance r from every point of the box: see
-    ``box_inside`` in ``areas.cpp``), then cut out, or until the chord's box
-    is below ``box_min`` metres across (kept); pieces wider than
-    ``box_max`` are not tried.  Returns (cf, ci) of the kept pieces and the
-    known junctions renumbered to them (known_c, known_t), as :func:`prune`.
-    """
-    src, t0, t1, kc, kt = _core.area_interior(area_map(ws), cf, ci, _i(known_c), _f(known_t), float(r), float(margin), float(box_max),
-                                             float(box_min), int(threads))
-    out_f = cf[src]
-    out_f[:, 8] = t0
-    out_f[:, 9] = t1
-    return out_f, ci[src], kc, kt
-
 def splits(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, tol_chord: float, snap: float, newton: float,
            threads: int = 1):
     """The curves cut at their crossings, T-junctions and known junctions.
