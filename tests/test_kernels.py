@@ -470,6 +470,10 @@ def test_first_hits_near_is_first_hits_within_its_reach(office):
         assert 0 < inside.sum() and (reach < office.scale * 0.5 or inside.mean() > 0.9)
         assert np.array_equal(got_d[inside], want_d[inside]) and np.array_equal(got_e[inside], want_e[inside])
         assert np.all(got_d[~inside] > reach)
+    # pairs computed a few at a time: the same answer
+    sliced = raycast.first_hits_near(o, d, office.a, office.b, 2.0, office.edge_tree, chunk=1)
+    whole = raycast.first_hits_near(o, d, office.a, office.b, 2.0, office.edge_tree)
+    assert np.array_equal(sliced[0], whole[0]) and np.array_equal(sliced[1], whole[1])
     got_d, got_e = raycast.first_hits_near(o[:0], d[:0], office.a, office.b, 1.0, office.edge_tree)
     assert len(got_d) == 0 and len(got_e) == 0
 

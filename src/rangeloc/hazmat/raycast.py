@@ -88,7 +88,7 @@ def _ray_edge_params(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray)
 
 
 def first_hits_near(
-    origins: np.ndarray, directions: np.ndarray, a: np.ndarray, b: np.ndarray, reach: float, tree
+    origins: np.ndarray, directions: np.ndarray, a: np.ndarray, b: np.ndarray, reach: float, tree, chunk: int = 4096
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`first_hits` wherever the first hit is within ``reach``, looking only at the edges that near.
 
@@ -105,6 +105,8 @@ def first_hits_near(
     tree : shapely.STRtree
         The edges as line strings, tree index = edge index
         (:attr:`rangeloc.Workspace.edge_tree`).
+    chunk : int
+        Ray-edge pairs are computed ``64 * chunk`` at a time (memory).
 
     Returns
     -------
@@ -135,7 +137,11 @@ def first_hits_near(
     ri, ei = tree.query(shapely.points(origins), predicate="dwithin", distance=grow)
     if len(ri) == 0:
         return dist, edge
-    t = _ray_edge_params(origins[ri], directions[ri], a[ei], b[ei])
+    # in slices of pairs: the formula's temporaries stay small however long the reach
+    t = np.empty(len(ri))
+    for s in range(0, len(ri), chunk * 64):
+        r, e = ri[s : s + chunk * 64], ei[s : s + chunk * 64]
+        t[s : s + chunk * 64] = _ray_edge_params(origins[r], directions[r], a[e], b[e])
     order = np.lexsort((ei, t, ri))  # by ray, then distance, then edge
     ri, ei, t = ri[order], ei[order], t[order]
     first = np.flatnonzero(np.concatenate([[True], ri[1:] != ri[:-1]]))
