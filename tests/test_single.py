@@ -493,6 +493,23 @@ def test_pruning_keeps_the_answer(square5, name, reading, bound):
     assert_same_region(ws, full, pruned)
 
 
+
+@pytest.mark.parametrize("reading,bound", [(0.8, 0.0), (4.0, 0.0), (7.5, 0.0), (4.0, 0.3)])
+def test_member_kernel_is_the_reference_at_long_readings(reading, bound):
+    """The membership predicate (which looks only at the grid cells that meet the annulus [R_lo, R_hi], skipping
+    those inside its inner disc) classifies random points as the reference sweep does."""
+    ws = office_map(300, seed=4)
+    rng = np.random.default_rng(23)
+    x0, y0, x1, y1 = ws.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, 400), rng.uniform(y0, y1, 400)])
+    pts = pts[ws.contains(pts)]
+    lo, hi = reading - bound, reading + bound
+    inside, hit, _ = kernels.member(ws, pts, lo, hi)
+    assert 0.05 < inside.mean() < 0.995
+    assert np.array_equal(inside, AR.can_read(ws, pts, lo, hi))
+    d = np.hypot(*(hit[inside] - pts[inside]).T)
+    assert np.all((d >= lo * (1 - 1e-9)) & (d <= hi * (1 + 1e-9)))
+
 def test_split_kernel_polylines_are_within_the_chord_tolerance(square5):
     """Each stretch's polyline stays within the chord error of its exact curve between its ends, and its exact
     piece ends within twice that of its polyline's ends (a vertex is where the chords cross; the exact root

@@ -154,8 +154,11 @@ void edges_near(const Map& M, double px, double py, double rin, double rout, Scr
             if (ix == g.nx - 1) cx1 = INF;
             double dx = px < cx0 ? cx0 - px : (px > cx1 ? px - cx1 : 0.0);
             if (dx * dx + dy * dy > rout2) continue;
-            // farthest point of the cell (a cell wholly inside the inner disc holds
-            // only edges that reach out of it, and those are listed elsewhere too)
+            // a cell wholly inside the inner disc (its farthest point nearer than rin)
+            // holds only edges that are either inside it too or reach out of the cell,
+            // and those are listed in the cells they pass through as well
+            double fx = std::max(std::fabs(px - cx0), std::fabs(px - cx1)), fy = std::max(std::fabs(py - cy0), std::fabs(py - cy1));
+            if (fx * fx + fy * fy < rin2) continue;
             int64_t c = iy * g.nx + ix;
             for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
                 int64_t e = g.items[s];
