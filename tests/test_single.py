@@ -253,6 +253,32 @@ def test_wedge_below_a_hole_far_from_origin_is_not_in_the_region():
     assert_matches_reference(ws, 0.04110489742567642, None, n=18, tolerance=2e-4 * ws.scale)
 
 
+@pytest.mark.parametrize("reading,noisy", [(5.81, False), (9.84, False), (7.33, True)])
+def test_office_1000_long_readings_match_the_membership_predicate(reading, noisy):
+    """An office map of 1,000 edges (doorways: collinear walls with gaps) and readings of 6-10 m:
+    positions more than 2 mm from the answer's boundary are classified as the membership
+    predicate classifies them (itself checked against the independent reference elsewhere).
+    Before the grazing lines ran on through doorways and collinear chords stopped making splits,
+    1.2-2.6 m2 of feasible positions were missing and 0.3-1.1 m2 of infeasible ones included."""
+    from rangeloc.hazmat import areas as kernels
+
+    ws = office_map(1000, seed=1)
+    noise = Noise(abs=0.02) if noisy else None
+    lo, hi = (reading, reading) if noise is None else noise.interval(reading)
+    res = locate(ws, Rig.single(), [reading], noise=noise)
+    area, boundary = region(res)
+    rng = np.random.default_rng(0)
+    x0, y0, x1, y1 = ws.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, 12000), rng.uniform(y0, y1, 12000)])
+    pts = pts[ws.contains(pts)]
+    truth = kernels.member(ws, pts, lo, hi)[0]
+    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
+    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
+    wrong = pts[(truth != got) & far]
+    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
+    assert truth.sum() > 100 and (~truth).sum() > 100
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])
