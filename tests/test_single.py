@@ -231,8 +231,10 @@ def test_slit_between_collinear_walls_seen_edge_on_with_noise():
 
 
 @pytest.mark.xfail(strict=True, reason="known bug, open: a face of the arrangement below a hole's wall holds both a "
-                   "wedge the reading cannot be made from and positions it can (its boundary leaks; 22 of 342 crossings "
-                   "there are approximate), and is decided as one by its probe")
+                   "wedge the reading cannot be made from and positions it can, decided as one by its probe: where an "
+                   "occlusion conchoid touches its wall's parallel line (the known junction at normal incidence), "
+                   "approximate crossings of their chords leave vertices 1e-6 m apart (snap 1.2e-9 m) joined by "
+                   "micro-stretches whose directions are rounding, and the angular order there lets the wedge's cycle leak")
 def test_wedge_below_a_hole_far_from_origin_is_not_in_the_region():
     """Found by a randomized run of test_random_maps_match_reference (hypothesis): a convex room with
     two holes at 8.2 km from the origin, one exact reading of 41 mm.  The wedge between the hole's
