@@ -230,16 +230,15 @@ def test_slit_between_collinear_walls_seen_edge_on_with_noise():
     assert_matches_reference(ws, reading, noise, n=60, tolerance=2e-4 * ws.scale)
 
 
-@pytest.mark.xfail(strict=True, reason="known bug, open: a face of the arrangement below a hole's wall holds both a "
-                   "wedge the reading cannot be made from and positions it can, decided as one by its probe: where an "
-                   "occlusion conchoid touches its wall's parallel line (the known junction at normal incidence), "
-                   "approximate crossings of their chords leave vertices 1e-6 m apart (snap 1.2e-9 m) joined by "
-                   "micro-stretches whose directions are rounding, and the angular order there lets the wedge's cycle leak")
 def test_wedge_below_a_hole_far_from_origin_is_not_in_the_region():
     """Found by a randomized run of test_random_maps_match_reference (hypothesis): a convex room with
     two holes at 8.2 km from the origin, one exact reading of 41 mm.  The wedge between the hole's
     bottom wall, an occlusion conchoid and the parallel line of the floor reads nothing at 41 mm
-    (the membership kernel agrees with the reference), but the answer covers it."""
+    (the membership kernel agrees with the reference), but the answer covered it: where the
+    conchoid touches its wall's parallel line (the known junction at normal incidence), the two
+    curves agree to second order, and a chord crossing 2.5e-8 m from that vertex (Newton
+    "converged" there) split both into micro-stretches whose directions were rounding; the angular
+    order about the two vertices let the wedge's face cycle run on into the face below."""
     shell = [(0.06519480438712223, 8220.974512013008), (-0.06004324842367185, 8220.964016554935),
              (-0.06998359992769712, 8221.001515170341), (-0.05091819684125331, 8221.048034750238),
              (0.046902915508486284, 8221.051962645399), (0.06893827254097239, 8221.012145557997)]

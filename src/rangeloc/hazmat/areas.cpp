@@ -1278,6 +1278,31 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
         G.build(L.chords);
         std::vector<Split> splits;
         double ext = 1e-9;  // chords are grown by this fraction: crossings at shared chord ends are found
+        // Whether the two curves' polylines both pass through one vertex (within snap) within
+        // the chords' error of (x, y): curves meeting there, tangent (a conchoid and its wall's
+        // parallel line at normal incidence, say), agree to second order beside it, so Newton
+        // "converges" anywhere near, and their polylines may weave across each other within
+        // the chords' error.  Such a crossing is that vertex again; a split a hair away would
+        // leave a micro-stretch whose direction is rounding, and the angular order about the
+        // two vertices (all the faces are made of) would be anyone's.
+        auto beside_shared_vertex = [&](const Chord& P, const Chord& Q, double x, double y) {
+            double reach = 2.0 * tol + snap;
+            auto near_pts = [&](const Chord& C, std::vector<std::pair<double, double>>& out) {
+                int64_t a = L.start[C.curve], b = L.start[C.curve + 1];
+                for (int64_t k = std::max(a, a + C.index - 1); k <= std::min(b - 1, a + C.index + 2); ++k)
+                    if (std::hypot(L.x[k] - x, L.y[k] - y) <= reach) out.push_back({L.x[k], L.y[k]});
+            };
+            std::vector<std::pair<double, double>> pa, pb;
+            near_pts(P, pa);
+            if (pa.empty()) return false;
+            near_pts(Q, pb);
+            for (auto& u : pa)
+                for (auto& v : pb)
+                    if (std::hypot(u.first - v.first, u.second - v.second) <= snap &&
+                        std::hypot(u.first - x, u.second - y) > snap)
+                        return true;
+            return false;
+        };
         std::vector<std::vector<Split>> parts(static_cast<size_t>(std::max(1, threads)));
         std::vector<int64_t> ncross(parts.size(), 0), napprox(parts.size(), 0);
         parallel_chunks(static_cast<size_t>(G.nx * G.ny), threads, [&](size_t lo, size_t hi, int th) {
@@ -1310,6 +1335,7 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         double wa = 0.1 * std::fabs(P.s1 - P.s0) + 1e-15, wb = 0.1 * std::fabs(Q.s1 - Q.s0) + 1e-15;
                         // (and within the chords' error of their crossing: the exact pieces then end
                         // within the tolerance of the vertex the rings are drawn through)
+                        if (beside_shared_vertex(P, Q, ix, iy)) continue;
                         bool ok = refine_crossing(A, B, s_try, u_try, xr, yr, wa, wb, newton) &&
                                   s_try >= std::min(P.s0, P.s1) - wa && s_try <= std::max(P.s0, P.s1) + wa &&
                                   u_try >= std::min(Q.s0, Q.s1) - wb && u_try <= std::max(Q.s0, Q.s1) + wb &&
