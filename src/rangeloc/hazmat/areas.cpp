@@ -1287,19 +1287,22 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
         // two vertices (all the faces are made of) would be anyone's.
         auto beside_shared_vertex = [&](const Chord& P, const Chord& Q, double x, double y) {
             double reach = 2.0 * tol + snap;
-            auto near_pts = [&](const Chord& C, std::vector<std::pair<double, double>>& out) {
+            // the polyline points of a chord's curve next to it (the chord's ends and theirs), near (x, y)
+            auto near_pts = [&](const Chord& C, int64_t (&out)[4]) {
+                int n_out = 0;
                 int64_t a = L.start[C.curve], b = L.start[C.curve + 1];
                 for (int64_t k = std::max(a, a + C.index - 1); k <= std::min(b - 1, a + C.index + 2); ++k)
-                    if (std::hypot(L.x[k] - x, L.y[k] - y) <= reach) out.push_back({L.x[k], L.y[k]});
+                    if (std::hypot(L.x[k] - x, L.y[k] - y) <= reach) out[n_out++] = k;
+                return n_out;
             };
-            std::vector<std::pair<double, double>> pa, pb;
-            near_pts(P, pa);
-            if (pa.empty()) return false;
-            near_pts(Q, pb);
-            for (auto& u : pa)
-                for (auto& v : pb)
-                    if (std::hypot(u.first - v.first, u.second - v.second) <= snap &&
-                        std::hypot(u.first - x, u.second - y) > snap)
+            int64_t pa[4], pb[4];
+            int na = near_pts(P, pa);
+            if (na == 0) return false;
+            int nb_ = near_pts(Q, pb);
+            for (int i = 0; i < na; ++i)
+                for (int j = 0; j < nb_; ++j)
+                    if (std::hypot(L.x[pa[i]] - L.x[pb[j]], L.y[pa[i]] - L.y[pb[j]]) <= snap &&
+                        std::hypot(L.x[pa[i]] - x, L.y[pa[i]] - y) > snap)
                         return true;
             return false;
         };
