@@ -619,7 +619,7 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
         if (!(nx * odx + ny * ody < -straight)) continue;
         // The wall seen edge-on is the whole chain of collinear walls that ends here.
         double chain = L;
-        Vertex far = vertex_of(M, end == 0 ? e : nxt[e]);  // the chain's other end
+        Vertex far = vertex_of(M, end == 0 ? e : nxt[e]);  // (set by the walk: where the chain ends)
         for (int64_t f = e, steps = 0; steps < M.m; ++steps) {
             int64_t g = end == 0 ? M.prev[f] : nxt[f];
             Vertex w = vertex_of(M, end == 0 ? f : g);  // the vertex between f and g
