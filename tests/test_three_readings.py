@@ -242,3 +242,30 @@ def test_cli_bad_rig_input(capsys, square, tmp_path, args, message):
     assert len(lines) == 1 and lines[0].startswith("rangeloc: error: "), err
     assert message in lines[0]
     assert "Traceback" not in err
+
+
+def test_nearly_collinear_walls_give_one_exact_pose(maps_dir):
+    """FDML's checkpoint: rows of obstacles whose walls are collinear to a few 1e-8 m.
+
+    Beam 3's candidates come from the lines of every wall near its hit path; a nearly
+    collinear wall's line gave a second pose 1e-7 rad from the true one that the ray cast
+    still accepted (reading off by 7.8e-8 m). Found by a randomized run over the shared maps.
+    The poses are now polished on the walls actually hit: each reproduces the readings to
+    rounding, and each pose is returned once.
+    """
+    ws = load_workspace(maps_dir / "fdml" / "checkpoint.json")
+    rig = Rig.from_beams([((0, 0), 0.0), ((0, 0), -1.2503072807413158), ((0, 0), -0.844496559989371)])
+    d = np.array([0.8267355321363276, 1.441482863455596, 1.3279052083638054])
+    res = locate(ws, rig, d)
+    poses = np.array([l.pose() for l in res.loci])
+    assert {l.kind for l in res.loci} == {"point"}
+    truth = np.array([16.239936942686796, -6.901680585349201, 6.239660752581407])
+    gap = np.hypot(*(poses[:, :2] - truth[:2]).T) + np.abs(np.remainder(poses[:, 2] - truth[2] + math.pi, 2 * math.pi) - math.pi)
+    assert gap.min() <= 1e-9
+    cast, free, _ = readings_at(Edges.of(ws), rig, poses)
+    assert free.all()
+    assert np.abs(cast - d).max() <= 1e-12, np.abs(cast - d).max(axis=1)
+    # Distinct poses are far apart here (the obstacles are decimetres wide).
+    for i in range(len(poses)):
+        near = np.hypot(*(poses[i + 1 :, :2] - poses[i, :2]).T) <= 1e-6
+        assert not near.any(), (poses[i], poses[i + 1 :][near])

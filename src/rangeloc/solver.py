@@ -754,6 +754,16 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
         # A candidate comes from the *line* of an edge; the wall actually hit (by ray casting)
         # may be a collinear neighbour, which is the one to report.
         P, E = P[ok], hit_edges[ok]
+        # Candidates come from the lines of the walls near each hit path, and a wall nearly
+        # collinear with the one hit (a row of obstacles drawn to a few 1e-8 m) gives a root
+        # 1e-7 away that the ray cast still accepts; on the walls actually hit both converge
+        # to the same pose, which the dedupe then keeps once.
+        Q = _polish_poses(ws, query, P, E)
+        moved = np.flatnonzero(np.any(Q != P, axis=1))
+        if len(moved):
+            ok_q, edges_q = _verify_poses(ws, query, Q[moved])
+            same = ok_q & np.all(edges_q == E[moved], axis=1)
+            P[moved[same]] = Q[moved[same]]
         keep = _dedupe_poses(P, E, ws.scale)
         blocks.append(PointBlock(query, E[keep], P[keep]))
     return blocks
@@ -837,6 +847,56 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     ok_all = np.zeros(n_all, dtype=bool)
     ok_all[alive] = True
     return ok_all, edges_all
+
+
+def _polish_poses(ws: Workspace, query: Query, P: np.ndarray, E: np.ndarray, steps: int = 4) -> np.ndarray:
+    """Gauss-Newton steps on "beam k's hit lies on the line of wall E[:, k]" for every beam.
+
+    ``P`` (n, 3) poses (x, y, theta: metres, radians) and ``E`` (n, K) the walls their rays
+    hit first.  The residual of beam k is n_e . (p + R(theta) g_k) - c_e (metres), g_k the
+    body-frame hit point at reading d_k; with K >= 3 the Jacobian has full rank at an
+    isolated pose (a rank-deficient one, at a tangency, takes the least-squares step).  Only
+    poses with a residual above ``tolerance.POSE_EXACT_ULPS`` ulps of the map's coordinates
+    are stepped; a step is kept only where it lowers the largest residual, and steps stop
+    below ``tolerance.POSE_POLISH`` (relative to the workspace scale).  Returns the poses, those not stepped unchanged.
+    """
+    if len(P) == 0:
+        return P.copy()
+    rig = query.rig
+    d = np.asarray(query.readings, dtype=float)
+    g = rig.origins + d[:, None] * np.column_stack([np.cos(rig.angles), np.sin(rig.angles)])  # (K, 2)
+    n, c = ws.normals[E], ws.offsets[E]  # (m, K, 2), (m, K)
+
+    def residual(Q, n, c):
+        cs, sn = np.cos(Q[:, 2])[:, None], np.sin(Q[:, 2])[:, None]
+        hx = Q[:, 0:1] + cs * g[:, 0] - sn * g[:, 1]
+        hy = Q[:, 1:2] + sn * g[:, 0] + cs * g[:, 1]
+        dhx, dhy = -sn * g[:, 0] - cs * g[:, 1], cs * g[:, 0] - sn * g[:, 1]
+        r = n[..., 0] * hx + n[..., 1] * hy - c
+        J = np.stack([n[..., 0], n[..., 1], n[..., 0] * dhx + n[..., 1] * dhy], axis=-1)  # (m, K, 3)
+        return r, J
+
+    Q = P.copy()
+    r, J = residual(Q, n, c)
+    err = np.abs(r).max(axis=1)
+    live = err > tol.POSE_EXACT_ULPS * np.finfo(float).eps * max(np.abs(ws.bounds).max(), ws.scale)
+    stop = tol.POSE_POLISH * max(ws.scale, 1.0)
+    for _ in range(steps):
+        idx = np.flatnonzero(live)
+        if len(idx) == 0:
+            break
+        step = -np.einsum("mjk,mk->mj", np.linalg.pinv(J[idx], rcond=1e-12), r[idx])  # least squares, rank-safe
+        trial = Q[idx] + step
+        r_t, J_t = residual(trial, n[idx], c[idx])
+        err_t = np.abs(r_t).max(axis=1)
+        better = np.isfinite(err_t) & (err_t < err[idx])
+        acc = idx[better]
+        Q[acc], r[acc], J[acc], err[acc] = trial[better], r_t[better], J_t[better], err_t[better]
+        live[idx[~better]] = False
+        live[idx[np.abs(step).max(axis=1) <= stop]] = False
+    moved = np.any(Q != P, axis=1)
+    Q[moved, 2] = np.mod(Q[moved, 2], TWO_PI)
+    return Q
 
 
 def _dedupe_poses(P: np.ndarray, E: np.ndarray, scale: float) -> np.ndarray:

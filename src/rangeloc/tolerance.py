@@ -121,6 +121,12 @@ READING_REL = 1e-7
 #: for every angle (continuum answers, degenerate rigs).
 IDENTICALLY_ZERO = 1e-10
 
+#: Isolated poses (three or more readings) whose hits lie farther than this
+#: many ulps of the map's largest coordinate from the lines of the walls their
+#: rays hit are polished by Gauss-Newton steps on those lines; nearer ones are
+#: exact to rounding already and are left as found.
+POSE_EXACT_ULPS = 64
+
 #: Newton polishing of isolated three-reading poses stops at this step size.
 POSE_POLISH = 1e-15
 
