@@ -244,24 +244,32 @@ def test_cli_bad_rig_input(capsys, square, tmp_path, args, message):
     assert "Traceback" not in err
 
 
-def test_nearly_collinear_walls_give_one_exact_pose(maps_dir):
-    """FDML's checkpoint: rows of obstacles whose walls are collinear to a few 1e-8 m.
 
-    Beam 3's candidates come from the lines of every wall near its hit path; a nearly
-    collinear wall's line gave a second pose 1e-7 rad from the true one that the ray cast
-    still accepted (reading off by 7.8e-8 m). Found by a randomized run over the shared maps.
-    The poses are now polished on the walls actually hit: each reproduces the readings to
-    rounding, and each pose is returned once.
+@pytest.mark.parametrize("angles,readings,truth,spurious", [
+    # beam 3's wall has a neighbour collinear to a few 1e-8 m: its line gave a second pose
+    # 1.3e-7 rad from the true one, reading 7.8e-8 m off
+    ((-1.2503072807413158, -0.844496559989371), (0.8267355321363276, 1.441482863455596, 1.3279052083638054),
+     (16.239936942686796, -6.901680585349201, 6.239660752581407), 0),
+    # beams 1 and 3 on one wall, beam 2 on a wall parallel to it within 7e-7 rad: a pose 6.5e-8 m
+    # off the readings whose walls' exact solution lies 0.5 m away, where beam 2 hits another wall
+    ((-1.497835135494595, -0.9956200627973817), (0.9380950348228093, 1.2118104106772638, 0.827279131270204),
+     (1.8567118766708965, 7.072735180196412, 3.81671577295801), 1),
+])
+def test_nearly_collinear_and_parallel_walls_give_exact_poses(maps_dir, angles, readings, truth, spurious):
+    """FDML's checkpoint: rows of obstacles whose walls are collinear or parallel to 1e-8 m.
+
+    Found by random true poses on the shared maps: poses that only came within 1e-7 of the
+    readings, which the ray cast (1e-7 relative) accepted. Poses are now polished on the walls
+    their rays hit: each returned pose reproduces the readings to rounding, is returned once,
+    and a candidate whose walls' exact solution lies elsewhere is dropped.
     """
     ws = load_workspace(maps_dir / "fdml" / "checkpoint.json")
-    rig = Rig.from_beams([((0, 0), 0.0), ((0, 0), -1.2503072807413158), ((0, 0), -0.844496559989371)])
-    d = np.array([0.8267355321363276, 1.441482863455596, 1.3279052083638054])
+    rig = Rig.from_beams([((0, 0), 0.0), ((0, 0), angles[0]), ((0, 0), angles[1])])
+    d = np.array(readings)
     res = locate(ws, rig, d)
-    poses = np.array([l.pose() for l in res.loci])
-    assert {l.kind for l in res.loci} == {"point"}
-    truth = np.array([16.239936942686796, -6.901680585349201, 6.239660752581407])
-    gap = np.hypot(*(poses[:, :2] - truth[:2]).T) + np.abs(np.remainder(poses[:, 2] - truth[2] + math.pi, 2 * math.pi) - math.pi)
-    assert gap.min() <= 1e-9
+    assert res.stats["poses_without_exact_solution"] == spurious
+    assert distance_to_loci(res.loci, np.array([truth]), theta_slack=1e-9, theta_tol=1e-9)[0] <= 1e-9
+    poses = np.array([l.pose() for l in res.loci if l.kind == "point"])
     cast, free, _ = readings_at(Edges.of(ws), rig, poses)
     assert free.all()
     assert np.abs(cast - d).max() <= 1e-12, np.abs(cast - d).max(axis=1)

@@ -758,12 +758,22 @@ def _isolate(ws: Workspace, query: Query, base: tuple[int, int], stats: dict) ->
         # collinear with the one hit (a row of obstacles drawn to a few 1e-8 m) gives a root
         # 1e-7 away that the ray cast still accepts; on the walls actually hit both converge
         # to the same pose, which the dedupe then keeps once.
-        Q = _polish_poses(ws, query, P, E)
+        # A candidate whose walls' exact solution lies farther away than the accuracy poses are
+        # held to (tolerance.TRUE_POSE), where the rays hit other walls, only came close to the
+        # readings (walls parallel to 1e-6 rad: a flat ellipse crossing a line at a glancing
+        # angle): it is no pose of the map, and is dropped.
+        Q, exact = _polish_poses(ws, query, P, E)
         moved = np.flatnonzero(np.any(Q != P, axis=1))
+        drop = np.zeros(len(P), dtype=bool)
         if len(moved):
             ok_q, edges_q = _verify_poses(ws, query, Q[moved])
             same = ok_q & np.all(edges_q == E[moved], axis=1)
+            turn = np.abs(np.remainder(Q[moved, 2] - P[moved, 2] + math.pi, TWO_PI) - math.pi)
+            shift = np.hypot(*(Q[moved, :2] - P[moved, :2]).T) + ws.scale * turn
+            drop[moved] = ~same & exact[moved] & (shift > tol.TRUE_POSE * max(ws.scale, 1.0))
             P[moved[same]] = Q[moved[same]]
+        P, E = P[~drop], E[~drop]
+        stats["poses_without_exact_solution"] = int(drop.sum())
         keep = _dedupe_poses(P, E, ws.scale)
         blocks.append(PointBlock(query, E[keep], P[keep]))
     return blocks
@@ -849,7 +859,7 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     return ok_all, edges_all
 
 
-def _polish_poses(ws: Workspace, query: Query, P: np.ndarray, E: np.ndarray, steps: int = 4) -> np.ndarray:
+def _polish_poses(ws: Workspace, query: Query, P: np.ndarray, E: np.ndarray, steps: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Newton steps on "beam k's hit lies on the line of wall E[:, k]" for every beam.
 
     ``P`` (n, 3) poses (x, y, theta: metres, radians) and ``E`` (n, K) the walls their rays
@@ -858,10 +868,12 @@ def _polish_poses(ws: Workspace, query: Query, P: np.ndarray, E: np.ndarray, ste
     isolated pose (a rank-deficient one, at a tangency, takes the least-squares step).  Only
     poses with a residual above ``tolerance.POSE_EXACT_ULPS`` ulps of the map's coordinates
     are stepped; a step is kept only where it lowers the largest residual, and steps stop
-    below ``tolerance.POSE_POLISH`` (relative to the workspace scale).  Returns the poses, those not stepped unchanged.
+    below ``tolerance.POSE_POLISH`` (relative to the workspace scale).  Returns the poses
+    (those not stepped unchanged) and whether each now solves its walls' equations to
+    rounding (the residual at most ``POSE_EXACT_ULPS`` ulps).
     """
     if len(P) == 0:
-        return P.copy()
+        return P.copy(), np.ones(0, dtype=bool)
     rig = query.rig
     d = np.asarray(query.readings, dtype=float)
     g = rig.origins + d[:, None] * np.column_stack([np.cos(rig.angles), np.sin(rig.angles)])  # (K, 2)
@@ -879,7 +891,8 @@ def _polish_poses(ws: Workspace, query: Query, P: np.ndarray, E: np.ndarray, ste
     Q = P.copy()
     r, J = residual(Q, n, c)
     err = np.abs(r).max(axis=1)
-    live = err > tol.POSE_EXACT_ULPS * np.finfo(float).eps * max(np.abs(ws.bounds).max(), ws.scale)
+    exact = tol.POSE_EXACT_ULPS * np.finfo(float).eps * max(np.abs(ws.bounds).max(), ws.scale)
+    live = err > exact
     stop = tol.POSE_POLISH * max(ws.scale, 1.0)
     for _ in range(steps):
         idx = np.flatnonzero(live)
@@ -896,7 +909,7 @@ def _polish_poses(ws: Workspace, query: Query, P: np.ndarray, E: np.ndarray, ste
         live[idx[np.abs(step).max(axis=1) <= stop]] = False
     moved = np.any(Q != P, axis=1)
     Q[moved, 2] = np.mod(Q[moved, 2], TWO_PI)
-    return Q
+    return Q, err <= exact
 
 
 def _dedupe_poses(P: np.ndarray, E: np.ndarray, scale: float) -> np.ndarray:
