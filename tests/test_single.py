@@ -280,6 +280,42 @@ def test_office_1000_long_readings_match_the_membership_predicate(reading, noisy
     assert truth.sum() > 100 and (~truth).sum() > 100
 
 
+@pytest.mark.parametrize("reading,noisy", [(7.907221187671455, False), (7.907221187671455, True), (5.1, False)])
+def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps_dir, reading, noisy):
+    """ROS's depot map (an occupancy grid: every wall on a 5 cm grid line). Wall 950 at x = 22.35
+    is seen edge-on from below, past an obstacle whose leftmost corner lies exactly on that line
+    with both its walls to the right: rays just left of the line go by the corner. The grazing
+    line stopped at the corner, so the positions below it that read the wall were missing, a
+    face of the arrangement was classified by a probe on the wrong side of the missing line and
+    an obstacle's ring was left without an exterior (13 of 2,025 grid points misclassified
+    against the independent reference, some 0.6 m from the boundary). Found by a run of the
+    reference over the shared maps."""
+    from rangeloc.hazmat import areas as kernels
+
+    ws = load_workspace(maps_dir / "ros" / "depot.yaml")
+    noise = Noise(abs=0.02) if noisy else None
+    lo, hi = (reading, reading) if noise is None else noise.interval(reading)
+    res = locate(ws, Rig.single(), [reading], noise=noise)
+    assert res.stats["orphan_holes"] == 0
+    area, boundary = region(res)
+    if reading == 7.907221187671455:
+        # the points the reference run found, against the independent reference itself
+        pts = np.array([[22.34011447267244, 3.5131130024610018], [23.010670028228, 4.534779669127668],
+                        [0.8823366948946628, 11.005335224683225]])
+        assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True, False]
+        assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True, False]
+    rng = np.random.default_rng(1)
+    x0, y0, x1, y1 = ws.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, 20000), rng.uniform(y0, y1, 20000)])
+    pts = pts[ws.contains(pts)]
+    truth = kernels.member(ws, pts, lo, hi)[0]
+    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
+    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
+    wrong = pts[(truth != got) & far]
+    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
+    assert truth.sum() > 100 and (~truth).sum() > 100
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])

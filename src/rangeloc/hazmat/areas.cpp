@@ -543,6 +543,20 @@ Curve line_curve(int64_t role, int64_t edge, int64_t vertex, double ox, double o
     return Curve{LINE, role, edge, vertex, ox, oy, dx, dy, 0.0, 0.0, 0.0, 0.0, t0, t1};
 }
 
+// Whether rays beside a line, on the side of its normal (nx, ny), go on past the point
+// (px, py) on it: every wall within tol of the point lies in the closed half-plane behind
+// the line (an obstacle's corner exactly on the line, its walls turning away from that side,
+// as on occupancy-grid maps where whole rows of corners share one grid line).
+bool passes_beside(const Map& M, double px, double py, double nx, double ny, double tol, Scratch& S) {
+    edges_near(M, px, py, 0.0, tol, S);
+    double slack = ATOL.direction_ulps * std::numeric_limits<double>::epsilon() * (std::max(std::fabs(px), std::fabs(py)) + M.scale);
+    for (int64_t f : S.list) {
+        if (nx * (M.a.x(f) - px) + ny * (M.a.y(f) - py) > slack) return false;
+        if (nx * (M.b.x(f) - px) + ny * (M.b.y(f) - py) > slack) return false;
+    }
+    return !S.list.empty();
+}
+
 // Walls, parallel lines and grazing lines of edge e; circles and conchoids of the vertex at its start.
 void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, double r_hi, Scratch& S, CurveSink& out,
                     std::vector<Piece>& vis) {
@@ -661,6 +675,11 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                 if (along(U.e_out, 1.0)) f = U.e_out;
                 else if (along(U.e_in, -1.0)) f = U.e_in, step_end = 1;
             }
+            if (f < 0 && at >= 0 && passes_beside(M, hx, hy, nx, ny, tol_v, S)) {
+                far = vertex_of(M, at);  // a corner on the line, its walls behind it: seen past
+                reach += h.t;
+                continue;
+            }
             if (f < 0) {
                 if (r_hi > r_lo) reach += h.t;
                 break;
@@ -676,8 +695,28 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
             }
         }
         double mu0 = std::max(0.0, r_lo - reach), mu1 = r_hi;
-        Hit h = first_hit(M, ox, oy, dx, dy, 0.0, mu1, e, other, S);
-        if (h.e >= 0) mu1 = std::min(mu1, h.t);
+        // Positions on the line reach as far as it runs in free space beside the walls: past
+        // corners on it whose walls lie behind it, rays beside it still see the chain.
+        {
+            double sx = ox, sy = oy, at_mu = 0.0, tmin = 0.0;
+            int64_t skip1 = e, skip2 = other;
+            for (int hop = 0; hop < 64; ++hop) {
+                Hit h = first_hit(M, sx, sy, dx, dy, tmin, mu1 - at_mu, skip1, skip2, S);
+                if (h.e < 0) break;
+                double hx = sx + h.t * dx, hy = sy + h.t * dy;
+                double tol_v = ATOL.ray_param * (at_mu + h.t + M.len(h.e));
+                int64_t at = -1;
+                if (std::hypot(hx - M.a.x(h.e), hy - M.a.y(h.e)) <= tol_v) at = h.e;
+                else if (std::hypot(hx - M.b.x(h.e), hy - M.b.y(h.e)) <= tol_v) at = nxt[h.e];
+                if (at < 0 || !passes_beside(M, hx, hy, nx, ny, tol_v, S)) {
+                    mu1 = std::min(mu1, at_mu + h.t);
+                    break;
+                }
+                Vertex U = vertex_of(M, at);
+                at_mu += h.t;
+                sx = U.x, sy = U.y, skip1 = U.e_in, skip2 = U.e_out, tmin = tol_v;
+            }
+        }
         if (mu1 - mu0 <= out.min_len) continue;
         out.curves.push_back(line_curve(GRAZING, e, end == 0 ? nxt[e] : e, ox, oy, dx, dy, mu0, mu1));
     }
