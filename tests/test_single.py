@@ -280,7 +280,8 @@ def test_office_1000_long_readings_match_the_membership_predicate(reading, noisy
     assert truth.sum() > 100 and (~truth).sum() > 100
 
 
-@pytest.mark.parametrize("reading,noisy", [(7.907221187671455, False), (7.907221187671455, True), (5.1, False)])
+@pytest.mark.parametrize("reading,noisy", [(7.907221187671455, False), (7.907221187671455, True), (5.1, False),
+                                           (2.626152868272511, True)])
 def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps_dir, reading, noisy):
     """ROS's depot map (an occupancy grid: every wall on a 5 cm grid line). Wall 950 at x = 22.35
     is seen edge-on from below, past an obstacle whose leftmost corner lies exactly on that line
@@ -289,11 +290,17 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     face of the arrangement was classified by a probe on the wrong side of the missing line and
     an obstacle's ring was left without an exterior (13 of 2,025 grid points misclassified
     against the independent reference, some 0.6 m from the boundary). Found by a run of the
-    reference over the shared maps."""
+    reference over the shared maps.
+
+    With noise the same holds for the bitangents: the top wall is a row of teeth whose tips
+    lie on one grid line, and a wall is seen past the whole row from beside that line; a
+    bitangent was only drawn between neighbouring tips and only as far as the next one, so
+    positions (not merely a tolerance) that read within the bounds were missing (D = 2.63 m,
+    +-(5 cm + 1 %): 77 of 38,000 random positions, 164 before the grazing fix)."""
     from rangeloc.hazmat import areas as kernels
 
     ws = load_workspace(maps_dir / "ros" / "depot.yaml")
-    noise = Noise(abs=0.02) if noisy else None
+    noise = (Noise(abs=0.05, rel=0.01) if reading == 2.626152868272511 else Noise(abs=0.02)) if noisy else None
     lo, hi = (reading, reading) if noise is None else noise.interval(reading)
     res = locate(ws, Rig.single(), [reading], noise=noise)
     assert res.stats["orphan_holes"] == 0

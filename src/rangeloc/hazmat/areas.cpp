@@ -557,6 +557,31 @@ bool passes_beside(const Map& M, double px, double py, double nx, double ny, dou
     return !S.list.empty();
 }
 
+// The first wall along o + t d (d unit), t in (0, reach], other than skip1/skip2, that rays
+// beside the line on the side of (nx, ny) do not go past: corners on the line whose walls
+// all lie behind it are passed (passes_beside).  Returns that hit (t from o; e < 0: none).
+Hit first_hit_beside(const Map& M, const int64_t* nxt, double ox, double oy, double dx, double dy, double reach,
+                     int64_t skip1, int64_t skip2, double nx, double ny, Scratch& S) {
+    double sx = ox, sy = oy, at = 0.0, tmin = 0.0;
+    for (int hop = 0; hop < 256; ++hop) {
+        Hit h = first_hit(M, sx, sy, dx, dy, tmin, reach - at, skip1, skip2, S);
+        if (h.e < 0) return h;
+        double hx = sx + h.t * dx, hy = sy + h.t * dy;
+        double tol_v = ATOL.ray_param * (at + h.t + M.len(h.e));
+        int64_t vtx = -1;
+        if (std::hypot(hx - M.a.x(h.e), hy - M.a.y(h.e)) <= tol_v) vtx = h.e;
+        else if (std::hypot(hx - M.b.x(h.e), hy - M.b.y(h.e)) <= tol_v) vtx = nxt[h.e];
+        if (vtx < 0 || !passes_beside(M, hx, hy, nx, ny, tol_v, S)) {
+            h.t += at;
+            return h;
+        }
+        Vertex U = vertex_of(M, vtx);
+        at += h.t;
+        sx = U.x, sy = U.y, skip1 = U.e_in, skip2 = U.e_out, tmin = tol_v;
+    }
+    return Hit{};  // (a longer line is only an extra candidate curve)
+}
+
 // Walls, parallel lines and grazing lines of edge e; circles and conchoids of the vertex at its start.
 void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, double r_hi, Scratch& S, CurveSink& out,
                     std::vector<Piece>& vis) {
@@ -697,26 +722,8 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
         double mu0 = std::max(0.0, r_lo - reach), mu1 = r_hi;
         // Positions on the line reach as far as it runs in free space beside the walls: past
         // corners on it whose walls lie behind it, rays beside it still see the chain.
-        {
-            double sx = ox, sy = oy, at_mu = 0.0, tmin = 0.0;
-            int64_t skip1 = e, skip2 = other;
-            for (int hop = 0; hop < 64; ++hop) {
-                Hit h = first_hit(M, sx, sy, dx, dy, tmin, mu1 - at_mu, skip1, skip2, S);
-                if (h.e < 0) break;
-                double hx = sx + h.t * dx, hy = sy + h.t * dy;
-                double tol_v = ATOL.ray_param * (at_mu + h.t + M.len(h.e));
-                int64_t at = -1;
-                if (std::hypot(hx - M.a.x(h.e), hy - M.a.y(h.e)) <= tol_v) at = h.e;
-                else if (std::hypot(hx - M.b.x(h.e), hy - M.b.y(h.e)) <= tol_v) at = nxt[h.e];
-                if (at < 0 || !passes_beside(M, hx, hy, nx, ny, tol_v, S)) {
-                    mu1 = std::min(mu1, at_mu + h.t);
-                    break;
-                }
-                Vertex U = vertex_of(M, at);
-                at_mu += h.t;
-                sx = U.x, sy = U.y, skip1 = U.e_in, skip2 = U.e_out, tmin = tol_v;
-            }
-        }
+        Hit h = first_hit_beside(M, nxt, ox, oy, dx, dy, mu1, e, other, nx, ny, S);
+        if (h.e >= 0) mu1 = std::min(mu1, h.t);
         if (mu1 - mu0 <= out.min_len) continue;
         out.curves.push_back(line_curve(GRAZING, e, end == 0 ? nxt[e] : e, ox, oy, dx, dy, mu0, mu1));
     }
@@ -741,12 +748,31 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
             double dx = wx / rho, dy = wy / rho;
             // the line grazes both: the ray goes on past v and past u, both ways free locally
             if (!in_free_cone(v, dx, dy) || !in_free_cone(v, -dx, -dy) || !in_free_cone(u, dx, dy) || !in_free_cone(u, -dx, -dy)) continue;
-            if (blocked(M, v.x, v.y, u.x, u.y, ATOL.ray_param, 1.0 - ATOL.ray_param, v.e_in, v.e_out, S)) continue;
+            // Both walls of v lie on one side of the line (so do u's): the side away from v's
+            // is where the rays that graze v run.  With u's walls on the same side (a row of
+            // corners on one line, as on occupancy grids), rays beside the line go past every
+            // corner on it whose walls lie behind it too.
+            double px_ = -dy, py_ = dx;
+            auto side = [&](const Vertex& w) {
+                return px_ * (M.a.x(w.e_in) - w.x) + py_ * (M.a.y(w.e_in) - w.y) + px_ * (M.b.x(w.e_out) - w.x) +
+                       py_ * (M.b.y(w.e_out) - w.y);
+            };
+            double sv = side(v), su = side(u);
+            bool row = (sv > 0) == (su > 0) && sv != 0 && su != 0;
+            double bnx = sv > 0 ? -px_ : px_, bny = sv > 0 ? -py_ : py_;
+            if (row) {
+                Hit h = first_hit_beside(M, nxt, v.x, v.y, dx, dy, rho * (1.0 - ATOL.ray_param), v.e_in, v.e_out, bnx, bny, S);
+                if (h.e >= 0) continue;
+            } else if (blocked(M, v.x, v.y, u.x, u.y, ATOL.ray_param, 1.0 - ATOL.ray_param, v.e_in, v.e_out, S)) {
+                continue;
+            }
             // (blocked by u's own edges only at u itself, which the open interval excludes)
-            Hit back = first_hit(M, v.x, v.y, -dx, -dy, 0.0, r_hi, v.e_in, v.e_out, S);
+            Hit back = row ? first_hit_beside(M, nxt, v.x, v.y, -dx, -dy, r_hi, v.e_in, v.e_out, bnx, bny, S)
+                           : first_hit(M, v.x, v.y, -dx, -dy, 0.0, r_hi, v.e_in, v.e_out, S);
             double mu_max = back.e >= 0 ? back.t : r_hi;
             double ends[2] = {rho, INF};
-            Hit beyond = first_hit(M, u.x, u.y, dx, dy, 0.0, r_hi - rho, u.e_in, u.e_out, S);
+            Hit beyond = row ? first_hit_beside(M, nxt, u.x, u.y, dx, dy, r_hi - rho, u.e_in, u.e_out, bnx, bny, S)
+                             : first_hit(M, u.x, u.y, dx, dy, 0.0, r_hi - rho, u.e_in, u.e_out, S);
             if (beyond.e >= 0) ends[1] = rho + beyond.t;
             for (double reach : ends) {
                 if (!(reach < r_hi)) continue;
