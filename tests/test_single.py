@@ -296,7 +296,9 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     lie on one grid line, and a wall is seen past the whole row from beside that line; a
     bitangent was only drawn between neighbouring tips and only as far as the next one, so
     positions (not merely a tolerance) that read within the bounds were missing (D = 2.63 m,
-    +-(5 cm + 1 %): 77 of 38,000 random positions, 164 before the grazing fix)."""
+    +-(5 cm + 1 %): 77 of 38,000 random positions, 164 before the grazing fix). And a grazing
+    line's chain walk now follows the rays across the line once, through a slit between a wall's
+    end and an obstacle's corner whose walls lie on the free side (the last of those 77)."""
     from rangeloc.hazmat import areas as kernels
 
     ws = load_workspace(maps_dir / "ros" / "depot.yaml")
@@ -311,6 +313,12 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
                         [0.8823366948946628, 11.005335224683225]])
         assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True, False]
         assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True, False]
+    if reading == 2.626152868272511:
+        # below the row of teeth, and in a wedge reading a wall through a slit between a wall's
+        # end and an obstacle's corner on the same line (the rays cross the line in the slit)
+        pts = np.array([[27.084757602523673, 15.048356214241462], [15.01607651977336, 10.156856898372938]])
+        assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True]
+        assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
     rng = np.random.default_rng(1)
     x0, y0, x1, y1 = ws.bounds
     pts = np.column_stack([rng.uniform(x0, x1, 20000), rng.uniform(y0, y1, 20000)])

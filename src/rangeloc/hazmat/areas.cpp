@@ -681,6 +681,11 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                            (std::max(std::fabs(M.a.x(f)), std::fabs(M.a.y(f))) + M.scale) / lf;
             return dot > 0 && std::fabs(c) <= slack;
         };
+        // The side of the line the rays run on: e's free side, until (once) they cross it in a
+        // gap -- a ray from beside the line crosses it at most once -- to pass a corner whose
+        // walls lie on that side (a slit between a wall's end and an obstacle's corner).
+        double snx = nx, sny = ny;
+        bool crossed = false;
         for (int hop = 0; hop < 64 && far.kind > 0 && reach < r_hi && in_free_cone(far, ux, uy); ++hop) {
             Hit h = first_hit(M, far.x, far.y, ux, uy, 0.0, r_hi - reach, far.e_in, far.e_out, S);
             if (h.e < 0) break;  // the rest is read beyond the bounds
@@ -700,10 +705,17 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                 if (along(U.e_out, 1.0)) f = U.e_out;
                 else if (along(U.e_in, -1.0)) f = U.e_in, step_end = 1;
             }
-            if (f < 0 && at >= 0 && passes_beside(M, hx, hy, nx, ny, tol_v, S)) {
-                far = vertex_of(M, at);  // a corner on the line, its walls behind it: seen past
-                reach += h.t;
-                continue;
+            if (f < 0 && at >= 0) {
+                bool past = passes_beside(M, hx, hy, snx, sny, tol_v, S);
+                if (!past && !crossed && passes_beside(M, hx, hy, -snx, -sny, tol_v, S)) {
+                    past = crossed = true;
+                    snx = -snx, sny = -sny;
+                }
+                if (past) {
+                    far = vertex_of(M, at);  // a corner on the line, its walls behind the rays: seen past
+                    reach += h.t;
+                    continue;
+                }
             }
             if (f < 0) {
                 if (r_hi > r_lo) reach += h.t;
