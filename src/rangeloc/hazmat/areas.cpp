@@ -1223,8 +1223,6 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
         for (size_t k = 0; k < nk; ++k) extra[known_c.data()[k]].push_back(known_t.data()[k]);
         Polylines L;
         L.build(cs, extra, tol, threads);
-        ChordGrid G;
-        G.build(L.chords);
         std::vector<Split> specials;
         for (size_t c = 0; c < nc; ++c) {
             specials.push_back({static_cast<int64_t>(c), cs[c].t0, L.x[L.start[c]], L.y[L.start[c]], 0.0});
@@ -1236,17 +1234,42 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
             specials.push_back({c, known_t.data()[k], p.x, p.y, 0.0});
         }
         double near = tol * 1.5 + snap;
+        // Every (special point, chord of another curve within `near` of it) pair: the
+        // points (a few per curve) on a uniform grid of their own, each chord looking
+        // in the cells its box grown by `near` meets (cheaper than a grid of the many
+        // chords; the pairs, and so the junctions, are the same).
+        double sx0 = INF, sy0 = INF, sx1 = -INF, sy1 = -INF;
+        for (const Split& X : specials) {
+            sx0 = std::min(sx0, X.x), sy0 = std::min(sy0, X.y), sx1 = std::max(sx1, X.x), sy1 = std::max(sy1, X.y);
+        }
+        if (specials.empty()) sx0 = sy0 = sx1 = sy1 = 0;
+        double sw = std::max(sx1 - sx0, 1e-12), sh = std::max(sy1 - sy0, 1e-12);
+        double scell = std::max(std::sqrt(sw * sh / std::max<double>(1.0, static_cast<double>(specials.size()))), 1e-9 * std::max(sw, sh));
+        int64_t snx = std::max<int64_t>(1, std::min<int64_t>(4096, static_cast<int64_t>(std::ceil(sw / scell))));
+        int64_t sny = std::max<int64_t>(1, std::min<int64_t>(4096, static_cast<int64_t>(std::ceil(sh / scell))));
+        double sinv = 1.0 / std::max(sw / snx, sh / sny);
+        auto scx = [&](double x) { return std::clamp<int64_t>(static_cast<int64_t>((x - sx0) * sinv), 0, snx - 1); };
+        auto scy = [&](double y) { return std::clamp<int64_t>(static_cast<int64_t>((y - sy0) * sinv), 0, sny - 1); };
+        std::vector<int64_t> sstart(static_cast<size_t>(snx * sny + 1), 0), sitems(specials.size());
+        for (const Split& X : specials) ++sstart[scy(X.y) * snx + scx(X.x) + 1];
+        for (size_t k = 1; k < sstart.size(); ++k) sstart[k] += sstart[k - 1];
+        {
+            std::vector<int64_t> fill(sstart.begin(), sstart.end() - 1);
+            for (size_t q = 0; q < specials.size(); ++q) sitems[fill[scy(specials[q].y) * snx + scx(specials[q].x)]++] = static_cast<int64_t>(q);
+        }
         std::vector<std::vector<std::pair<int64_t, double>>> found(static_cast<size_t>(std::max(1, threads)));
         std::vector<int64_t> tees(found.size(), 0);
-        parallel_chunks(specials.size(), threads, [&](size_t lo, size_t hi, int th) {
+        parallel_chunks(L.chords.size(), threads, [&](size_t lo, size_t hi, int th) {
             auto& out = found[static_cast<size_t>(th)];
-            for (size_t q = lo; q < hi; ++q) {
-                const Split& X = specials[q];
-                for (int64_t iy = G.cy(X.y - near); iy <= G.cy(X.y + near); ++iy)
-                    for (int64_t ix = G.cx(X.x - near); ix <= G.cx(X.x + near); ++ix) {
-                        int64_t cellid = iy * G.nx + ix;
-                        for (int64_t it = G.start[cellid]; it < G.start[cellid + 1]; ++it) {
-                            const Chord& Q = L.chords[G.items[it]];
+            for (size_t qc = lo; qc < hi; ++qc) {
+                const Chord& Q = L.chords[qc];
+                int64_t ix0 = scx(std::min(Q.x0, Q.x1) - near), ix1 = scx(std::max(Q.x0, Q.x1) + near);
+                int64_t iy0 = scy(std::min(Q.y0, Q.y1) - near), iy1 = scy(std::max(Q.y0, Q.y1) + near);
+                for (int64_t iy = iy0; iy <= iy1; ++iy)
+                    for (int64_t ix = ix0; ix <= ix1; ++ix) {
+                        int64_t cellid = iy * snx + ix;
+                        for (int64_t it = sstart[cellid]; it < sstart[cellid + 1]; ++it) {
+                            const Split& X = specials[sitems[it]];
                             if (Q.curve == X.curve) continue;
                             double dx = Q.x1 - Q.x0, dy = Q.y1 - Q.y0;
                             double L2 = dx * dx + dy * dy;
@@ -1275,6 +1298,7 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
         }
         // pass 2: the final polylines (through every junction) and their crossings
         L = L.with(cs, extra, threads);
+        ChordGrid G;
         G.build(L.chords);
         std::vector<Split> splits;
         double ext = 1e-9;  // chords are grown by this fraction: crossings at shared chord ends are found
@@ -1479,40 +1503,62 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
             return k;
         };
         {
-            // exact duplicates first (shared vertices, shared splits): a lexicographic sort
-            struct XY {
-                double x, y;
-                int64_t k;
+            // On a hash grid of cells 2 snap across (an open-addressing table of cell ->
+            // first point, points chained per cell): exact duplicates first (shared
+            // vertices, shared splits: the point joins the first of them, in index
+            // order), then the distinct points within snap of each other: a point's
+            // partners lie in its own cell and in those on the sides of it nearer than
+            // half a cell (three, about the middle nine).  The components (and their
+            // roots, the smallest index of the distinct points in each) do not depend
+            // on the order the pairs are found in.
+            double inv = 0.5 / snap;
+            size_t cap = 16;
+            while (cap < 2 * nh) cap <<= 1;
+            std::vector<int64_t> cell_x(cap), cell_y(cap), head(cap, -1), chain(nh, -1), pcx(nh), pcy(nh), uniq;
+            uniq.reserve(nh);
+            auto slot_of = [&](int64_t ix, int64_t iy) {
+                uint64_t h = static_cast<uint64_t>(ix) * 0x9E3779B97F4A7C15ull ^ (static_cast<uint64_t>(iy) + 0x632BE59BD9B4E019ull) * 0xC2B2AE3D27D4EB4Full;
+                h ^= h >> 29;
+                size_t q = static_cast<size_t>(h) & (cap - 1);
+                while (head[q] >= 0 && (cell_x[q] != ix || cell_y[q] != iy)) q = (q + 1) & (cap - 1);
+                return q;
             };
-            std::vector<XY> order(nh);
-            for (size_t k = 0; k < nh; ++k) order[k] = {px(k), py(k), static_cast<int64_t>(k)};
-            std::sort(order.begin(), order.end(), [](const XY& p, const XY& q) { return p.x < q.x || (p.x == q.x && p.y < q.y); });
-            std::vector<int64_t> uniq;
-            for (size_t i = 0; i < nh; ++i) {
-                if (i > 0 && order[i].x == order[i - 1].x && order[i].y == order[i - 1].y) {
-                    parent[order[i].k] = uniq.back();
+            for (size_t k = 0; k < nh; ++k) {
+                double x = px(k), y = py(k);
+                int64_t ix = static_cast<int64_t>(std::floor(x * inv)), iy = static_cast<int64_t>(std::floor(y * inv));
+                size_t q = slot_of(ix, iy);
+                int64_t same = -1;
+                for (int64_t b = head[q]; b >= 0; b = chain[b])
+                    if (px(static_cast<size_t>(b)) == x && py(static_cast<size_t>(b)) == y) {
+                        same = b;
+                        break;
+                    }
+                if (same >= 0) {
+                    parent[k] = same;
                     continue;
                 }
-                uniq.push_back(order[i].k);
+                int64_t a = static_cast<int64_t>(k);
+                pcx[a] = ix;
+                pcy[a] = iy;
+                cell_x[q] = ix;
+                cell_y[q] = iy;
+                chain[a] = head[q];
+                head[q] = a;
+                uniq.push_back(a);
             }
-            // then the distinct points within snap of each other, on a hash grid of cell snap
-            std::unordered_map<uint64_t, std::vector<int64_t>> cells;
-            cells.reserve(uniq.size() * 2);
-            double inv = 1.0 / snap;
-            auto key = [](int64_t ix, int64_t iy) { return (static_cast<uint64_t>(ix) << 32) ^ (static_cast<uint64_t>(iy) & 0xffffffffu); };
             for (int64_t a : uniq) {
-                int64_t ix = static_cast<int64_t>(std::floor(px(a) * inv)), iy = static_cast<int64_t>(std::floor(py(a) * inv));
-                for (int64_t dx = -1; dx <= 1; ++dx)
-                    for (int64_t dy = -1; dy <= 1; ++dy) {
-                        auto it = cells.find(key(ix + dx, iy + dy));
-                        if (it == cells.end()) continue;
-                        for (int64_t b : it->second)
-                            if (std::hypot(px(b) - px(a), py(b) - py(a)) <= snap) {
-                                int64_t ra = find(a), rb = find(b);
-                                if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
-                            }
+                // (a margin about the middle of the cell: a partner at just snap is found whatever the rounding)
+                double fx = px(a) * inv - static_cast<double>(pcx[a]), fy = py(a) * inv - static_cast<double>(pcy[a]);
+                int64_t x0 = fx < 0.51 ? -1 : 0, x1 = fx > 0.49 ? 1 : 0, y0 = fy < 0.51 ? -1 : 0, y1 = fy > 0.49 ? 1 : 0;
+                for (int64_t dx = x0; dx <= x1; ++dx)
+                    for (int64_t dy = y0; dy <= y1; ++dy) {
+                        size_t q = slot_of(pcx[a] + dx, pcy[a] + dy);
+                        for (int64_t b = head[q]; b >= 0; b = chain[b]) {
+                            if (b == a || !(std::hypot(px(b) - px(a), py(b) - py(a)) <= snap)) continue;
+                            int64_t ra = find(a), rb = find(b);
+                            if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
+                        }
                     }
-                cells[key(ix, iy)].push_back(a);
             }
         }
         // A stretch is there if its polyline is (its parameters may collapse where
@@ -1520,15 +1566,20 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         // ends are one vertex is a loop only if it is long (a conchoid closing at
         // its pole); a short one is rounding between two splits, and would tear
         // the faces about that vertex apart.
+        // (plen: each polyline's length, for the probes below)
         std::vector<char> live(n, 0);
+        std::vector<double> plen(n, 0.0);
         for (size_t k = 0; k < n; ++k) {
-            double len = 0, far = 0;
+            double len = 0, far2 = 0;
             for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) {
-                len += std::hypot(LP.x(q + 1) - LP.x(q), LP.y(q + 1) - LP.y(q));
-                far = std::max(far, std::hypot(LP.x(q + 1) - P0.x(k), LP.y(q + 1) - P0.y(k)));
+                double ex = LP.x(q + 1) - LP.x(q), ey = LP.y(q + 1) - LP.y(q);
+                len += std::sqrt(ex * ex + ey * ey);
+                double fx = LP.x(q + 1) - P0.x(k), fy = LP.y(q + 1) - P0.y(k);
+                far2 = std::max(far2, fx * fx + fy * fy);
             }
+            plen[k] = len;
             live[k] = len > min_len;
-            if (live[k] && find(static_cast<int64_t>(k)) == find(static_cast<int64_t>(n + k)) && far <= 4.0 * snap) live[k] = 0;
+            if (live[k] && find(static_cast<int64_t>(k)) == find(static_cast<int64_t>(n + k)) && far2 <= 16.0 * snap * snap) live[k] = 0;
         }
         std::vector<double> angle(nh, 0.0);
         std::vector<int64_t> vstart(nh + 1, 0);
@@ -1599,14 +1650,10 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         // of the stretch that lies exactly on its curve: an interior sample of its
         // polyline (lines: the middle of the segment), away from the vertices
         double kappa = 1.0 / std::max(r_min, 1e-300);
-        // per stretch: its polyline's length, and whether it has a point exactly on its curve to probe from
-        std::vector<double> plen(n, 0.0);
+        // per stretch: whether it has a point exactly on its curve to probe from
         std::vector<char> site(n, 0);
         for (size_t k = 0; k < n; ++k) {
             if (origin[2 * k] < 0) continue;
-            double len = 0;
-            for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) len += std::hypot(LP.x(q + 1) - LP.x(q), LP.y(q + 1) - LP.y(q));
-            plen[k] = len;
             if (cs[curve[k]].kind == LINE || LS[k + 1] - LS[k] >= 3) {
                 site[k] = 1;
             } else {
