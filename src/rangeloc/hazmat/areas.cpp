@@ -1416,6 +1416,18 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
             bycurve[bpos[c]++] = {static_cast<int64_t>(c), cs[c].t1, L.x[L.start[c + 1] - 1], L.y[L.start[c + 1] - 1], static_cast<double>(m - 1)};
         }
         for (const Split& q : splits) bycurve[bpos[q.curve]++] = q;
+        {
+            // at most one stretch per split and curve end beyond the first; its polyline the curve's samples and two ends
+            size_t most = static_cast<size_t>(bstart[nc]) - std::min(nc, static_cast<size_t>(bstart[nc]));
+            out_c.reserve(most);
+            out_t0.reserve(most);
+            out_t1.reserve(most);
+            out_p0.reserve(2 * most);
+            out_p1.reserve(2 * most);
+            line_t.reserve(L.t.size() + 2 * most);
+            line_xy.reserve(2 * (L.t.size() + 2 * most));
+            line_start.reserve(most + 1);
+        }
         for (size_t c = 0; c < nc; ++c) {
             auto b0 = bycurve.begin() + bstart[c], b1 = bycurve.begin() + bstart[c + 1];
             // the end points come first and win ties (stable)
