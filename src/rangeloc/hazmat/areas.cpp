@@ -76,7 +76,9 @@ struct Scratch {
     std::vector<int64_t> seen;
     int64_t stamp = 0;
     std::vector<int64_t> list, near;  // near: a copy of list that outlives the next query
-    explicit Scratch(int64_t m) : seen(static_cast<size_t>(m), -1) {}
+    std::vector<int64_t> seen_near;   // stamps of member's annulus search (blocking tests in between)
+    int64_t stamp_near = 0;
+    explicit Scratch(int64_t m) : seen(static_cast<size_t>(m), -1), seen_near(static_cast<size_t>(m), -1) {}
     int64_t next_stamp() { return ++stamp; }
 };
 
@@ -133,10 +135,12 @@ bool in_free_cone(const Vertex& v, double x, double y) {
 // ----------------------------------------------------------------------
 // queries on the edge grid
 
-// Edges meeting the closed annulus rin <= |x - p| <= rout (each once), into S.list.
-void edges_near(const Map& M, double px, double py, double rin, double rout, Scratch& S) {
-    S.list.clear();
-    int64_t stamp = S.next_stamp();
+// fn(e) for the edges meeting the closed annulus rin <= |x - p| <= rout, each
+// once (deduplicated with `seen` and its stamp), in the order of the grid's
+// cells (rows from the bottom, columns from the left); stops when fn returns
+// true, and returns whether one did.
+template <typename F>
+bool visit_edges_near(const Map& M, double px, double py, double rin, double rout, std::vector<int64_t>& seen, int64_t stamp, F fn) {
     const GridView& g = M.g;
     double size = 1.0 / g.inv;
     int64_t iy0 = g.row(py - rout), iy1 = g.row(py + rout);
@@ -162,8 +166,8 @@ void edges_near(const Map& M, double px, double py, double rin, double rout, Scr
             int64_t c = iy * g.nx + ix;
             for (int64_t s = g.start[c]; s < g.start[c + 1]; ++s) {
                 int64_t e = g.items[s];
-                if (S.seen[e] == stamp) continue;
-                S.seen[e] = stamp;
+                if (seen[e] == stamp) continue;
+                seen[e] = stamp;
                 double ax = M.a.x(e) - px, ay = M.a.y(e) - py, bx = M.b.x(e) - px, by = M.b.y(e) - py;
                 double far2 = std::max(ax * ax + ay * ay, bx * bx + by * by);
                 if (far2 < rin2) continue;
@@ -172,10 +176,20 @@ void edges_near(const Map& M, double px, double py, double rin, double rout, Scr
                 double t = L2 > 0 ? std::clamp(-(ax * ex + ay * ey) / L2, 0.0, 1.0) : 0.0;
                 double nx = ax + t * ex, ny = ay + t * ey;
                 if (nx * nx + ny * ny > rout2) continue;
-                S.list.push_back(e);
+                if (fn(e)) return true;
             }
         }
     }
+    return false;
+}
+
+// Edges meeting the closed annulus rin <= |x - p| <= rout (each once), into S.list.
+void edges_near(const Map& M, double px, double py, double rin, double rout, Scratch& S) {
+    S.list.clear();
+    visit_edges_near(M, px, py, rin, rout, S.seen, S.next_stamp(), [&](int64_t e) {
+        S.list.push_back(e);
+        return false;
+    });
 }
 
 // Whether an edge other than skip1/skip2 meets the segment p + t (q - p),
@@ -276,14 +290,16 @@ struct Member {
 
 Member member(const Map& M, const int64_t* nxt, double px, double py, double r_lo, double r_hi, Scratch& S) {
     Member out;
-    edges_near(M, px, py, r_lo, r_hi, S);
-    std::vector<int64_t>& near = S.near;  // (the blocking tests below reuse S.list)
-    near.assign(S.list.begin(), S.list.end());
     double radii[2] = {r_lo, r_hi};
     int n_radii = r_hi > r_lo ? 2 : 1;
-    for (int64_t e : near) {
+    // The edges of the annulus are tried as they are found (most points are inside:
+    // the first visible crossing ends the search; the edges in the same order as a
+    // listing would give them, so the same crossing is found).  Their own stamps:
+    // the blocking tests take S.seen's.
+    std::vector<int64_t>& seen = S.seen_near;
+    bool found = visit_edges_near(M, px, py, r_lo, r_hi, seen, ++S.stamp_near, [&](int64_t e) {
         double side = M.n.x(e) * (px - M.a.x(e)) + M.n.y(e) * (py - M.a.y(e));
-        if (!(side > 0)) continue;  // walls are hit from their free side only
+        if (!(side > 0)) return false;  // walls are hit from their free side only
         double L = M.len(e);
         double dx = M.dirx(e) / L, dy = M.diry(e) / L;
         for (int k = 0; k < n_radii; ++k) {
@@ -296,12 +312,14 @@ Member member(const Map& M, const int64_t* nxt, double px, double py, double r_l
                     out.qx = qx;
                     out.qy = qy;
                     out.edge = e;
-                    return out;
+                    return true;
                 }
             }
         }
-    }
-    if (n_radii == 1) return out;
+        return false;
+    });
+    if (found || n_radii == 1) return out;
+    std::vector<int64_t>& near = S.near;  // (the blocking tests below reuse S.list)
     // Noise: a visible piece of wall wholly inside the open annulus ends at a
     // visible vertex or at the shadow point behind an occluding vertex (which
     // may be nearer than r_lo: every vertex of the disc is looked at).
@@ -439,6 +457,17 @@ struct Point2 {
     double x, y;
 };
 
+// sin t and cos t in one call where the C library has one (glibc's sincos runs the
+// same argument reduction and polynomials as its sin and cos: the same values).
+inline void sin_cos(double t, double& s, double& c) {
+#if defined(__GLIBC__)
+    ::sincos(t, &s, &c);
+#else
+    s = std::sin(t);
+    c = std::cos(t);
+#endif
+}
+
 // Position and derivative of curve C at parameter t.
 inline void eval(const Curve& C, double t, double& x, double& y, double& dx, double& dy) {
     switch (C.kind) {
@@ -449,7 +478,8 @@ inline void eval(const Curve& C, double t, double& x, double& y, double& dx, dou
             dy = C.dy;
             return;
         case CIRCLE: {
-            double ct = std::cos(t), st = std::sin(t);
+            double ct, st;
+            sin_cos(t, st, ct);
             x = C.ox + C.r * ct;
             y = C.oy + C.r * st;
             dx = -C.r * st;
@@ -457,7 +487,8 @@ inline void eval(const Curve& C, double t, double& x, double& y, double& dx, dou
             return;
         }
         default: {
-            double cw = std::cos(t), sw = std::sin(t);
+            double cw, sw;
+            sin_cos(t, sw, cw);
             double den = C.nx * cw + C.ny * sw;
             double k = C.c - (C.nx * C.ox + C.ny * C.oy);
             double T = k / den;
@@ -1311,12 +1342,15 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
         // two vertices (all the faces are made of) would be anyone's.
         auto beside_shared_vertex = [&](const Chord& P, const Chord& Q, double x, double y) {
             double reach = 2.0 * tol + snap;
+            // (squared distances: the comparisons are those of the distances, but for rounding at the thresholds)
+            double reach2 = reach * reach, snap2 = snap * snap;
+            auto d2 = [](double ex, double ey) { return ex * ex + ey * ey; };
             // the polyline points of a chord's curve next to it (the chord's ends and theirs), near (x, y)
             auto near_pts = [&](const Chord& C, int64_t (&out)[4]) {
                 int n_out = 0;
                 int64_t a = L.start[C.curve], b = L.start[C.curve + 1];
                 for (int64_t k = std::max(a, a + C.index - 1); k <= std::min(b - 1, a + C.index + 2); ++k)
-                    if (std::hypot(L.x[k] - x, L.y[k] - y) <= reach) out[n_out++] = k;
+                    if (d2(L.x[k] - x, L.y[k] - y) <= reach2) out[n_out++] = k;
                 return n_out;
             };
             int64_t pa[4], pb[4];
@@ -1325,8 +1359,7 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
             int nb_ = near_pts(Q, pb);
             for (int i = 0; i < na; ++i)
                 for (int j = 0; j < nb_; ++j)
-                    if (std::hypot(L.x[pa[i]] - L.x[pb[j]], L.y[pa[i]] - L.y[pb[j]]) <= snap &&
-                        std::hypot(L.x[pa[i]] - x, L.y[pa[i]] - y) > snap)
+                    if (d2(L.x[pa[i]] - L.x[pb[j]], L.y[pa[i]] - L.y[pb[j]]) <= snap2 && d2(L.x[pa[i]] - x, L.y[pa[i]] - y) > snap2)
                         return true;
             return false;
         };
