@@ -331,6 +331,28 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     assert truth.sum() > 100 and (~truth).sum() > 100
 
 
+@pytest.mark.xfail(strict=True, reason="known: near-coincident curve ends cluster within the snap distance (issue 13)")
+def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinear_walls(maps_dir):
+    """FDML's checkpoint, D = 9.61 m: positions 0-30 cm above the line of wall 231 read it at
+    grazing incidence past a row of obstacles whose top walls lie within millimetres of that
+    line (one corner 6.8 micrometres above it). The band's lower boundary, an occlusion conchoid
+    about that corner spanning 2.6e-7 rad, ends where two vertex circles, a parallel line and
+    another conchoid meet within 6e-8 m of each other: the snapped vertices keep micro-stretches
+    whose angular order is rounding, and the band's face joins the one below the line
+    (classified out). Found by a run of the membership predicate over the shared maps; the
+    version before this session misses the same band. Strict: passing means it was fixed."""
+    from rangeloc.hazmat import areas as kernels
+
+    ws = load_workspace(maps_dir / "fdml" / "checkpoint.json")
+    reading = 9.610724508903754
+    res = locate(ws, Rig.single(), [reading])
+    area, boundary = region(res)
+    pts = np.array([[15.879372085175724, -5.268316067343701], [16.10218405760436, -5.264928395386737]])
+    assert AR.can_read(ws, pts, reading, reading).tolist() == [True, True]
+    assert kernels.member(ws, pts, reading, reading)[0].tolist() == [True, True]
+    assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])
