@@ -79,8 +79,9 @@ inline Pt form(Pt m, Pt g) { return {m.x * g.x + m.y * g.y, m.y * g.x - m.x * g.
 
 inline std::pair<double, double> form_range_ends(Pt m, const BeamSpec& B, Pt ua, Pt ub);
 
-// Range of m . R(theta) g over theta in [ta, tb] and g in the polygon G (vertices).
-inline std::pair<double, double> form_range(Pt m, const BeamSpec& B, double ta, double tb) {
+// Range of m . R(theta) g over theta in [ta, tb] and g in the polygon G (vertices);
+// ua, ub: the unit vectors at ta and tb.
+inline std::pair<double, double> form_range(Pt m, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub) {
     double lo = INF, hi = -INF;
     if (!(tb - ta < PI)) {
         for (int q = 0; q < B.nG; ++q) {
@@ -91,7 +92,7 @@ inline std::pair<double, double> form_range(Pt m, const BeamSpec& B, double ta, 
         }
         return {lo, hi};
     }
-    return form_range_ends(m, B, unit_at(ta), unit_at(tb));
+    return form_range_ends(m, B, ua, ub);
 }
 
 // The same for a slice shorter than a half turn, given the unit vectors of its ends:
@@ -225,6 +226,21 @@ class CellMaker {
     Pt w1, w2, pc;
     double S;
 
+    // Unit vectors of the last few headings asked for: a slice's ends recur in its
+    // sweep, strips and blocking tests (each sincos costs more than the look-up).
+    mutable double uc_t[8] = {NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
+    mutable Pt uc_u[8];
+    mutable int uc_next = 0;
+    Pt U(double t) const {
+        for (int k = 0; k < 8; ++k)
+            if (uc_t[k] == t) return uc_u[k];
+        Pt u = unit_at(t);
+        uc_t[uc_next] = t;
+        uc_u[uc_next] = u;
+        uc_next = (uc_next + 1) & 7;
+        return u;
+    }
+
     Pt A(int64_t e) const { return Pt{W.a.x(e), W.a.y(e)} - ref; }
     Pt Bv(int64_t e) const { return Pt{W.b.x(e), W.b.y(e)} - ref; }
     Pt N(int64_t e) const { return {W.n.x(e), W.n.y(e)}; }
@@ -283,11 +299,27 @@ inline Poly offset_arc(Pt s, double ta, double tb) {
     return hull(pts, m);
 }
 
-// A convex polygon holding {t u(psi) : t in [lo, hi], psi in [pa, pb]}.
-inline Poly sector_hull(double lo, double hi, double pa, double pb) {
+// A convex polygon holding {t u(psi) : t in [lo, hi], psi in [pa, pb]}; ua, ub: u(pa), u(pb).
+inline Poly sector_hull(double lo, double hi, double pa, double pb, Pt ua, Pt ub) {
     Pt pts[96];
     int m = 0;
     double width = pb - pa;
+    if (width > 0 && width <= 0.3) {
+        // (One piece, the common case: the arc's ends and its tangents' meeting point
+        // hi / cos(w / 2) u(mid) = 2 hi (ua + ub) / |ua + ub|^2, from the end vectors
+        // without a cos or sin.)
+        Pt sum = ua + ub;
+        pts[m++] = hi * ua;
+        pts[m++] = hi * ub;
+        pts[m++] = (2.0 * hi / dot(sum, sum)) * sum;
+        if (lo == 0) {
+            pts[m++] = Pt{0, 0};
+        } else {
+            pts[m++] = lo * ua;
+            pts[m++] = lo * ub;
+        }
+        return hull(pts, m);
+    }
     if (width >= PI - 1e-9) {
         // (More than a half turn: the square around the disk.)
         Poly sq;
@@ -303,11 +335,13 @@ inline Poly sector_hull(double lo, double hi, double pa, double pb) {
     if (lo == 0) {
         pts[m++] = Pt{0, 0};
     } else {
-        pts[m++] = lo * unit_at(pa);
-        pts[m++] = lo * unit_at(pb);
+        pts[m++] = lo * ua;
+        pts[m++] = lo * ub;
     }
     return hull(pts, m);
 }
+
+inline Poly sector_hull(double lo, double hi, double pa, double pb) { return sector_hull(lo, hi, pa, pb, unit_at(pa), unit_at(pb)); }
 
 inline Poly hull_of(const std::vector<Cell>& pieces) {
     Pt pts[2 * POLY_CAP + 2];
@@ -370,7 +404,7 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
     Pt n1 = N(ei), n2 = N(ej);
     Pt pts[8];
     int m = 0;
-    Pt ends[2] = {unit_at(ta), unit_at(tb)};
+    Pt ends[2] = {U(ta), U(tb)};
     for (Pt u : ends) {
         auto [s1lo, s1hi] = form_range_at(n1, B1, u.x, u.y);
         auto [s2lo, s2hi] = form_range_at(n2, B2, u.x, u.y);
@@ -415,7 +449,8 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
 
 // Positions from which beam B can hit edge e at a distance in [lo, hi], heading in [ta, tb].
 Poly CellMaker::sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const {
-    Poly sect = sector_hull(B.lo, B.hi, ta + B.phi - B.ang, tb + B.phi + B.ang);
+    double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
+    Poly sect = sector_hull(B.lo, B.hi, pa, pb, U(pa), U(pb));
     Poly q = msum(segment_poly(A(e), Bv(e)), negate(sect));
     if (B.s.x != 0 || B.s.y != 0) q = msum(q, negate(offset_arc(B.s, ta, tb)));
     return q;
@@ -424,7 +459,7 @@ Poly CellMaker::sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) 
 // Clip C to the strip that holds beam B's hit within edge e over the slice.
 Poly CellMaker::strip_clip(Poly C, const BeamSpec& B, int64_t e, double ta, double tb) const {
     Pt t = T(e);
-    auto [tlo, thi] = form_range(t, B, ta, tb);
+    auto [tlo, thi] = form_range(t, B, ta, tb, U(ta), U(tb));
     double a0 = dot(t, A(e));
     // a0 - thi <= t . p <= a0 + len - tlo
     Poly out = clip(C, -1.0 * t, -(a0 - thi) + P.margin);
@@ -518,7 +553,7 @@ static bool polys_meet(const Poly& A, const Poly& B, double margin) {
         const Poly& P = pass == 0 ? A : B;
         const Poly& Q = pass == 0 ? B : A;
         for (int i = 0; i < P.n; ++i) {
-            Pt p = P.v[i], q = P.v[(i + 1) % P.n];
+            Pt p = P.v[i], q = P.v[i + 1 == P.n ? 0 : i + 1];
             Pt en{q.y - p.y, p.x - q.x};  // outward for CCW
             double c = dot(en, p) + margin * norm(en);
             bool separated = true;
@@ -551,9 +586,10 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     if (!(B.lo > 0) || n_known == 0) return 0;
     Poly Om = origin_region(C, B, ta, tb);
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
-    Poly swept = msum(Om, sector_hull(0.0, B.lo, pa, pb));
+    Pt ua = U(pa), ub = U(pb);
+    Poly swept = msum(Om, sector_hull(0.0, B.lo, pa, pb, ua, ub));
     Box sb = box_of(swept), cb = box_of(C);
-    Pt ua = unit_at(pa), ub = unit_at(pb);
+    Pt da = -B.lo * ua, db = -B.lo * ub;
     const int64_t* list = known;
     int64_t n = n_known;
     if (n_known < 0) {
@@ -577,6 +613,13 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         if (!polys_meet(swept, Q, P.margin)) continue;
         state = 1;
         ids.push_back(id);
+        // (The blocked region lies in Q swept by -lo u(pa) and by -lo u(pb), so in the
+        // intersection of those sweeps' boxes: where that misses the cell's box, so does
+        // the region's, and the region is not built.)
+        Box ka{std::min(qb.x0, qb.x0 + da.x), std::max(qb.x1, qb.x1 + da.x), std::min(qb.y0, qb.y0 + da.y), std::max(qb.y1, qb.y1 + da.y)};
+        Box kb2{std::min(qb.x0, qb.x0 + db.x), std::max(qb.x1, qb.x1 + db.x), std::min(qb.y0, qb.y0 + db.y), std::max(qb.y1, qb.y1 + db.y)};
+        Box kk{std::max(ka.x0, kb2.x0), std::min(ka.x1, kb2.x1), std::max(ka.y0, kb2.y0), std::min(ka.y1, kb2.y1)};
+        if (!kk.meets(cb, P.margin)) continue;
         // (Kq holds positions p, as C does; Om holds the beam's origins.)
         Poly Kq = blocked_region(Q, B, ta, tb, ua, ub);
         if (Kq.n < 3) continue;
@@ -588,7 +631,7 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         for (int i = 0; i < C.n && all_in; ++i) {
             // Inside the region, clear of its boundary by the margin: to the left of every edge.
             for (int t = 0; t < Kq.n; ++t) {
-                Pt a = Kq.v[t], b = Kq.v[(t + 1) % Kq.n];
+                Pt a = Kq.v[t], b = Kq.v[t + 1 == Kq.n ? 0 : t + 1];
                 if (crs(b - a, C.v[i] - a) < P.margin * norm(b - a)) {
                     all_in = false;
                     break;
@@ -633,7 +676,7 @@ bool CellMaker::subtract_blocked(const Cell& c, const std::vector<Poly>* partial
                 removed = true;
                 Poly rem = piece.poly;
                 for (int i = 0; i < Kb.n && rem.n; ++i) {
-                    Pt p = Kb.v[i], q = Kb.v[(i + 1) % Kb.n];
+                    Pt p = Kb.v[i], q = Kb.v[i + 1 == Kb.n ? 0 : i + 1];
                     Pt ed = q - p;
                     Pt nrm{ed.y, -ed.x};  // outward for CCW
                     // The half-plane moved inwards by the margin: what is removed is surely blocked.
@@ -717,14 +760,14 @@ void CellMaker::emit_fine(int64_t row, const Cell& part, const std::vector<Cell>
 void CellMaker::hit_candidates(const Poly& C, const BeamSpec& B, double ta, double tb, std::vector<int64_t>& out) {
     Poly Om = origin_region(C, B, ta, tb);
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
-    Poly reach = msum(Om, sector_hull(B.lo, B.hi, pa, pb));
+    Poly reach = msum(Om, sector_hull(B.lo, B.hi, pa, pb, U(pa), U(pb)));
     double x0, x1, y0, y1;
     bbox(reach, x0, x1, y0, y1);
     double g = P.margin;
     ++stamp;
     grid_box(grid, ref, x0 - g, x1 + g, y0 - g, y1 + g, seen, stamp, near);
     out.clear();
-    Pt ua = unit_at(pa), ub = unit_at(pb);
+    Pt ua = U(pa), ub = U(pb);
     for (int64_t e : near) {
         Pt n = N(e);
         // Reached from the free side for some direction: min over the arc of n . u < 0.

@@ -79,8 +79,10 @@ inline Poly hull(Pt* pts, int m) {
     return h;
 }
 
-// The part of P where dot(nrm, x) <= c.
-inline Poly clip(const Poly& P, Pt nrm, double c) {
+// The part of P where f(x) <= 0, given f at each vertex (f[i] = dot(nrm, v_i) - c).
+// (Loops without the modulo of (i + 1) % n: an integer division per vertex was a
+// measurable share of the bounded-noise kernel.)
+inline Poly clip_values(const Poly& P, Pt nrm, double c, const double* f) {
     Poly out;
     if (P.n == 0) return out;
     if (P.n == 1) {
@@ -93,8 +95,9 @@ inline Poly clip(const Poly& P, Pt nrm, double c) {
         out.push(p);
     };
     for (int i = 0; i < P.n; ++i) {
-        Pt a = P.v[i], b = P.v[(i + 1) % P.n];
-        double fa = dot(nrm, a) - c, fb = dot(nrm, b) - c;
+        int jj = i + 1 == P.n ? 0 : i + 1;
+        Pt a = P.v[i], b = P.v[jj];
+        double fa = f[i], fb = f[jj];
         if (fa <= 0) add(a);
         if ((fa < 0 && fb > 0) || (fa > 0 && fb < 0)) {
             double t = fa / (fa - fb);
@@ -104,6 +107,13 @@ inline Poly clip(const Poly& P, Pt nrm, double c) {
     if (out.n > 1 && out.v[0].x == out.v[out.n - 1].x && out.v[0].y == out.v[out.n - 1].y) --out.n;
     out.overflow = out.overflow || P.overflow;
     return out;
+}
+
+// The part of P where dot(nrm, x) <= c.
+inline Poly clip(const Poly& P, Pt nrm, double c) {
+    double f[POLY_CAP];
+    for (int i = 0; i < P.n; ++i) f[i] = dot(nrm, P.v[i]) - c;
+    return clip_values(P, nrm, c, f);
 }
 
 // Size of a polygon: the larger side of its bounding box.
@@ -128,19 +138,22 @@ inline Poly intersect(const Poly& P, const Poly& Q) {
     if (Q.n < 3) return Q.n == 0 ? Poly{} : P;  // degenerate Q: no clip (callers pass real polygons)
     Poly out = P;
     double tiny = SHORT_EDGE * extent(Q);
+    double f[POLY_CAP];
     for (int i = 0; i < Q.n && out.n > 0; ++i) {
-        Pt a = Q.v[i], b = Q.v[(i + 1) % Q.n];
+        Pt a = Q.v[i], b = Q.v[i + 1 == Q.n ? 0 : i + 1];
         Pt e = b - a;
         if (norm(e) <= tiny) continue;
         // Inside is to the left of a -> b: cross(e, x - a) >= 0  <=>  dot(nrm, x) <= dot(nrm, a) with nrm = (e.y, -e.x).
         Pt nrm{e.y, -e.x};
         double c = dot(nrm, a);
-        // (Most edges of Q cut nothing off: no copy then.  Or everything: nothing left.)
+        // (Most edges of Q cut nothing off: no copy then.  Or everything: nothing left.
+        // Each vertex's value is computed once, for the test and the clip.)
         bool all_in = true, all_out = true;
         for (int k = 0; k < out.n; ++k) {
-            double f = dot(nrm, out.v[k]) - c;
-            all_in = all_in && f <= 0;
-            all_out = all_out && f > 0;
+            double fk = dot(nrm, out.v[k]) - c;
+            f[k] = fk;
+            all_in = all_in && fk <= 0;
+            all_out = all_out && fk > 0;
         }
         if (all_in) continue;
         if (all_out) {
@@ -148,7 +161,7 @@ inline Poly intersect(const Poly& P, const Poly& Q) {
             none.overflow = out.overflow;
             return none;
         }
-        out = clip(out, nrm, c);
+        out = clip_values(out, nrm, c, f);
     }
     return out;
 }
@@ -189,11 +202,14 @@ inline Poly minkowski(const Poly& A, const Poly& B) {
     int i = 0, j = 0;
     Pt pts[2 * POLY_CAP + 2];
     int m = 0;
+    // (Indices wrapped by a subtraction, not a modulo: at most one wrap each.)
+    auto at = [](int k, int n) { return k >= n ? k - n : k; };
     while (i < na || j < nb) {
-        Pt p = A.v[(ia + i) % na] + B.v[(ib + j) % nb];
+        int a0 = at(ia + i, na), b0 = at(ib + j, nb);
+        Pt p = A.v[a0] + B.v[b0];
         if (m < 2 * POLY_CAP + 2) pts[m++] = p;
-        Pt ea = A.v[(ia + i + 1) % na] - A.v[(ia + i) % na];
-        Pt eb = B.v[(ib + j + 1) % nb] - B.v[(ib + j) % nb];
+        Pt ea = A.v[at(a0 + 1, na)] - A.v[a0];
+        Pt eb = B.v[at(b0 + 1, nb)] - B.v[b0];
         if (i >= na) {
             ++j;
         } else if (j >= nb) {
@@ -228,7 +244,7 @@ inline Poly grown(const Poly& P, double r);
 
 inline double area(const Poly& P) {
     double s = 0;
-    for (int i = 0; i < P.n; ++i) s += crs(P.v[i], P.v[(i + 1) % P.n]);
+    for (int i = 0; i < P.n; ++i) s += crs(P.v[i], P.v[i + 1 == P.n ? 0 : i + 1]);
     return 0.5 * s;
 }
 
@@ -249,7 +265,7 @@ inline bool segment_meets(const Poly& P, Pt a, Pt b, double margin) {
     if (s0 < lo - slack || s0 > hi + slack) return false;
     // Axes: the polygon's edge normals.
     for (int i = 0; i < P.n; ++i) {
-        Pt p = P.v[i], q = P.v[(i + 1) % P.n];
+        Pt p = P.v[i], q = P.v[i + 1 == P.n ? 0 : i + 1];
         Pt en{q.y - p.y, p.x - q.x};  // outward for CCW
         double c = dot(en, p);
         double sl = margin * norm(en);
@@ -265,24 +281,25 @@ inline Poly sweep(const Poly& Q, Pt d) {
     int n = Q.n;
     if (n < 3 || (d.x == 0 && d.y == 0)) return Q;
     // Edge i (v_i -> v_{i+1}) faces d when its outward normal (e.y, -e.x) has n . d > 0.
+    auto nx = [n](int i) { return i + 1 == n ? 0 : i + 1; };
     auto faces = [&](int i) {
-        Pt e = Q.v[(i + 1) % n] - Q.v[i];
+        Pt e = Q.v[nx(i)] - Q.v[i];
         return e.y * d.x - e.x * d.y > 0;
     };
     // The vertex where edges stop facing d (first vertex of the back chain) and where they start.
     int start = -1, stop = -1;
     for (int i = 0; i < n; ++i) {
-        bool f = faces(i), g = faces((i + 1) % n);
-        if (f && !g) stop = (i + 1) % n;   // v_{i+1} ends the facing chain
-        if (!f && g) start = (i + 1) % n;  // v_{i+1} begins it
+        bool f = faces(i), g = faces(nx(i));
+        if (f && !g) stop = nx(i);   // v_{i+1} ends the facing chain
+        if (!f && g) start = nx(i);  // v_{i+1} begins it
     }
     if (start < 0 || stop < 0) return Q;  // (degenerate: every edge parallel to d)
     // Back chain from `stop` to `start` unmoved, facing chain from `start` to `stop` moved by d.
-    for (int i = stop;; i = (i + 1) % n) {
+    for (int i = stop;; i = nx(i)) {
         out.push(Q.v[i]);
         if (i == start) break;
     }
-    for (int i = start;; i = (i + 1) % n) {
+    for (int i = start;; i = nx(i)) {
         out.push(Q.v[i] + d);
         if (i == stop) break;
     }
@@ -305,7 +322,7 @@ inline Poly grown(const Poly& P, double r) {
     if (n < 3 || !(r > 0)) return n < 3 ? Poly{} : P;
     Pt nrm[POLY_CAP];
     for (int i = 0; i < n; ++i) {
-        Pt e = P.v[(i + 1) % n] - P.v[i];
+        Pt e = P.v[i + 1 == n ? 0 : i + 1] - P.v[i];
         double l = norm(e);
         if (!(l > 0)) return minkowski(P, octagon(r));
         nrm[i] = (1.0 / l) * Pt{e.y, -e.x};  // outward for CCW
@@ -314,7 +331,7 @@ inline Poly grown(const Poly& P, double r) {
     // counter-clockwise): the cones partition the directions.  Else the octagon sum.
     int passes = 0;
     for (int i = 0; i < n; ++i) {
-        Pt a = nrm[(i + n - 1) % n], b = nrm[i];
+        Pt a = nrm[i == 0 ? n - 1 : i - 1], b = nrm[i];
         double c = crs(a, b);
         if (c < 0 || (c == 0 && dot(a, b) <= 0)) return minkowski(P, octagon(r));
         if (a.y < 0 && b.y >= 0) ++passes;
@@ -324,7 +341,7 @@ inline Poly grown(const Poly& P, double r) {
     Pt pts[2 * POLY_CAP + 2];
     int m = 0;
     for (int i = 0; i < n; ++i) {
-        Pt a = nrm[(i + n - 1) % n], b = nrm[i];  // incoming, outgoing edge normals at v_i
+        Pt a = nrm[i == 0 ? n - 1 : i - 1], b = nrm[i];  // incoming, outgoing edge normals at v_i
         double ab = dot(a, b);
         if (ab >= COS_EIGHTH) {
             // (A turn of at most pi / 4: one tangent corner.)
@@ -332,13 +349,19 @@ inline Poly grown(const Poly& P, double r) {
             pts[m++] = P.v[i] + (r / (1.0 + ab)) * (a + b);
             continue;
         }
-        double turn = std::atan2(crs(a, b), ab);
-        int k = std::max(1, static_cast<int>(std::ceil(turn / (PI / 4))));
-        if (m + k > 2 * POLY_CAP + 2) return minkowski(P, octagon(r));
-        double step = turn / k, cs = std::cos(step), sn = std::sin(step);
+        // A larger turn (less than pi): steps of pi / 4 from a while more than pi / 4
+        // (plus a hair, for rounding) is left to b, then the rest -- each intermediate
+        // direction strictly inside the normal cone, each step at most pi / 4 (the
+        // corners within r / cos(pi / 8) of v_i), without atan2, cos or sin.
         Pt d = a;
-        for (int q = 0; q < k; ++q) {
-            Pt next = q == k - 1 ? b : rot(d, cs, sn);
+        for (int q = 0; q < 4; ++q) {
+            if (m + 1 > 2 * POLY_CAP + 2) return minkowski(P, octagon(r));
+            double db = dot(d, b);
+            if (q == 3 || db >= COS_EIGHTH - 1e-9) {
+                pts[m++] = P.v[i] + (r / (1.0 + db)) * (d + b);
+                break;
+            }
+            Pt next = rot(d, COS_EIGHTH, COS_EIGHTH);
             pts[m++] = P.v[i] + (r / (1.0 + dot(d, next))) * (d + next);
             d = next;
         }
