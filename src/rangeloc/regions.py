@@ -469,7 +469,15 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
         a = np.mod(cells["lo"][first], TWO_PI) if r else np.zeros(0)
         theta = np.column_stack([a, a + (cells["hi"][last] - cells["lo"][first])]) if r else np.zeros((0, 2))
     else:
-        theta = np.array([_covering_arc(cells["lo"][f : l + 1], cells["hi"][f : l + 1]) for f, l in zip(first, last)]).reshape(-1, 2)
+        # (Regions of one cell, most of them, vectorised: the arc is the slice itself.)
+        theta = np.empty((r, 2))
+        one = first == last
+        a = np.mod(cells["lo"][first[one]], TWO_PI)
+        theta[one, 0] = a
+        theta[one, 1] = a + np.minimum(cells["hi"][first[one]] - cells["lo"][first[one]], TWO_PI)
+        for g in np.flatnonzero(~one):
+            f, l = first[g], last[g]
+            theta[g] = _covering_arc(cells["lo"][f : l + 1], cells["hi"][f : l + 1])
     centroids = _centroids(cells)
     mids = 0.5 * (cells["lo"] + cells["hi"])
     witness, readings = _find_witnesses(ws, query, cells, labels, r, centroids, mids, lo, hi, cast)
@@ -643,31 +651,51 @@ def _find_witnesses(ws, query, cells, labels, r, centroids, mids, lo, hi, cast):
 def fit_poses(ws, query: Query, start: np.ndarray, bbox: np.ndarray, cast, iterations: int = 8) -> np.ndarray:
     """Least-squares poses: minimise sum_k (reading_k(pose) - d_k)^2 from ``start`` (n, 3), kept within ``bbox``.
 
-    Gauss-Newton with central finite differences (1e-6 m, 1e-6 rad) of the
-    ray-cast readings; a step is taken only where it lowers the cost.
+    Gauss-Newton; a step is taken only where it lowers the cost.  The Jacobian
+    is that of the walls the rays hit: a reading on the line n . x = c from the
+    origin o = p + R(theta) s_k along u = u(theta + phi_k) is r = (c - n . o) / (n . u),
+    so dr/dp = -n / (n . u) and dr/dtheta = -(n . (R(theta) s_k)^perp + r n . u^perp) / (n . u)
+    (one ray cast per iteration, where central differences took seven; they agree
+    except within a step of a wall's end, where the cost test still decides).
     """
     d = np.asarray(query.readings)
-    reach = np.full(len(d), 4.0 * max(float(d.max()), 1e-9) + ws.scale)
+    rig = query.rig
+    K = len(d)
+    reach = np.full(K, 4.0 * max(float(d.max()), 1e-9) + ws.scale)
     P = start.copy()
 
-    def cost(Q):
-        rd, _ = read_poses(ws, query, Q, reach, cast, origins_free=False)
-        res = np.where(np.isfinite(rd), rd - d, 1e3 * ws.scale)
-        return res, np.sum(res * res, axis=1)
+    def cast_all(Q):
+        """Residuals (n, K), costs (n,) and the Jacobians (n, K, 3) of the readings at poses Q."""
+        n = len(Q)
+        c, s = np.cos(Q[:, 2]), np.sin(Q[:, 2])
+        ox = Q[:, 0, None] + c[:, None] * rig.origins[None, :, 0] - s[:, None] * rig.origins[None, :, 1]
+        oy = Q[:, 1, None] + s[:, None] * rig.origins[None, :, 0] + c[:, None] * rig.origins[None, :, 1]
+        t = Q[:, 2, None] + rig.angles[None, :]
+        ux, uy = np.cos(t), np.sin(t)
+        dist, edge = cast(ws, np.column_stack([ox.ravel(), oy.ravel()]), np.column_stack([ux.ravel(), uy.ravel()]),
+                          np.tile(reach, n))
+        dist, edge = dist.reshape(n, K), edge.reshape(n, K)
+        hit = np.isfinite(dist) & (edge >= 0)
+        res = np.where(hit, dist - d, 1e3 * ws.scale)
+        nrm = ws.normals[np.where(hit, edge, 0)]
+        nu = nrm[..., 0] * ux + nrm[..., 1] * uy
+        ok = hit & (np.abs(nu) > 1e-12)
+        inv = np.where(ok, -1.0 / np.where(ok, nu, 1.0), 0.0)
+        r = np.where(ok, dist, 0.0)
+        # (R(theta) s_k)^perp = (-(o - p)_y, (o - p)_x); u^perp = (-u_y, u_x).
+        rsx, rsy = ox - Q[:, 0, None], oy - Q[:, 1, None]
+        J = np.empty((n, K, 3))
+        J[..., 0] = inv * nrm[..., 0]
+        J[..., 1] = inv * nrm[..., 1]
+        J[..., 2] = inv * ((nrm[..., 1] * rsx - nrm[..., 0] * rsy) + r * (nrm[..., 1] * ux - nrm[..., 0] * uy))
+        return res, np.sum(res * res, axis=1), J
 
-    res, f = cost(P)
-    h = np.array([1e-6, 1e-6, 1e-6])
+    res, f, J_all = cast_all(P)
     # Poses whose last step was refused stop: from the same pose the same step follows.
     live = np.arange(len(P))
     for _ in range(iterations):
-        Pl, n = P[live], len(live)
-        # The six displaced copies of every pose, ray cast in one batch.
-        shifted = np.concatenate([Pl + s * h[a] * np.eye(3)[a] for a in range(3) for s in (1.0, -1.0)])
-        rs, _ = cost(shifted)
-        J = np.empty((n, len(d), 3))
-        for a in range(3):
-            rp, rm = rs[(2 * a) * n : (2 * a + 1) * n], rs[(2 * a + 1) * n : (2 * a + 2) * n]
-            J[:, :, a] = (rp - rm) / (2 * h[a])
+        Pl = P[live]
+        J = J_all[live]
         JtJ = np.einsum("nki,nkj->nij", J, J) + 1e-12 * np.eye(3)
         Jtr = np.einsum("nki,nk->ni", J, res[live])
         try:
@@ -679,10 +707,10 @@ def fit_poses(ws, query: Query, start: np.ndarray, bbox: np.ndarray, cast, itera
         Q[:, 0] = np.clip(Q[:, 0], b[:, 0, 0], b[:, 1, 0])
         Q[:, 1] = np.clip(Q[:, 1], b[:, 0, 1], b[:, 1, 1])
         Q[:, 2] = np.clip(Q[:, 2], b[:, 0, 2], b[:, 1, 2])
-        res_q, f_q = cost(Q)
+        res_q, f_q, J_q = cast_all(Q)
         better = f_q < f[live]
         live = live[better]
-        P[live], res[live], f[live] = Q[better], res_q[better], f_q[better]
+        P[live], res[live], f[live], J_all[live] = Q[better], res_q[better], f_q[better], J_q[better]
         if len(live) == 0:
             break
     P[:, 2] = np.mod(P[:, 2], TWO_PI)
