@@ -518,20 +518,27 @@ def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast, ori
     K = len(rig)
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     out = np.empty((len(poses), K))
-    free = np.ones(len(poses), dtype=bool)
-    tested = set()  # (beams sharing an origin, as a rotating sensor's do, have it tested once)
     for k in range(K):
         ox = poses[:, 0] + c * rig.origins[k, 0] - s * rig.origins[k, 1]
         oy = poses[:, 1] + s * rig.origins[k, 0] + c * rig.origins[k, 1]
-        o = np.column_stack([ox, oy])
         t = poses[:, 2] + rig.angles[k]
-        dist, _ = cast(ws, o, np.column_stack([np.cos(t), np.sin(t)]), np.full(len(poses), reach[k]))
+        dist, _ = cast(ws, np.column_stack([ox, oy]), np.column_stack([np.cos(t), np.sin(t)]), np.full(len(poses), reach[k]))
         out[:, k] = dist
-        origin = tuple(rig.origins[k].tolist())
-        if origins_free and origin not in tested:
-            tested.add(origin)
-            free &= ws.contains(o)
+    free = origins_in_free_space(ws, query, poses) if origins_free else np.ones(len(poses), dtype=bool)
     return out, free
+
+
+def origins_in_free_space(ws, query: Query, poses: np.ndarray) -> np.ndarray:
+    """Whether every beam origin of each pose (n, 3) is in free space (n,) (beams sharing an
+    origin, as a rotating sensor's do, have it tested once)."""
+    rig = query.rig
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    free = np.ones(len(poses), dtype=bool)
+    for origin in dict.fromkeys(map(tuple, rig.origins.tolist())):
+        ox = poses[:, 0] + c * origin[0] - s * origin[1]
+        oy = poses[:, 1] + s * origin[0] + c * origin[1]
+        free &= ws.contains(np.column_stack([ox, oy]))
+    return free
 
 
 #: Candidate cells per region tried in the witness search.
@@ -557,8 +564,11 @@ def _accept(ws, query, owner, poses, lo, hi, cast, witness, readings) -> None:
     are free and whose ray-cast readings lie within [lo, hi]."""
     if len(poses) == 0:
         return
-    dist, free = read_poses(ws, query, poses, hi * (1 + 1e-9) + 1e-9, cast)
-    ok = np.flatnonzero(free & np.all((dist >= lo) & (dist <= hi), axis=1))
+    dist, _ = read_poses(ws, query, poses, hi * (1 + 1e-9) + 1e-9, cast, origins_free=False)
+    ok = np.flatnonzero(np.all((dist >= lo) & (dist <= hi), axis=1))
+    # (The point-in-map tests only for the poses reading within the bounds: most do not,
+    # and the tests were most of the witness search's time on large maps.)
+    ok = ok[origins_in_free_space(ws, query, poses[ok])]
     g, first = np.unique(owner[ok], return_index=True)
     keep = np.isnan(witness[g, 0])
     witness[g[keep]] = poses[ok[first[keep]]]
