@@ -1014,6 +1014,23 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
         // (Branching on a further beam's edge only once slices are narrow: at coarse
         // slices nearly every nearby edge is a candidate.  Skipping the clip is sound.)
         bool branch = cur.tb - cur.ta <= BRANCH_SPAN * (1 + 1e-9);
+        // At coarse slices, a further beam with no candidate edge at all (none within its
+        // reach from the cell, facing it) still empties the slice: every feasible pose has
+        // that beam hit some edge at a distance in [lo, hi], and its edge is a candidate.
+        // (Measured: most slices of K >= 3 queries end so; found here, before their
+        // halvings and blocking tests.)
+        if (!branch && K > 2) {
+            bool none = false;
+            for (int k = 0; k < K && !none; ++k) {
+                if (k == k1 || k == k2 || cur.edges[k] >= 0) continue;
+                hit_candidates(cell, beams[k], cur.ta, cur.tb, cand_hits);
+                none = cand_hits.empty();
+            }
+            if (none) {
+                ++n_empty;
+                continue;
+            }
+        }
         for (int k = 0; k < K && !parts.empty() && branch; ++k) {
             if (k == k1 || k == k2) continue;
             std::vector<Cell>& next = next_parts;
