@@ -376,6 +376,15 @@ inline Poly negate(const Poly& P) {
 // Minkowski sum that accepts segments and points (hull of pairwise sums for tiny inputs).
 inline Poly msum(const Poly& A, const Poly& B) {
     if (A.n >= 3 && B.n >= 3) return minkowski(A, B);
+    if (A.n == 2 && B.n >= 3 && B.n + 2 <= POLY_CAP) {
+        // (A segment [a0, a1] plus a polygon: the polygon moved to a0 and swept along
+        // a1 - a0, in one pass without sorting -- the sector cells' common case.)
+        Poly moved = B;
+        for (int i = 0; i < moved.n; ++i) moved.v[i] = B.v[i] + A.v[0];
+        Poly out = sweep(moved, A.v[1] - A.v[0]);
+        out.overflow = out.overflow || A.overflow || B.overflow;
+        return out;
+    }
     Pt pts[2 * POLY_CAP + 2];
     int m = 0;
     bool over = false;
