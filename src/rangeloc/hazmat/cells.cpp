@@ -248,7 +248,7 @@ class CellMaker {
 
     Poly base_cell(double ta, double tb, double& dt_target) const;
     Poly sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const;
-    Poly strip_clip(Poly C, const BeamSpec& B, int64_t e, double ta, double tb) const;
+    Poly strip_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
     int block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
                    std::vector<int64_t>& ids, std::vector<Poly>& partial);
@@ -466,7 +466,7 @@ Poly CellMaker::sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) 
 }
 
 // Clip C to the strip that holds beam B's hit within edge e over the slice.
-Poly CellMaker::strip_clip(Poly C, const BeamSpec& B, int64_t e, double ta, double tb) const {
+Poly CellMaker::strip_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const {
     Pt t = T(e);
     auto [tlo, thi] = form_range(t, B, ta, tb, U(ta), U(tb));
     double a0 = dot(t, A(e));

@@ -112,7 +112,15 @@ inline Poly clip_values(const Poly& P, Pt nrm, double c, const double* f) {
 // The part of P where dot(nrm, x) <= c.
 inline Poly clip(const Poly& P, Pt nrm, double c) {
     double f[POLY_CAP];
-    for (int i = 0; i < P.n; ++i) f[i] = dot(nrm, P.v[i]) - c;
+    bool all_in = true;
+    for (int i = 0; i < P.n; ++i) {
+        f[i] = dot(nrm, P.v[i]) - c;
+        int h = i == 0 ? P.n - 1 : i - 1;
+        all_in = all_in && f[i] <= 0 && (P.v[i].x != P.v[h].x || P.v[i].y != P.v[h].y);
+    }
+    // (Nothing cut off -- the common case of the on-edge strips: P itself, as the
+    // clip returns it, vertex for vertex, when no vertex repeats its predecessor.)
+    if (all_in && P.n >= 3) return P;
     return clip_values(P, nrm, c, f);
 }
 
