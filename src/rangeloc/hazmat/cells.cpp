@@ -252,7 +252,7 @@ class CellMaker {
     Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
     int block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
                    std::vector<int64_t>& ids, std::vector<Poly>& partial);
-    Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub) const;
+    Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub, const Poly& H) const;
     bool subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces);
     // The convex pieces of non-free space, and a grid over their bounding boxes.
     Obstacles obs;
@@ -525,8 +525,9 @@ static void bbox(const Poly& C, double& x0, double& x1, double& y0, double& y1) 
 // for an offset origin O = p + R(theta) s, by the hull of the offset's path.
 // A ray meeting non-free space before lo reads less than lo, or starts
 // outside free space: no such pose explains the readings.
-// (ua, ub: the unit vectors of the end directions pa, pb.)
-Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub) const {
+// (ua, ub: the unit vectors of the end directions pa, pb; H: offset_arc(B.s, ta, tb), the
+// same for every piece of one test, computed there once.)
+Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub, const Poly& H) const {
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
     if (!(B.lo > 0) || pb - pa >= PI - 1e-9 || Q.n < 3) return Poly{};
     Poly Ka = sweep(Q, -B.lo * ua);
@@ -536,7 +537,6 @@ Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, doub
     // (The rounding margin is taken off where the region is used: kill and subtraction
     // tests ask for a clearance of one margin inside it.)
     if (B.s.x != 0 || B.s.y != 0) {
-        Poly H = offset_arc(B.s, ta, tb);
         Poly out;
         for (int h = 0; h < H.n; ++h) {
             Poly moved = K;
@@ -593,10 +593,16 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     ids.clear();
     partial.clear();
     if (!(B.lo > 0) || n_known == 0) return 0;
-    Poly Om = origin_region(C, B, ta, tb);
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
     Pt ua = U(pa), ub = U(pb);
-    Poly swept = msum(Om, sector_hull(0.0, B.lo, pa, pb, ua, ub));
+    // The rays' region: the origins (C plus the offset's path H) plus the sector of
+    // their first lo metres -- C + (H + sector), one sum with the cell's polygon.
+    bool offset = B.s.x != 0 || B.s.y != 0;
+    Poly H = offset ? offset_arc(B.s, ta, tb) : Poly{};
+    Poly sect = sector_hull(0.0, B.lo, pa, pb, ua, ub);
+    Poly swept = msum(C, offset ? msum(H, sect) : sect);
+    Box hb{0, 0, 0, 0};
+    if (offset) bbox(H, hb.x0, hb.x1, hb.y0, hb.y1);
     Box sb = box_of(swept), cb = box_of(C);
     Pt da = -B.lo * ua, db = -B.lo * ub;
     const int64_t* list = known;
@@ -623,14 +629,15 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         state = 1;
         ids.push_back(id);
         // (The blocked region lies in Q swept by -lo u(pa) and by -lo u(pb), so in the
-        // intersection of those sweeps' boxes: where that misses the cell's box, so does
-        // the region's, and the region is not built.)
+        // intersection of those sweeps' boxes -- moved by minus the offset's path H for an
+        // offset origin (the region is that intersection moved by -h, for every h in H):
+        // where that misses the cell's box, so does the region's, and it is not built.)
         Box ka{std::min(qb.x0, qb.x0 + da.x), std::max(qb.x1, qb.x1 + da.x), std::min(qb.y0, qb.y0 + da.y), std::max(qb.y1, qb.y1 + da.y)};
         Box kb2{std::min(qb.x0, qb.x0 + db.x), std::max(qb.x1, qb.x1 + db.x), std::min(qb.y0, qb.y0 + db.y), std::max(qb.y1, qb.y1 + db.y)};
-        Box kk{std::max(ka.x0, kb2.x0), std::min(ka.x1, kb2.x1), std::max(ka.y0, kb2.y0), std::min(ka.y1, kb2.y1)};
+        Box kk{std::max(ka.x0, kb2.x0) - hb.x1, std::min(ka.x1, kb2.x1) - hb.x0, std::max(ka.y0, kb2.y0) - hb.y1, std::min(ka.y1, kb2.y1) - hb.y0};
         if (!kk.meets(cb, P.margin)) continue;
-        // (Kq holds positions p, as C does; Om holds the beam's origins.)
-        Poly Kq = blocked_region(Q, B, ta, tb, ua, ub);
+        // (Kq holds positions p, as C does.)
+        Poly Kq = blocked_region(Q, B, ta, tb, ua, ub, H);
         if (Kq.n < 3) continue;
         Box kb = box_of(Kq);
         // (A region that misses the cell's box removes nothing from it.)
