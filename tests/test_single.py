@@ -281,7 +281,7 @@ def test_office_1000_long_readings_match_the_membership_predicate(reading, noisy
 
 
 @pytest.mark.parametrize("reading,noisy", [(7.907221187671455, False), (7.907221187671455, True), (5.1, False),
-                                           (2.626152868272511, True)])
+                                           (2.626152868272511, True), (11.796509555253033, True)])
 def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps_dir, reading, noisy):
     """ROS's depot map (an occupancy grid: every wall on a 5 cm grid line). Wall 950 at x = 22.35
     is seen edge-on from below, past an obstacle whose leftmost corner lies exactly on that line
@@ -298,11 +298,14 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     positions (not merely a tolerance) that read within the bounds were missing (D = 2.63 m,
     +-(5 cm + 1 %): 77 of 38,000 random positions, 164 before the grazing fix). And a grazing
     line's chain walk now follows the rays across the line once, through a slit between a wall's
-    end and an obstacle's corner whose walls lie on the free side (the last of those 77)."""
+    end and an obstacle's corner whose walls lie on the free side (the last of those 77); and so
+    does the walk on the positions' side (D = 11.80 m: a wedge behind a slit between a corner on
+    a wall's line and that wall's end, 9 of 38,000 missing)."""
     from rangeloc.hazmat import areas as kernels
 
     ws = load_workspace(maps_dir / "ros" / "depot.yaml")
-    noise = (Noise(abs=0.05, rel=0.01) if reading == 2.626152868272511 else Noise(abs=0.02)) if noisy else None
+    wide = reading in (2.626152868272511, 11.796509555253033)
+    noise = (Noise(abs=0.05, rel=0.01) if wide else Noise(abs=0.02)) if noisy else None
     lo, hi = (reading, reading) if noise is None else noise.interval(reading)
     res = locate(ws, Rig.single(), [reading], noise=noise)
     assert res.stats["orphan_holes"] == 0
@@ -313,6 +316,10 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
                         [0.8823366948946628, 11.005335224683225]])
         assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True, False]
         assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True, False]
+    if reading == 11.796509555253033:
+        pts = np.array([[17.337109266081065, 4.650816008680319], [17.26001265436175, 4.778340288393729]])
+        assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True]
+        assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
     if reading == 2.626152868272511:
         # below the row of teeth, and in a wedge reading a wall through a slit between a wall's
         # end and an obstacle's corner on the same line (the rays cross the line in the slit)

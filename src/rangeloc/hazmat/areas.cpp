@@ -590,10 +590,13 @@ bool passes_beside(const Map& M, double px, double py, double nx, double ny, dou
 
 // The first wall along o + t d (d unit), t in (0, reach], other than skip1/skip2, that rays
 // beside the line on the side of (nx, ny) do not go past: corners on the line whose walls
-// all lie behind it are passed (passes_beside).  Returns that hit (t from o; e < 0: none).
+// all lie behind it are passed (passes_beside).  With cross_once, the rays may cross the
+// line once, in a gap, to pass a corner whose walls lie on their side (a ray from beside a
+// line crosses it at most once).  Returns that hit (t from o; e < 0: none).
 Hit first_hit_beside(const Map& M, const int64_t* nxt, double ox, double oy, double dx, double dy, double reach,
-                     int64_t skip1, int64_t skip2, double nx, double ny, Scratch& S) {
+                     int64_t skip1, int64_t skip2, double nx, double ny, Scratch& S, bool cross_once = false) {
     double sx = ox, sy = oy, at = 0.0, tmin = 0.0;
+    bool crossed = !cross_once;
     for (int hop = 0; hop < 256; ++hop) {
         Hit h = first_hit(M, sx, sy, dx, dy, tmin, reach - at, skip1, skip2, S);
         if (h.e < 0) return h;
@@ -602,7 +605,12 @@ Hit first_hit_beside(const Map& M, const int64_t* nxt, double ox, double oy, dou
         int64_t vtx = -1;
         if (std::hypot(hx - M.a.x(h.e), hy - M.a.y(h.e)) <= tol_v) vtx = h.e;
         else if (std::hypot(hx - M.b.x(h.e), hy - M.b.y(h.e)) <= tol_v) vtx = nxt[h.e];
-        if (vtx < 0 || !passes_beside(M, hx, hy, nx, ny, tol_v, S)) {
+        bool past = vtx >= 0 && passes_beside(M, hx, hy, nx, ny, tol_v, S);
+        if (vtx >= 0 && !past && !crossed && passes_beside(M, hx, hy, -nx, -ny, tol_v, S)) {
+            past = crossed = true;
+            nx = -nx, ny = -ny;
+        }
+        if (!past) {
             h.t += at;
             return h;
         }
@@ -764,8 +772,10 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
         }
         double mu0 = std::max(0.0, r_lo - reach), mu1 = r_hi;
         // Positions on the line reach as far as it runs in free space beside the walls: past
-        // corners on it whose walls lie behind it, rays beside it still see the chain.
-        Hit h = first_hit_beside(M, nxt, ox, oy, dx, dy, mu1, e, other, nx, ny, S);
+        // corners on it whose walls lie behind it, rays beside it still see the chain, and
+        // past one whose walls lie on e's free side, the rays crossing the line in the slit
+        // before it.
+        Hit h = first_hit_beside(M, nxt, ox, oy, dx, dy, mu1, e, other, nx, ny, S, true);
         if (h.e >= 0) mu1 = std::min(mu1, h.t);
         if (mu1 - mu0 <= out.min_len) continue;
         out.curves.push_back(line_curve(GRAZING, e, end == 0 ? nxt[e] : e, ox, oy, dx, dy, mu0, mu1));
