@@ -338,16 +338,18 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     assert truth.sum() > 100 and (~truth).sum() > 100
 
 
-@pytest.mark.xfail(strict=True, reason="known: near-coincident curve ends cluster within the snap distance (issue 13)")
+@pytest.mark.xfail(strict=True, reason="known: nearly coincident curves at the band's corner (issue 13)")
 def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinear_walls(maps_dir):
     """FDML's checkpoint, D = 9.61 m: positions 0-30 cm above the line of wall 231 read it at
     grazing incidence past a row of obstacles whose top walls lie within millimetres of that
     line (one corner 6.8 micrometres above it). The band's lower boundary, an occlusion conchoid
-    about that corner spanning 2.6e-7 rad, ends where two vertex circles, a parallel line and
-    another conchoid meet within 6e-8 m of each other: the snapped vertices keep micro-stretches
-    whose angular order is rounding, and the band's face joins the one below the line
-    (classified out). Found by a run of the membership predicate over the shared maps; the
-    version before this session misses the same band. Strict: passing means it was fixed."""
+    about that corner spanning 2.6e-7 rad, ends at its right-hand corner among nearly
+    coincident curves: the vertex circle of wall 231's end, another conchoid hitting the wall at
+    that end (equal to the circle to second order) and a 30-micrometre stub of the end wall's
+    parallel line, tangent to the circle, all within 60 micrometres; the band's face comes out
+    joined to the one below the line (classified out). Found by a run of the membership
+    predicate over the shared maps; the version before this session misses the same band.
+    Strict: passing means it was fixed."""
     from rangeloc.hazmat import areas as kernels
 
     ws = load_workspace(maps_dir / "fdml" / "checkpoint.json")
