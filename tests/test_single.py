@@ -338,8 +338,8 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     assert truth.sum() > 100 and (~truth).sum() > 100
 
 
-@pytest.mark.xfail(strict=True, reason="known: nearly coincident curves at the band's corner (issue 13)")
-def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinear_walls(maps_dir):
+@pytest.mark.parametrize("reading,noisy", [(9.610724508903754, False), (8.84213697560095, True)])
+def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinear_walls(maps_dir, reading, noisy):
     """FDML's checkpoint, D = 9.61 m: positions 0-30 cm above the line of wall 231 read it at
     grazing incidence past a row of obstacles whose top walls lie within millimetres of that
     line (one corner 6.8 micrometres above it). The band's lower boundary, an occlusion conchoid
@@ -348,18 +348,32 @@ def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinea
     that end (equal to the circle to second order) and a 30-micrometre stub of the end wall's
     parallel line, tangent to the circle, all within 60 micrometres; the band's face comes out
     joined to the one below the line (classified out). Found by a run of the membership
-    predicate over the shared maps; the version before this session misses the same band.
-    Strict: passing means it was fixed."""
+    predicate over the shared maps (22 of 26,000 positions missing; with noise, D = 8.84 m
+    +-5 cm, 10 of 15,500). The circle's and the conchoid's stretches between the two closest
+    vertices were one chord each, but their directions came from their own end points, which
+    differ by rounding: the two chords left the vertices in an order that was not mirrored at
+    the other end. A single chord's direction is now taken from its two vertex points."""
     from rangeloc.hazmat import areas as kernels
 
     ws = load_workspace(maps_dir / "fdml" / "checkpoint.json")
-    reading = 9.610724508903754
-    res = locate(ws, Rig.single(), [reading])
+    noise = Noise(abs=0.05) if noisy else None
+    lo, hi = (reading, reading) if noise is None else noise.interval(reading)
+    res = locate(ws, Rig.single(), [reading], noise=noise)
     area, boundary = region(res)
-    pts = np.array([[15.879372085175724, -5.268316067343701], [16.10218405760436, -5.264928395386737]])
-    assert AR.can_read(ws, pts, reading, reading).tolist() == [True, True]
-    assert kernels.member(ws, pts, reading, reading)[0].tolist() == [True, True]
+    pts = np.array([[15.879372085175724, -5.268316067343701], [16.10218405760436, -5.264928395386737]]) if not noisy else \
+        np.array([[15.465159559384848, -5.281187043435484], [15.072345732241715, -5.2030747506460875]])
+    assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True]
+    assert kernels.member(ws, pts, lo, hi)[0].tolist() == [True, True]
     assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
+    rng = np.random.default_rng(2)
+    x0, y0, x1, y1 = ws.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, 20000), rng.uniform(y0, y1, 20000)])
+    pts = pts[ws.contains(pts)]
+    truth = kernels.member(ws, pts, lo, hi)[0]
+    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
+    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
+    wrong = pts[(truth != got) & far]
+    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
 
 
 # ----------------------------------------------------------------------

@@ -1727,7 +1727,14 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
                 // ends of the stretches meeting at a vertex are only within snap of it, and
                 // first segments may be short): the segment the rings will draw
                 int64_t a = d == 0 ? LS[k] : LS[k + 1] - 1, b = d == 0 ? a + 1 : a - 1;
-                angle[h] = pmod(std::atan2(LP.y(b) - oxy[2 * h + 1], LP.x(b) - oxy[2 * h]), TWO_PI);
+                double bx = LP.x(b), by = LP.y(b);
+                // A single chord runs from vertex to vertex: its direction from the two vertex
+                // points, so that stretches of different curves sharing both vertices along one
+                // chord (curves equal to second order there) leave along exactly one direction
+                // at both ends, and their order is mirrored (not set by their ends' rounding).
+                int64_t far_root = find(static_cast<int64_t>(d == 0 ? n + k : k));
+                if (LS[k + 1] - LS[k] == 2 && far_root != root) bx = px(static_cast<size_t>(far_root)), by = py(static_cast<size_t>(far_root));
+                angle[h] = pmod(std::atan2(by - oxy[2 * h + 1], bx - oxy[2 * h]), TWO_PI);
                 ++vstart[static_cast<size_t>(root) + 1];
             }
         }
