@@ -588,6 +588,26 @@ bool passes_beside(const Map& M, double px, double py, double nx, double ny, dou
     return !S.list.empty();
 }
 
+// The vertex (the index of the edge that starts there) that a hit at (hx, hy) on wall e
+// lies at, within tol; -1: the hit is inside the wall.
+int64_t vertex_at(const Map& M, const int64_t* nxt, int64_t e, double hx, double hy, double tol) {
+    if (std::hypot(hx - M.a.x(e), hy - M.a.y(e)) <= tol) return e;
+    if (std::hypot(hx - M.b.x(e), hy - M.b.y(e)) <= tol) return nxt[e];
+    return -1;
+}
+
+// Whether rays beside a line on the side of (nx, ny) go past the corner at (px, py) on it
+// (passes_beside), or -- once, while !crossed -- past it on the other side, having crossed
+// the line in the gap before it (a ray from beside a line crosses it at most once); the
+// crossing turns (nx, ny) round and sets crossed.
+bool goes_past(const Map& M, double px, double py, double& nx, double& ny, bool& crossed, double tol, Scratch& S) {
+    if (passes_beside(M, px, py, nx, ny, tol, S)) return true;
+    if (crossed || !passes_beside(M, px, py, -nx, -ny, tol, S)) return false;
+    crossed = true;
+    nx = -nx, ny = -ny;
+    return true;
+}
+
 // The first wall along o + t d (d unit), t in (0, reach], other than skip1/skip2, that rays
 // beside the line on the side of (nx, ny) do not go past: corners on the line whose walls
 // all lie behind it are passed (passes_beside).  With cross_once, the rays may cross the
@@ -602,15 +622,8 @@ Hit first_hit_beside(const Map& M, const int64_t* nxt, double ox, double oy, dou
         if (h.e < 0) return h;
         double hx = sx + h.t * dx, hy = sy + h.t * dy;
         double tol_v = ATOL.ray_param * (at + h.t + M.len(h.e));
-        int64_t vtx = -1;
-        if (std::hypot(hx - M.a.x(h.e), hy - M.a.y(h.e)) <= tol_v) vtx = h.e;
-        else if (std::hypot(hx - M.b.x(h.e), hy - M.b.y(h.e)) <= tol_v) vtx = nxt[h.e];
-        bool past = vtx >= 0 && passes_beside(M, hx, hy, nx, ny, tol_v, S);
-        if (vtx >= 0 && !past && !crossed && passes_beside(M, hx, hy, -nx, -ny, tol_v, S)) {
-            past = crossed = true;
-            nx = -nx, ny = -ny;
-        }
-        if (!past) {
+        int64_t vtx = vertex_at(M, nxt, h.e, hx, hy, tol_v);
+        if (vtx < 0 || !goes_past(M, hx, hy, nx, ny, crossed, tol_v, S)) {
             h.t += at;
             return h;
         }
@@ -734,9 +747,7 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
             // with none running on): near the line that reading is one distance, which
             // bounds a region of positive area only between two bounds (with noise).
             double tol_v = ATOL.ray_param * (h.t + M.len(h.e));
-            int64_t at = -1;
-            if (std::hypot(hx - M.a.x(h.e), hy - M.a.y(h.e)) <= tol_v) at = h.e;
-            else if (std::hypot(hx - M.b.x(h.e), hy - M.b.y(h.e)) <= tol_v) at = nxt[h.e];
+            int64_t at = vertex_at(M, nxt, h.e, hx, hy, tol_v);
             int64_t f = -1;
             int step_end = 0;  // 0: on forward (from a wall's start to its end), 1: backward
             if (at >= 0) {
@@ -744,17 +755,10 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                 if (along(U.e_out, 1.0)) f = U.e_out;
                 else if (along(U.e_in, -1.0)) f = U.e_in, step_end = 1;
             }
-            if (f < 0 && at >= 0) {
-                bool past = passes_beside(M, hx, hy, snx, sny, tol_v, S);
-                if (!past && !crossed && passes_beside(M, hx, hy, -snx, -sny, tol_v, S)) {
-                    past = crossed = true;
-                    snx = -snx, sny = -sny;
-                }
-                if (past) {
-                    far = vertex_of(M, at);  // a corner on the line, its walls behind the rays: seen past
-                    reach += h.t;
-                    continue;
-                }
+            if (f < 0 && at >= 0 && goes_past(M, hx, hy, snx, sny, crossed, tol_v, S)) {
+                far = vertex_of(M, at);  // a corner on the line, its walls behind the rays: seen past
+                reach += h.t;
+                continue;
             }
             if (f < 0) {
                 if (r_hi > r_lo) reach += h.t;

@@ -304,6 +304,14 @@ inline Poly sector_hull(double lo, double hi, double pa, double pb, Pt ua, Pt ub
     Pt pts[96];
     int m = 0;
     double width = pb - pa;
+    auto inner = [&] {  // the inner arc's hull: its chord, or the apex
+        if (lo == 0) {
+            pts[m++] = Pt{0, 0};
+        } else {
+            pts[m++] = lo * ua;
+            pts[m++] = lo * ub;
+        }
+    };
     if (width > 0 && width <= 0.3) {
         // (One piece, the common case: the arc's ends and its tangents' meeting point
         // hi / cos(w / 2) u(mid) = 2 hi (ua + ub) / |ua + ub|^2, from the end vectors
@@ -312,12 +320,7 @@ inline Poly sector_hull(double lo, double hi, double pa, double pb, Pt ua, Pt ub
         pts[m++] = hi * ua;
         pts[m++] = hi * ub;
         pts[m++] = (2.0 * hi / dot(sum, sum)) * sum;
-        if (lo == 0) {
-            pts[m++] = Pt{0, 0};
-        } else {
-            pts[m++] = lo * ua;
-            pts[m++] = lo * ub;
-        }
+        inner();
         return hull(pts, m);
     }
     if (width >= PI - 1e-9) {
@@ -332,12 +335,7 @@ inline Poly sector_hull(double lo, double hi, double pa, double pb, Pt ua, Pt ub
     int pieces = std::max(1, static_cast<int>(std::ceil(width / 0.3)));
     double w = width / pieces;
     for (int q = 0; q < pieces; ++q) m += arc_hull_points(hi, pa + q * w, pa + (q + 1) * w, pts + m);
-    if (lo == 0) {
-        pts[m++] = Pt{0, 0};
-    } else {
-        pts[m++] = lo * ua;
-        pts[m++] = lo * ub;
-    }
+    inner();
     return hull(pts, m);
 }
 
