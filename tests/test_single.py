@@ -69,6 +69,23 @@ def assert_matches_reference(ws, reading: float, noise: Noise | None = None, n: 
     return result, expected
 
 
+def assert_matches_membership(ws, result, lo: float, hi: float, n: int, seed: int, both_kinds: bool = True):
+    """Random positions of the map more than 2 mm from the answer's boundary are classified as
+    the membership predicate classifies them (itself checked against the independent reference)."""
+    area, boundary = region(result)
+    rng = np.random.default_rng(seed)
+    x0, y0, x1, y1 = ws.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+    pts = pts[ws.contains(pts)]
+    truth = kernels.member(ws, pts, lo, hi)[0]
+    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
+    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
+    wrong = pts[(truth != got) & far]
+    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
+    if both_kinds:
+        assert truth.sum() > 100 and (~truth).sum() > 100
+
+
 def test_collinear_walls_seen_edge_on_from_a_reflex_vertex():
     """A hypothesis example (random-collinear): a rotated polygon whose walls 6, 7, 8 are collinear
     to rounding.  From reflex vertex 6 wall 8 is seen edge-on; its occlusion curve (distance 0
@@ -261,23 +278,11 @@ def test_office_1000_long_readings_match_the_membership_predicate(reading, noisy
     predicate classifies them (itself checked against the independent reference elsewhere).
     Before the grazing lines ran on through doorways and collinear chords stopped making splits,
     1.2-2.6 m2 of feasible positions were missing and 0.3-1.1 m2 of infeasible ones included."""
-    from rangeloc.hazmat import areas as kernels
-
     ws = office_map(1000, seed=1)
     noise = Noise(abs=0.02) if noisy else None
     lo, hi = (reading, reading) if noise is None else noise.interval(reading)
     res = locate(ws, Rig.single(), [reading], noise=noise)
-    area, boundary = region(res)
-    rng = np.random.default_rng(0)
-    x0, y0, x1, y1 = ws.bounds
-    pts = np.column_stack([rng.uniform(x0, x1, 12000), rng.uniform(y0, y1, 12000)])
-    pts = pts[ws.contains(pts)]
-    truth = kernels.member(ws, pts, lo, hi)[0]
-    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
-    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
-    wrong = pts[(truth != got) & far]
-    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
-    assert truth.sum() > 100 and (~truth).sum() > 100
+    assert_matches_membership(ws, res, lo, hi, n=12000, seed=0)
 
 
 @pytest.mark.parametrize("reading,noisy", [(7.907221187671455, False), (7.907221187671455, True), (5.1, False),
@@ -301,15 +306,13 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     end and an obstacle's corner whose walls lie on the free side (the last of those 77); and so
     does the walk on the positions' side (D = 11.80 m: a wedge behind a slit between a corner on
     a wall's line and that wall's end, 9 of 38,000 missing)."""
-    from rangeloc.hazmat import areas as kernels
-
     ws = load_workspace(maps_dir / "ros" / "depot.yaml")
     wide = reading in (2.626152868272511, 11.796509555253033)
     noise = (Noise(abs=0.05, rel=0.01) if wide else Noise(abs=0.02)) if noisy else None
     lo, hi = (reading, reading) if noise is None else noise.interval(reading)
     res = locate(ws, Rig.single(), [reading], noise=noise)
     assert res.stats["orphan_holes"] == 0
-    area, boundary = region(res)
+    area, _ = region(res)
     if reading == 7.907221187671455:
         # the points the reference run found, against the independent reference itself
         pts = np.array([[22.34011447267244, 3.5131130024610018], [23.010670028228, 4.534779669127668],
@@ -326,16 +329,7 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
         pts = np.array([[27.084757602523673, 15.048356214241462], [15.01607651977336, 10.156856898372938]])
         assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True]
         assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
-    rng = np.random.default_rng(1)
-    x0, y0, x1, y1 = ws.bounds
-    pts = np.column_stack([rng.uniform(x0, x1, 20000), rng.uniform(y0, y1, 20000)])
-    pts = pts[ws.contains(pts)]
-    truth = kernels.member(ws, pts, lo, hi)[0]
-    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
-    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
-    wrong = pts[(truth != got) & far]
-    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
-    assert truth.sum() > 100 and (~truth).sum() > 100
+    assert_matches_membership(ws, res, lo, hi, n=20000, seed=1)
 
 
 @pytest.mark.parametrize("reading,noisy", [(9.610724508903754, False), (8.84213697560095, True)])
@@ -353,27 +347,17 @@ def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinea
     vertices were one chord each, but their directions came from their own end points, which
     differ by rounding: the two chords left the vertices in an order that was not mirrored at
     the other end. A single chord's direction is now taken from its two vertex points."""
-    from rangeloc.hazmat import areas as kernels
-
     ws = load_workspace(maps_dir / "fdml" / "checkpoint.json")
     noise = Noise(abs=0.05) if noisy else None
     lo, hi = (reading, reading) if noise is None else noise.interval(reading)
     res = locate(ws, Rig.single(), [reading], noise=noise)
-    area, boundary = region(res)
+    area, _ = region(res)
     pts = np.array([[15.879372085175724, -5.268316067343701], [16.10218405760436, -5.264928395386737]]) if not noisy else \
         np.array([[15.465159559384848, -5.281187043435484], [15.072345732241715, -5.2030747506460875]])
     assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True]
     assert kernels.member(ws, pts, lo, hi)[0].tolist() == [True, True]
     assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
-    rng = np.random.default_rng(2)
-    x0, y0, x1, y1 = ws.bounds
-    pts = np.column_stack([rng.uniform(x0, x1, 20000), rng.uniform(y0, y1, 20000)])
-    pts = pts[ws.contains(pts)]
-    truth = kernels.member(ws, pts, lo, hi)[0]
-    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
-    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
-    wrong = pts[(truth != got) & far]
-    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
+    assert_matches_membership(ws, res, lo, hi, n=20000, seed=2, both_kinds=False)
 
 
 # ----------------------------------------------------------------------
