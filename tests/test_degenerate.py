@@ -309,6 +309,28 @@ def test_flat_ellipse_two_sensor(d2, flat):
     assert all(_flat(L, 1e-9) == flat for L in corners)
 
 
+def test_nearly_parallel_walls_ellipse_millions_of_metres_across():
+    """FDML's checkpoint.poly, walls 66 and 62 parallel to 0.3 degrees, a two-sensor rig: the pair's
+    ellipse has its centre 6e6 m away and semi-axes as long, for poses 8 m from the origin.
+
+    Found by random true poses on the shared maps: the true pose was 2.5 m from every locus.  The
+    hit point computed from those terms is 1e-9 m off its wall, beyond what blocking called
+    rounding (1e-10 m, from the coordinates), so beam 2's own wall blocked it over the whole piece.
+    Rounding of the end points is now taken from the terms they are computed from.
+    """
+    ws = load_workspace(MAPS / "fdml" / "checkpoint.poly")
+    rig = Rig.two_sensor(5.787149651739696, (-0.9653355093215991, 1.550373845182667))
+    truth = np.array([[8.0477945515213, 7.978132783562549, 3.122708399856963]])
+    d = simulate(ws, rig, truth[0])
+    res = locate(ws, rig, d)
+    assert distance_to_loci(res.loci, truth)[0] <= 1e-7
+    flat = [L for L in res.loci if tuple(L.edges) == (66, 62)]
+    assert flat and all(np.hypot(*L.center) > 1e6 for L in flat)
+    E = Edges.of(ws)
+    for L in flat:
+        assert not check_locus_valid(E, rig, d, L)
+
+
 # ----------------------------------------------------------------------
 # empty answers
 @pytest.mark.parametrize(

@@ -56,7 +56,11 @@ MIN_PIECE = 1e-13
 #: A blocker intersecting a ray at parameter u (0 at the origin, 1 at the hit
 #: point) blocks it when RAY_PARAM < u < 1 - RAY_PARAM; its intersection with
 #: the blocker's segment is inclusive within RAY_PARAM at both end points (a
-#: ray touching a vertex stops there).
+#: ray touching a vertex stops there).  A blocker passing within rounding of
+#: the hit point never blocks: RAY_PARAM of the ray's length or
+#: ``DIRECTION_ULPS`` ulps of the largest term the end points are computed from
+#: (an ellipse of nearly parallel walls has its centre and axes millions of
+#: metres long for poses a few metres from the origin).
 RAY_PARAM = 1e-10
 
 #: A degree-1 equation ``a cos + b sin + c = 0`` with |c| / hypot(a, b) up to

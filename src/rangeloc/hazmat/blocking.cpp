@@ -18,19 +18,22 @@ struct Run {
 // own wall, and walls meeting it at the hit point, never block it.  The
 // origin end does not: a blocker within the same distance of o means o is on
 // a wall, not in free space, and blocks.  "Rounding" is ray_param of the
-// ray's length or TOL.end_ulps of the end points' coordinates, whichever is
-// larger (short rays far from the origin, grazing incidence).  A blocker
+// ray's length or TOL.end_ulps of the end points' magnitude, whichever is
+// larger (short rays far from the origin, grazing incidence); the magnitude
+// is that of their coordinates or ends_scale, the size of the terms they were
+// computed from (form_scale: a nearly flat ellipse's centre and axes reach
+// millions of metres for poses a few metres from the origin).  A blocker
 // collinear with the ray (within collinear, relative) blocks when it overlaps
 // the ray's interior.
 RL_INLINE bool segment_blocks(double ox, double oy, double hx, double hy, double q1x, double q1y, double q2x, double q2y, double ray_param,
-                           double collinear) {
+                           double collinear, double ends_scale = 0.0) {
     double dx = hx - ox, dy = hy - oy;
     double ex = q2x - q1x, ey = q2y - q1y;
     double denom = dx * ey - dy * ex;
     double wx = q1x - ox, wy = q1y - oy;
     double dd = std::max(dx * dx + dy * dy, 1e-300);
     double sd = std::sqrt(dd);
-    double near = std::max(ray_param * sd, TOL.end_ulps * std::max({std::fabs(ox), std::fabs(oy), std::fabs(hx), std::fabs(hy)}));
+    double near = std::max(ray_param * sd, TOL.end_ulps * std::max({std::fabs(ox), std::fabs(oy), std::fabs(hx), std::fabs(hy), ends_scale}));
     // Most edges tested lie wholly on one side of the ray's line, far from it:
     // none of the three tests below can then pass (each needs an end point, or
     // the lines' crossing within ray_param of the edge's ends, within about
@@ -57,6 +60,19 @@ RL_INLINE bool segment_blocks(double ox, double oy, double hx, double hy, double
         if (std::max(t1, t2) > ray_param && std::min(t1, t2) < 1 - ray_param) return true;
     }
     return false;
+}
+
+// The size of the terms a beam's end points are computed from over an arc
+// piece: F0 + cos t F1 + sin t F2 rounds like its largest coordinate sum
+// (segments' points are of the coordinates' own size: 0).
+RL_INLINE double form_scale(bool periodic, const Form& O, const Form& H) {
+    if (!periodic) return 0.0;
+    double s = 0.0;
+    for (const Form* F : {&O, &H}) {
+        const Form& f = *F;
+        s = std::max({s, std::fabs(f[0]) + std::fabs(f[2]) + std::fabs(f[4]), std::fabs(f[1]) + std::fabs(f[3]) + std::fabs(f[5])});
+    }
+    return s;
 }
 
 // Exact (min, max) of A cos d + B sin d over |d| <= h (ch, sh: cos h, sin h; h < pi / 2).
@@ -149,6 +165,7 @@ static inline bool arc_events_free(const Form& O, const Form& H, double lo, doub
 static void blocked_runs(bool periodic, const Form& O, const Form& H, double lo, double hi, double tcm, double tsm, const Edge& e,
                          RootScratch& scr, std::vector<Run>& out) {
     const double min_piece = TOL.min_piece;
+    const double scale = form_scale(periodic, O, H);
     const int64_t cap = EVENT_CAP + 1;  // one place left for hi
     int64_t nb = 1;
     double* bp = scr.out;
@@ -215,7 +232,7 @@ static void blocked_runs(bool periodic, const Form& O, const Form& H, double lo,
         }
         auto [ox, oy] = form_at(periodic, O, mid, cm, sm);
         auto [hx, hy] = form_at(periodic, H, mid, cm, sm);
-        if (segment_blocks(ox, oy, hx, hy, e.ax, e.ay, e.bx, e.by, TOL.ray_param, TOL.collinear)) {
+        if (segment_blocks(ox, oy, hx, hy, e.ax, e.ay, e.bx, e.by, TOL.ray_param, TOL.collinear, scale)) {
             if (!in_run) {
                 run_lo = l;
                 in_run = true;
@@ -328,7 +345,8 @@ static inline int64_t query_polygon(const double* px, const double* py, GridView
 // edge that cannot change status blocks (the piece is dead), else the first
 // status-changing edge that blocks, or -1.
 static inline int64_t scan_mid_ray(double omx, double omy, double hmx, double hmy, double pad, GridView g, int64_t* seen, int64_t stamp,
-                                   Points ea, Points eb, const PieceBox& box, double margin, double ray_param, double collinear) {
+                                   Points ea, Points eb, const PieceBox& box, double margin, double ray_param, double collinear,
+                                   double ends_scale) {
     int64_t iy0 = g.row(std::min(omy, hmy) - pad);
     int64_t iy1 = g.row(std::max(omy, hmy) + pad);
     bool up = hmy >= omy;
@@ -344,7 +362,7 @@ static inline int64_t scan_mid_ray(double omx, double omy, double hmx, double hm
                 if (seen[e] == stamp) continue;
                 seen[e] = stamp;
                 double Ax = ea.x(e), Ay = ea.y(e), Bx = eb.x(e), By = eb.y(e);
-                if (!segment_blocks(omx, omy, hmx, hmy, Ax, Ay, Bx, By, ray_param, collinear)) continue;
+                if (!segment_blocks(omx, omy, hmx, hmy, Ax, Ay, Bx, By, ray_param, collinear, ends_scale)) continue;
                 int state = classify(Ax, Ay, Bx, By, box, margin);
                 if (state == 1) return -2;
                 if (state == 2 && first < 0) first = e;
@@ -459,6 +477,7 @@ static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, Gri
     std::vector<std::pair<int64_t, int64_t>> dyn;  // (beam slot, edge) of status-changing edges
     std::vector<Form> fO(static_cast<size_t>(nbm)), fH(static_cast<size_t>(nbm));
     std::vector<PieceBox> boxes(static_cast<size_t>(nbm));
+    std::vector<double> scale(static_cast<size_t>(nbm));  // form_scale of each beam's forms
     // Per beam: the hit wall's line (n, c) and the clearance of the ray from it.
     std::vector<std::array<double, 4>> wall(static_cast<size_t>(nbm));
     // Per beam, fixed: the ray's length and the cos and sin of its body-frame angle.
@@ -511,6 +530,7 @@ static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, Gri
                 Form& O = fO[bi];
                 Form& H = fH[bi];
                 beam_forms(periodic, geo, P.s_body[2 * k], P.s_body[2 * k + 1], P.g_body[2 * k], P.g_body[2 * k + 1], O, H);
+                scale[bi] = form_scale(periodic, O, H);
                 double t = heading + P.angles[k];
                 double ex = std::cos(t), ey = std::sin(t);
                 double nx_ = -ey, ny_ = ex;
@@ -552,14 +572,14 @@ static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, Gri
                     // coordinates); then the ray's point at parameter 1 - RAY_PARAM is at
                     // least this high.
                     double big = std::max({std::fabs(q.ox0), std::fabs(q.ox1), std::fabs(q.oy0), std::fabs(q.oy1), std::fabs(q.hx0),
-                                           std::fabs(q.hx1), std::fabs(q.hy0), std::fabs(q.hy1)});
+                                           std::fabs(q.hx1), std::fabs(q.hy0), std::fabs(q.hy1), scale[bi]});
                     if (-inc * length >= 4.0 * (ray_param * length + end_ulps * big)) wall[bi][3] = -inc * ray_param * length;
                 }
                 auto [omx, omy] = form_at(periodic, O, mid, cm, sm);
                 auto [hmx, hmy] = form_at(periodic, H, mid, cm, sm);
                 ++stamp;
                 int64_t first_cover =
-                    scan_mid_ray(omx, omy, hmx, hmy, 2.0 * margin, g, seen.data(), stamp, E.a, E.b, q, margin, ray_param, collinear);
+                    scan_mid_ray(omx, omy, hmx, hmy, 2.0 * margin, g, seen.data(), stamp, E.a, E.b, q, margin, ray_param, collinear, scale[bi]);
                 if (first_cover == -2) {  // blocked at mid-piece by an edge that cannot change status: dead
                     alive = false;
                     break;
@@ -620,7 +640,7 @@ static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, Gri
                     // No event: the status at mid-piece holds throughout.
                     auto [ox, oy] = form_at(periodic, O, mid, cm, sm);
                     auto [hx, hy] = form_at(periodic, H, mid, cm, sm);
-                    if (segment_blocks(ox, oy, hx, hy, e.ax, e.ay, e.bx, e.by, ray_param, collinear)) bl.push_back({plo, phi_});
+                    if (segment_blocks(ox, oy, hx, hy, e.ax, e.ay, e.bx, e.by, ray_param, collinear, scale[bi])) bl.push_back({plo, phi_});
                     continue;
                 }
                 blocked_runs(periodic, O, H, plo, phi_, cm, sm, e, scr, bl);
