@@ -30,6 +30,7 @@ nanobind_add_module(_core NB_STATIC
   ${HAZMAT}/raycast.cpp
   ${HAZMAT}/records.cpp
   ${HAZMAT}/cells.cpp
+  ${HAZMAT}/witnesses.cpp
 )
 target_include_directories(_core PRIVATE ${HAZMAT})
 # The area kernels run their splitting stage on a few threads of their own.

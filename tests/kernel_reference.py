@@ -627,3 +627,118 @@ def merge_adjacent(s: IntervalSet) -> IntervalSet:
     out_hi = np.full(int(run[-1]) + 1, -np.inf)
     np.maximum.at(out_hi, run, hi)
     return IntervalSet(g[start], lo[start], out_hi)
+
+
+# ----------------------------------------------------------------------
+# bounded noise: the witness search of the regions (the numpy version that
+# rangeloc.hazmat.witnesses replaced; ray casting at every edge, free space by shapely)
+def _read_poses(ws, rig, poses: np.ndarray) -> np.ndarray:
+    """Readings (n, K) of poses (n, 3) at the nominal beam directions (inf: nothing hit)."""
+    from rangeloc.hazmat.raycast import first_hits
+
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    out = np.empty((len(poses), len(rig)))
+    for k in range(len(rig)):
+        ox = poses[:, 0] + c * rig.origins[k, 0] - s * rig.origins[k, 1]
+        oy = poses[:, 1] + s * rig.origins[k, 0] + c * rig.origins[k, 1]
+        t = poses[:, 2] + rig.angles[k]
+        out[:, k], _ = first_hits(np.column_stack([ox, oy]), np.column_stack([np.cos(t), np.sin(t)]), ws.a, ws.b)
+    return out
+
+
+def origins_in_free_space(ws, rig, poses: np.ndarray) -> np.ndarray:
+    """Whether every beam origin of each pose (n, 3) is in free space (shapely)."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    free = np.ones(len(poses), dtype=bool)
+    for origin in dict.fromkeys(map(tuple, rig.origins.tolist())):
+        free &= ws.contains(np.column_stack([poses[:, 0] + c * origin[0] - s * origin[1], poses[:, 1] + s * origin[0] + c * origin[1]]))
+    return free
+
+
+def _spread(bounds: np.ndarray, regions: np.ndarray, tries: int):
+    size = bounds[regions + 1] - bounds[regions]
+    m = np.minimum(size, tries)
+    owner = np.repeat(regions, m)
+    rank = np.arange(len(owner)) - np.repeat(np.cumsum(m) - m, m)
+    size_o, m_o = np.repeat(size, m), np.repeat(m, m)
+    offset = np.where(rank % 2 == 1, (rank + 1) // 2, -(rank // 2)) * (size_o / np.maximum(m_o, 1))
+    pick = np.clip(np.round(0.5 * (size_o - 1) + offset), 0, size_o - 1).astype(np.int64)
+    return owner, bounds[owner] + pick, rank
+
+
+def _accept(ws, rig, owner, poses, lo, hi, witness, readings) -> None:
+    if len(poses) == 0:
+        return
+    dist = _read_poses(ws, rig, poses)
+    ok = np.flatnonzero(np.all((dist >= lo) & (dist <= hi), axis=1))
+    ok = ok[origins_in_free_space(ws, rig, poses[ok])]
+    g, first = np.unique(owner[ok], return_index=True)
+    keep = np.isnan(witness[g, 0])
+    witness[g[keep]] = poses[ok[first[keep]]]
+    readings[g[keep]] = dist[ok[first[keep]]]
+
+
+def _on_lines(ws, rig, cells, cand, levels):
+    th = 0.5 * (cells["lo"][cand] + cells["hi"][cand])
+    e = cells["edges"][cand][:, :2]
+    normal = ws.normals[e]
+    rhs = ws.offsets[e].copy()
+    c, s = np.cos(th), np.sin(th)
+    for k in range(2):
+        ox, oy = rig.origins[k]
+        off = np.column_stack([c * ox - s * oy, s * ox + c * oy])
+        u = np.column_stack([np.cos(th + rig.angles[k]), np.sin(th + rig.angles[k])])
+        rhs[:, k] -= np.einsum("nj,nj->n", normal[:, k], off + levels[:, k, None] * u)
+    det = normal[:, 0, 0] * normal[:, 1, 1] - normal[:, 0, 1] * normal[:, 1, 0]
+    ok = np.abs(det) > 1e-9
+    d = np.where(ok, det, 1.0)
+    x = (rhs[:, 0] * normal[:, 1, 1] - rhs[:, 1] * normal[:, 0, 1]) / d
+    y = (normal[:, 0, 0] * rhs[:, 1] - normal[:, 1, 0] * rhs[:, 0]) / d
+    return np.column_stack([x, y, np.mod(th, TWO_PI)]), ok
+
+
+def _in_cells(cells, cand, xy) -> np.ndarray:
+    start = cells["start"]
+    counts = start[cand + 1] - start[cand]
+    if len(cand) == 0 or counts.sum() == 0:
+        return np.zeros(len(cand), dtype=bool)
+    first = np.cumsum(counts) - counts
+    ids = np.repeat(np.arange(len(cand)), counts)
+    v = np.repeat(start[cand], counts) + (np.arange(counts.sum()) - np.repeat(first, counts))
+    nxt = np.where(v + 1 < np.repeat(start[cand] + counts, counts), v + 1, np.repeat(start[cand], counts))
+    p, q = cells["xy"][v], cells["xy"][nxt]
+    cross = (q[:, 0] - p[:, 0]) * (xy[ids, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (xy[ids, 0] - p[:, 0])
+    scale = np.abs(q - p).sum(axis=1) * (np.abs(xy[ids] - p).sum(axis=1) + 1.0)
+    rel = cross / np.maximum(scale, 1e-300)
+    return (np.minimum.reduceat(rel, first) >= -1e-12) | (np.maximum.reduceat(rel, first) <= 1e-12)
+
+
+def find_witnesses(ws, rig, cells: dict, bounds: np.ndarray, lo: np.ndarray, hi: np.ndarray, tries: int = 8):
+    """Per region, the first of its candidate poses that reads within [lo, hi] from free space (NaN: none)."""
+    r = len(bounds) - 1
+    K = len(rig)
+    witness = np.full((r, 3), np.nan)
+    readings = np.full((r, K), np.nan)
+    if r == 0:
+        return witness, readings
+    counts = np.diff(cells["start"])
+    ids = np.repeat(np.arange(len(counts)), counts)
+    centroids = np.column_stack([np.bincount(ids, cells["xy"][:, 0], len(counts)),
+                                 np.bincount(ids, cells["xy"][:, 1], len(counts))]) / counts[:, None]
+    mids = 0.5 * (cells["lo"] + cells["hi"])
+    owner, cand, rank = _spread(bounds, np.arange(r), tries)
+    poses = np.column_stack([centroids[cand], np.mod(mids[cand], TWO_PI)])
+    for t in range(int(rank.max()) + 1 if len(rank) else 0):
+        batch = np.flatnonzero((rank == t) & np.isnan(witness[owner, 0]))
+        if len(batch) == 0:
+            break
+        _accept(ws, rig, owner[batch], poses[batch], lo, hi, witness, readings)
+    missing = np.flatnonzero(np.isnan(witness[:, 0]))
+    if len(missing) == 0 or np.any(cells["edges"] < 0):
+        return witness, readings
+    owner, cand, _ = _spread(bounds, missing, tries)
+    levels = np.broadcast_to(0.5 * (lo[:2] + hi[:2]), (len(cand), 2))
+    poses, ok = _on_lines(ws, rig, cells, cand, levels)
+    ok &= _in_cells(cells, cand, poses[:, :2])
+    _accept(ws, rig, owner[ok], poses[ok], lo, hi, witness, readings)
+    return witness, readings

@@ -713,3 +713,76 @@ def test_instances_equal_their_init():
         assert repr(a.theta) == repr(b.theta) and a.rows == b.rows and a.shared is shared and a.tag == b.tag
     with pytest.raises(TypeError):
         _core.instances(Slotted, n, {"nope": theta}, {})
+
+
+# ----------------------------------------------------------------------
+# bounded noise: witnesses of the regions
+def _captured_witness_inputs(ws, rig, readings, noise, monkeypatch):
+    """The arguments of the witness search of one noisy query, and the kernel's answer."""
+    from rangeloc import regions
+
+    seen = []
+    search = regions._find_witnesses
+
+    def capture(ws_, query, cells, bounds, lo, hi):
+        out = search(ws_, query, cells, bounds, lo, hi)
+        seen.append((query, {k: v.copy() for k, v in cells.items()}, bounds.copy(), lo.copy(), hi.copy(), out))
+        return out
+
+    monkeypatch.setattr(regions, "_find_witnesses", capture)
+    locate(ws, rig, readings, noise=noise)
+    monkeypatch.undo()
+    return seen
+
+
+@pytest.mark.parametrize("kinds", [("rotating", "two-sensor"), ("K=3",)])
+def test_region_witnesses_match_numpy(office, monkeypatch, kinds):
+    """The compiled witness search picks the same candidate as the numpy one (ray casting at
+    every edge, free space by shapely), on answers whose centroids miss some thin regions."""
+    from rangeloc import Noise
+    from rangeloc.hazmat.witnesses import region_witnesses
+
+    searched = found = on_walls = 0
+    for rig, readings, _ in _queries(office, 6, 21, kinds):
+        for noise in (Noise(abs=0.02), Noise(abs=0.05, rel=0.01, angle=0.01)):
+            for query, cells, bounds, lo, hi, (w, rd) in _captured_witness_inputs(office, rig, readings, noise, monkeypatch):
+                want_w, want_rd = R.find_witnesses(office, query.rig, cells, bounds, lo, hi)
+                same = np.isnan(w[:, 0]) == np.isnan(want_w[:, 0])
+                # A candidate whose ray passes within rounding of a wall's end may go either way.
+                assert (~same).sum() <= 1, (int((~same).sum()), len(same))
+                both = same & ~np.isnan(w[:, 0])
+                np.testing.assert_allclose(w[both], want_w[both], rtol=0, atol=1e-9)
+                np.testing.assert_allclose(rd[both], want_rd[both], rtol=0, atol=1e-9)
+                searched += len(w)
+                found += int(both.sum())
+                if not np.any(cells["edges"] < 0):
+                    w1, _ = region_witnesses(bounds, cells, query.rig.origins, query.rig.angles, lo, hi, office, edge_grid(office),
+                                             tol.BOX_MARGIN * max(office.scale, 1.0), tol.RAY_PARAM, 8, on_lines=False)
+                    on_walls += int((np.isnan(w1[:, 0]) & ~np.isnan(w[:, 0])).sum())
+    assert searched > 500 and 0 < found < searched
+    assert kinds == ("K=3",) or on_walls > 0  # the on-walls poses were searched and found some
+
+
+def test_in_free_space_matches_shapely():
+    """The crossing count on the grid agrees with shapely's containment off the walls: maps with
+    holes, several polygons, far from the origin, and points on vertices' rows and columns."""
+    import shapely
+
+    from rangeloc.hazmat.witnesses import in_free_space
+
+    rng = np.random.default_rng(5)
+    maps = [office_map(300, seed=4), load_workspace(MAPS / "fdml" / "checkpoint.json"),
+            Workspace.from_shapely(shapely.affinity.translate(office_map(100, seed=2).geometry, 4e4, -3e4))]
+    for ws in maps:
+        lo, hi = ws.a.min(axis=0), ws.a.max(axis=0)
+        span = hi - lo
+        pts = rng.uniform(lo - 0.1 * span, hi + 0.1 * span, (4000, 2))
+        # Rows and columns of the vertices: the half-line runs through other vertices.
+        v = ws.a[rng.integers(0, len(ws.a), 2000)]
+        pts = np.vstack([pts, np.column_stack([rng.uniform(lo[0], hi[0], 2000), v[:, 1]]),
+                         np.column_stack([v[:, 0], rng.uniform(lo[1], hi[1], 2000)])])
+        near = shapely.distance(ws.geometry.boundary, shapely.points(pts)) < 1e-9 * max(span.max(), 1.0)
+        got = in_free_space(pts, ws.a, ws.b, edge_grid(ws))
+        want = ws.contains(pts)
+        assert np.array_equal(got[~near], want[~near])
+        assert want.any() and (~want).any()

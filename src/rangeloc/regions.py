@@ -30,6 +30,9 @@ from typing import Sequence
 
 import numpy as np
 
+from . import tolerance as tol
+from .hazmat.grid import edge_grid
+from .hazmat.witnesses import region_witnesses
 from .loci import Locus, LocusBlock, Query, Witness, _no_gc, register_block
 
 TWO_PI = 2.0 * math.pi
@@ -478,9 +481,7 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
         for g in np.flatnonzero(~one):
             f, l = first[g], last[g]
             theta[g] = _covering_arc(cells["lo"][f : l + 1], cells["hi"][f : l + 1])
-    centroids = _centroids(cells)
-    mids = 0.5 * (cells["lo"] + cells["hi"])
-    witness, readings = _find_witnesses(ws, query, cells, labels, r, centroids, mids, lo, hi, cast)
+    witness, readings = _find_witnesses(ws, query, cells, bounds, lo, hi)
     pose = bbox = None
     if K >= 3 and r:
         vert_region = np.repeat(labels, np.diff(cells["start"]))
@@ -490,11 +491,13 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
         bbox[:, 1, :2] = np.maximum.reduceat(cells["xy"], vstart, axis=0)
         bbox[:, 0, 2], bbox[:, 1, 2] = theta[:, 0], theta[:, 1]
         del vert_region
-        counts = np.diff(bounds)
-        mean_c = np.column_stack([np.add.reduceat(centroids[:, 0], first), np.add.reduceat(centroids[:, 1], first)]) / counts[:, None]
         none = np.isnan(witness[:, 0])
         start = witness.copy()
-        start[none, :2] = mean_c[none]
+        if none.any():
+            centroids = _centroids(cells)
+            counts = np.diff(bounds)
+            mean_c = np.column_stack([np.add.reduceat(centroids[:, 0], first), np.add.reduceat(centroids[:, 1], first)]) / counts[:, None]
+            start[none, :2] = mean_c[none]
         start[none, 2] = 0.5 * (theta[none, 0] + theta[none, 1])
         pose = fit_poses(ws, query, start, bbox, cast)
     cell_theta = np.column_stack([cells["lo"], cells["hi"]])
@@ -511,151 +514,18 @@ def _centroids(cells: dict) -> np.ndarray:
     return sums / counts[:, None]
 
 
-def read_poses(ws, query: Query, poses: np.ndarray, reach: np.ndarray, cast, origins_free: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Readings (n, K) of poses (n, 3) at the nominal beam directions by ray casting (inf: nothing within reach),
-    and whether every beam origin is in free space (n,; all True unless ``origins_free``, which asks for it)."""
-    rig = query.rig
-    K = len(rig)
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    out = np.empty((len(poses), K))
-    for k in range(K):
-        ox = poses[:, 0] + c * rig.origins[k, 0] - s * rig.origins[k, 1]
-        oy = poses[:, 1] + s * rig.origins[k, 0] + c * rig.origins[k, 1]
-        t = poses[:, 2] + rig.angles[k]
-        dist, _ = cast(ws, np.column_stack([ox, oy]), np.column_stack([np.cos(t), np.sin(t)]), np.full(len(poses), reach[k]))
-        out[:, k] = dist
-    free = origins_in_free_space(ws, query, poses) if origins_free else np.ones(len(poses), dtype=bool)
-    return out, free
-
-
-def origins_in_free_space(ws, query: Query, poses: np.ndarray) -> np.ndarray:
-    """Whether every beam origin of each pose (n, 3) is in free space (n,) (beams sharing an
-    origin, as a rotating sensor's do, have it tested once)."""
-    rig = query.rig
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    free = np.ones(len(poses), dtype=bool)
-    for origin in dict.fromkeys(map(tuple, rig.origins.tolist())):
-        ox = poses[:, 0] + c * origin[0] - s * origin[1]
-        oy = poses[:, 1] + s * origin[0] + c * origin[1]
-        free &= ws.contains(np.column_stack([ox, oy]))
-    return free
-
-
 #: Candidate cells per region tried in the witness search.
 WITNESS_TRIES = 8
 
 
-def _spread(bounds: np.ndarray, regions: np.ndarray, tries: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Up to ``tries`` cells of each region (cells grouped by region, ``bounds`` their runs), evenly
-    spaced, the middle ones first (far from the region's trimmed ends): (owner region, cell, rank) per try."""
-    size = bounds[regions + 1] - bounds[regions]
-    m = np.minimum(size, tries)
-    owner = np.repeat(regions, m)
-    rank = np.arange(len(owner)) - np.repeat(np.cumsum(m) - m, m)
-    size_o, m_o = np.repeat(size, m), np.repeat(m, m)
-    # Ranks 0, 1, 2, ... map to offsets from the middle: 0, +1, -1, +2, ... in units of size / m.
-    offset = np.where(rank % 2 == 1, (rank + 1) // 2, -(rank // 2)) * (size_o / np.maximum(m_o, 1))
-    pick = np.clip(np.round(0.5 * (size_o - 1) + offset), 0, size_o - 1).astype(np.int64)
-    return owner, bounds[owner] + pick, rank
-
-
-def _accept(ws, query, owner, poses, lo, hi, cast, witness, readings) -> None:
-    """Record, for each region still without one, its first candidate pose whose beam origins
-    are free and whose ray-cast readings lie within [lo, hi]."""
-    if len(poses) == 0:
-        return
-    dist, _ = read_poses(ws, query, poses, hi * (1 + 1e-9) + 1e-9, cast, origins_free=False)
-    ok = np.flatnonzero(np.all((dist >= lo) & (dist <= hi), axis=1))
-    # (The point-in-map tests only for the poses reading within the bounds: most do not,
-    # and the tests were most of the witness search's time on large maps.)
-    ok = ok[origins_in_free_space(ws, query, poses[ok])]
-    g, first = np.unique(owner[ok], return_index=True)
-    keep = np.isnan(witness[g, 0])
-    witness[g[keep]] = poses[ok[first[keep]]]
-    readings[g[keep]] = dist[ok[first[keep]]]
-
-
-def _on_lines(ws, query, cells, cand, levels) -> tuple[np.ndarray, np.ndarray]:
-    """Poses at the mid-slice heading of cells ``cand`` whose first two beams' end points, at the
-    distances ``levels`` (n, 2) metres, lie on the lines of the cell's walls: (pose (n, 3), ok (n,)).
-
-    For a fixed heading the end point of beam k is linear in the position, so
-    the two line conditions are a 2 x 2 linear system; parallel walls (or the
-    beams' lines) leave it singular (``ok`` False)."""
+def _find_witnesses(ws, query: Query, cells: dict, bounds: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """Per region (cells ``bounds[g] .. bounds[g + 1] - 1``), a pose inside whose readings lie within the
+    bounds, and its readings (NaN rows: none found): :func:`rangeloc.hazmat.witnesses.region_witnesses`,
+    the on-walls poses only where every cell has a wall per beam."""
     rig = query.rig
-    th = 0.5 * (cells["lo"][cand] + cells["hi"][cand])
-    e = cells["edges"][cand][:, :2]
-    normal = ws.normals[e]  # (n, 2, 2): beam, xy; the walls' lines are normal . x = offset
-    rhs = ws.offsets[e].copy()
-    c, s = np.cos(th), np.sin(th)
-    for k in range(2):
-        ox, oy = rig.origins[k]
-        off = np.column_stack([c * ox - s * oy, s * ox + c * oy])
-        u = np.column_stack([np.cos(th + rig.angles[k]), np.sin(th + rig.angles[k])])
-        rhs[:, k] -= np.einsum("nj,nj->n", normal[:, k], off + levels[:, k, None] * u)
-    det = normal[:, 0, 0] * normal[:, 1, 1] - normal[:, 0, 1] * normal[:, 1, 0]
-    ok = np.abs(det) > 1e-9
-    d = np.where(ok, det, 1.0)
-    x = (rhs[:, 0] * normal[:, 1, 1] - rhs[:, 1] * normal[:, 0, 1]) / d
-    y = (normal[:, 0, 0] * rhs[:, 1] - normal[:, 1, 0] * rhs[:, 0]) / d
-    return np.column_stack([x, y, np.mod(th, TWO_PI)]), ok
-
-
-def _in_cells(cells, cand, xy) -> np.ndarray:
-    """Whether each point xy (n, 2) lies in the convex polygon of cell ``cand`` (n,) (boundary included).
-
-    (Vectorised sides' cross products: measured cheaper here than building the
-    cells' polygons for shapely, 29 against 37 ms of an office-10000 noisy query.)"""
-    start = cells["start"]
-    counts = start[cand + 1] - start[cand]
-    if len(cand) == 0 or counts.sum() == 0:
-        return np.zeros(len(cand), dtype=bool)
-    first = np.cumsum(counts) - counts
-    ids = np.repeat(np.arange(len(cand)), counts)
-    v = np.repeat(start[cand], counts) + (np.arange(counts.sum()) - np.repeat(first, counts))
-    nxt = np.where(v + 1 < np.repeat(start[cand] + counts, counts), v + 1, np.repeat(start[cand], counts))
-    p, q = cells["xy"][v], cells["xy"][nxt]
-    cross = (q[:, 0] - p[:, 0]) * (xy[ids, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (xy[ids, 0] - p[:, 0])
-    scale = np.abs(q - p).sum(axis=1) * (np.abs(xy[ids] - p).sum(axis=1) + 1.0)
-    rel = cross / np.maximum(scale, 1e-300)
-    # Either orientation: all cross products of one sign (a hair of slack for rounding).
-    return (np.minimum.reduceat(rel, first) >= -1e-12) | (np.maximum.reduceat(rel, first) <= 1e-12)
-
-
-def _find_witnesses(ws, query, cells, labels, r, centroids, mids, lo, hi, cast):
-    """Per region, a pose inside whose readings lie within the bounds (NaN rows: none found).
-
-    First a cell's centroid at mid-slice, for up to :data:`WITNESS_TRIES`
-    cells of each region; then, for the regions still without one, the poses
-    at those cells' mid-slice headings whose first two beams end on the
-    cell's walls at the middle of their bounds, where they fall inside the
-    cell: on the feasible poses themselves where the walls are not blocked,
-    which a thin region's centroids miss (more levels of the readings found
-    more witnesses at five times the cost: measured on office maps)."""
-    K = len(query.rig)
-    witness = np.full((r, 3), np.nan)
-    readings = np.full((r, K), np.nan)
-    if r == 0:
-        return witness, readings
-    bounds = np.searchsorted(labels, np.arange(r + 1))
-    owner, cand, rank = _spread(bounds, np.arange(r), WITNESS_TRIES)
-    poses = np.column_stack([centroids[cand], np.mod(mids[cand], TWO_PI)])
-    # The first good candidate of each region, in rank order: rank by rank, each
-    # round only for the regions still without one (most are settled by the first).
-    for t in range(int(rank.max()) + 1 if len(rank) else 0):
-        batch = np.flatnonzero((rank == t) & np.isnan(witness[owner, 0]))
-        if len(batch) == 0:
-            break
-        _accept(ws, query, owner[batch], poses[batch], lo, hi, cast, witness, readings)
-    missing = np.flatnonzero(np.isnan(witness[:, 0]))
-    if len(missing) == 0 or np.any(cells["edges"] < 0):
-        return witness, readings
-    owner, cand, _ = _spread(bounds, missing, WITNESS_TRIES)
-    levels = np.broadcast_to(0.5 * (lo[:2] + hi[:2]), (len(cand), 2))
-    poses, ok = _on_lines(ws, query, cells, cand, levels)
-    ok &= _in_cells(cells, cand, poses[:, :2])
-    _accept(ws, query, owner[ok], poses[ok], lo, hi, cast, witness, readings)
-    return witness, readings
+    on_lines = not np.any(cells["edges"] < 0)
+    return region_witnesses(bounds, cells, rig.origins, rig.angles, lo, hi, ws, edge_grid(ws), tol.BOX_MARGIN * max(ws.scale, 1.0),
+                            tol.RAY_PARAM, WITNESS_TRIES, on_lines)
 
 
 def fit_poses(ws, query: Query, start: np.ndarray, bbox: np.ndarray, cast, iterations: int = 8) -> np.ndarray:

@@ -14,8 +14,13 @@ calls the compiled kernel:
 * :mod:`.roots` (``roots.hpp``) -- degree-1 roots in closed form and the proven
   isolation of degree-2 roots;
 * :mod:`.blocking` (``blocking.cpp``) -- step 4, what no edge blocks;
-* :mod:`.raycast` (``raycast.cpp``) -- ray casting, and the edges near the hit
-  paths of the three-or-more-readings search.
+* :mod:`.raycast` (``raycast.cpp``, ``raycast.hpp``) -- ray casting, and the
+  edges near the hit paths of the three-or-more-readings search;
+* :mod:`.cells` (``cells.cpp``) -- bounded noise: heading slices and convex
+  polygons that hold every feasible pose;
+* :mod:`.witnesses` (``witnesses.cpp``) -- bounded noise: a pose inside each
+  region that reads within the bounds;
+* :mod:`.areas` (``areas.cpp``) -- one reading: the region of positions.
 
 Kernels release the GIL while they compute (the solver runs chunks of rows on
 its threads) and return numpy arrays.  They read their tolerances from

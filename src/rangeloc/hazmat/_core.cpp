@@ -9,6 +9,9 @@
 //   blocking.cpp  step 4, blocking                        (hazmat/blocking.py)
 //   raycast.cpp   ray casting, hit paths (>= 3 readings)  (hazmat/raycast.py)
 //   areas.cpp     single readings: the region of positions (hazmat/areas.py)
+//   cells.cpp     bounded noise: cells of poses            (hazmat/cells.py)
+//   witnesses.cpp bounded noise: a witness per region      (hazmat/witnesses.py)
+//   records.cpp   loci as objects, dicts and JSON text     (rangeloc.loci)
 //
 // This file holds the module and the tolerance policy the kernels share.
 #include "common.hpp"
@@ -24,6 +27,7 @@ void bind_areas(nb::module_& m);
 void bind_raycast(nb::module_& m);
 void bind_records(nb::module_& m);
 void bind_cells(nb::module_& m);
+void bind_witnesses(nb::module_& m);
 }  // namespace rangeloc
 
 using namespace rangeloc;
@@ -55,4 +59,5 @@ NB_MODULE(_core, m) {
     bind_raycast(m);
     bind_records(m);
     bind_cells(m);
+    bind_witnesses(m);
 }

@@ -2,74 +2,19 @@
 // the hit paths of the three-or-more-readings search.
 #include "forms.hpp"
 #include "grid.hpp"
+#include "raycast.hpp"
 
 namespace rangeloc {
 
 // Nearest wall along each ray (o[r], unit d[r]) up to reach[r]: (distance,
-// edge), (inf, -1) if none.  A wall is hit at distance t > 0 where the ray's
-// line crosses its segment (within ray_param of its length at the ends).  A
-// wall parallel to the ray (the sine of their angle below TOL.collinear) is
-// hit only if it lies on the ray's line (within TOL.collinear of the lengths
-// involved), at its nearer end ahead (at 0 if the origin is on it): the
-// crossing formula would divide rounding by rounding there.
-// Only the grid cells along the ray to reach (grown by pad) are looked at: a
-// wall the ray meets there is listed in the cell of the meeting point.
+// edge), (inf, -1) if none (see first_hit in raycast.hpp).
 static void ray_first_hits(Points o, Points d, const double* reach, double pad, double ray_param, Points a, Points b, GridView g,
                            double* dist, int64_t* first) {
-    std::vector<int64_t> seen_v(static_cast<size_t>(a.n), -1);
-    int64_t* seen = seen_v.data();
-    const double lo_u = -ray_param, hi_u = 1 + ray_param, collinear = TOL.collinear;
+    std::vector<int64_t> seen(static_cast<size_t>(a.n), -1);
     for (int64_t r = 0; r < o.n; ++r) {
-        double ox = o.x(r), oy = o.y(r), dx = d.x(r), dy = d.y(r);
-        double fx = ox + dx * reach[r], fy = oy + dy * reach[r];
-        double best = INF, best_c = INF;
-        int64_t best_e = -1, best_ce = -1;
-        int64_t iy1 = g.row(std::max(oy, fy) + pad);
-        for (int64_t iy = g.row(std::min(oy, fy) - pad); iy <= iy1; ++iy) {
-            auto [ix0, ix1] = g.row_cells(ox, oy, fx, fy, pad, iy);
-            for (int64_t ix = ix0; ix <= ix1; ++ix) {
-                int64_t c = iy * g.nx + ix;
-                for (int64_t s = g.start[c], s_end = g.start[c + 1]; s < s_end; ++s) {
-                    int64_t e = g.items[s];
-                    if (seen[e] == r) continue;
-                    seen[e] = r;
-                    double ex = b.x(e) - a.x(e), ey = b.y(e) - a.y(e);
-                    double den = dx * ey - dy * ex;
-                    double wx = a.x(e) - ox, wy = a.y(e) - oy;
-                    double len = std::fabs(ex) + std::fabs(ey);
-                    if (std::fabs(den) <= collinear * len) {
-                        double off = wx * dy - wy * dx;
-                        if (!(std::fabs(off) <= collinear * (std::fabs(wx) + std::fabs(wy) + len))) continue;
-                        double ta = wx * dx + wy * dy, tb = (b.x(e) - ox) * dx + (b.y(e) - oy) * dy;
-                        // Both ends ahead: the nearer; one on each side of the origin: 0; both behind: none.
-                        double t = (ta > 0.0) == (tb > 0.0) ? std::min(ta, tb) : 0.0;
-                        if (t >= 0.0 && t < best_c) {
-                            best_c = t;
-                            best_ce = e;
-                        }
-                        continue;
-                    }
-                    double t = (wx * ey - wy * ex) / den;
-                    double u = (wx * dy - wy * dx) / den;
-                    // Both quotients, then one combined test (& not &&): no branch on
-                    // t alone, which would mispredict for half the walls and hold
-                    // the second division back.
-                    bool hit = (t > 0) & (u >= lo_u) & (u <= hi_u) & (t < best);
-                    if (hit) {
-                        best = t;
-                        best_e = e;
-                    }
-                }
-            }
-        }
-        // A collinear wall's end is also an end of the next wall, which the ray crosses there:
-        // that wall is the one reported, unless the collinear one is nearer beyond rounding.
-        if (best_c < best - ray_param * best_c) {
-            best = best_c;
-            best_e = best_ce;
-        }
-        dist[r] = best;
-        first[r] = best_e;
+        Hit h = first_hit(o.x(r), o.y(r), d.x(r), d.y(r), reach[r], pad, ray_param, a, b, g, seen.data(), r);
+        dist[r] = h.t;
+        first[r] = h.edge;
     }
 }
 
