@@ -37,7 +37,7 @@ def _far_room(offset: float) -> Workspace:
 def test_reported_for_every_query(square5):
     res = locate(square5, Rig.rotating(math.radians(45)), [1.0, 1.2])
     c = res.stats["conditioning"]
-    assert set(c) == {"chord", "heading_condition", "grazing_sin", "rounding", "heading", "position", "reading", "relative"}
+    assert set(c) == {"chord", "heading_condition", "grazing_sin", "rounding", "sliding", "heading", "position", "reading", "relative"}
     g = res.query.hits_body
     assert c["chord"] == pytest.approx(float(np.hypot(*(g[1] - g[0]))))
     assert c["rounding"] == pytest.approx(UNIT_ROUNDOFF * max(np.abs(square5.a).max(), np.hypot(*g.T).max()))
@@ -108,3 +108,28 @@ def test_cli_warning_in_a_real_process_is_one_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("rangeloc: warning: "), proc.stderr
+
+
+def test_nearly_parallel_walls_slide_poses_along_them():
+    """FDML's checkpoint.poly: walls 162 and 164 are parallel to 3e-8 rad, so the pair's arc has a
+    centre and axes of 1e8 m for poses 2 m from the origin, and its position at a given heading
+    moves 1.7e8 m per radian of it.  Found by random true poses on the shared maps: the true pose
+    lay 1.3e-7 m from the arc at its own heading, while the estimate said 6.5e-15 m.  Both poses
+    reproduce the readings; the estimate now includes the arcs' own terms."""
+    from reference import Edges, distance_to_loci, readings_at
+
+    ws = load_workspace(MAPS / "fdml" / "checkpoint.poly")
+    rig = Rig.two_sensor(4.246667406912074, (0.4941817045959937, -0.3502633807457757))
+    truth = np.array([[-1.9745516052888128, 1.327094510566873, 4.61333891764004]])
+    d = simulate(ws, rig, truth[0])
+    res = locate(ws, rig, d)
+    c = res.stats["conditioning"]
+    assert c["sliding"] > 1e8
+    err = distance_to_loci(res.loci, truth)[0]
+    assert 1e-8 < err <= 1e-7 + 16 * c["position"]
+    flat = next(L for L in res.loci if tuple(L.edges) == (162, 164))
+    t = truth[0, 2]
+    p = np.asarray(flat.center) + math.cos(t) * np.asarray(flat.basis[0]) + math.sin(t) * np.asarray(flat.basis[1])
+    cast, free, _ = readings_at(Edges.of(ws), rig, np.array([[p[0], p[1], t]]))
+    assert free[0] and np.abs(cast[0] - d).max() <= 16 * c["reading"]
+    assert c["relative"] < tol.CONDITIONING and warning(c) is None

@@ -16,6 +16,13 @@ amplify the rounding of the input (the map's coordinates, the readings):
 * **Rays grazing their walls.**  A pose known to within e moves a ray's hit
   point by up to e / sin(beta) along a ray meeting its wall at incidence
   beta: the readings of a pose are reproduced only to that.
+* **Nearly parallel walls.**  An arc's poses p(theta) = c + u cos(theta) +
+  v sin(theta) slide along two nearly parallel walls by up to |p'| <=
+  hypot(|u|, |v|) metres per radian: walls parallel to 3e-8 rad give axes and
+  a centre of 1e8 m for poses a few metres from the origin.  A position at a
+  given heading is then known only to u (|c| + (1 + 2 pi) hypot(|u|, |v|)):
+  the rounding of those terms and of the heading itself (up to 2 pi).  Every
+  such pose still reproduces the readings: the error is along the walls.
 
 :func:`estimate` returns first-order estimates (condition number times
 rounding; the property tests find the actual errors within a small multiple
@@ -32,12 +39,17 @@ of them), reported by :func:`rangeloc.locate` in ``stats["conditioning"]``:
     u * M, metres.
 ``heading``
     2 u M / D: estimated heading error, radians.
+``sliding``
+    The largest hypot(|u|, |v|) of the answer's arcs, metres per radian (0
+    with none).
 ``position``
-    u M (1 + 2 L / D): estimated position error, metres.
+    u M (1 + 2 L / D), plus u (|c| + (1 + 2 pi) hypot(|u|, |v|)) of the arc
+    where that is largest: estimated position error, metres.
 ``reading``
-    position / grazing_sin: how closely a pose of the answer reproduces its
-    readings (a position error moves a grazing ray's hit point along its
-    wall by that much more), metres.
+    u M (1 + 2 L / D) / grazing_sin, plus u (|c| + hypot(|u|, |v|)) / s of the
+    arc where that is largest (s: its incidence sine at mid-range): how
+    closely a pose of the answer reproduces its readings (a position error
+    moves a grazing ray's hit point along its wall by that much more), metres.
 ``relative``
     The largest of position / (map size), heading and reading / (shortest
     reading): compared with ``tolerance.CONDITIONING`` (the CLI warns above it).
@@ -76,19 +88,50 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
     rounding = UNIT_ROUNDOFF * M
     cond = 1.0 + 2.0 * L / D if D > 0 else math.inf
     grazing = _min_incidence(workspace, query, blocks)
+    sliding, arc_position, arc_reading = _arc_terms(workspace, query, blocks)
     readings = np.asarray(query.readings)
     out = {
         "chord": D,
         "heading_condition": cond,
         "grazing_sin": grazing,
         "rounding": rounding,
+        "sliding": sliding,
         "heading": 2.0 * rounding / D if D > 0 else math.inf,
-        "position": rounding * cond,
-        "reading": rounding * cond / max(grazing, 1e-300),
+        "position": rounding * cond + arc_position,
+        "reading": rounding * cond / max(grazing, 1e-300) + arc_reading,
     }
     out["relative"] = max(out["position"] / max(workspace.scale, 1e-300), out["heading"],
                           out["reading"] / float(readings.min()))
     return out
+
+
+def _arc_terms(workspace, query, blocks) -> tuple[float, float, float]:
+    """What the arcs' own terms add: (largest hypot(|u|, |v|), m/rad; largest position error
+    u (|c| + (1 + 2 pi) hypot(|u|, |v|)), m; largest reading error u (|c| + hypot(|u|, |v|)) / s
+    with s the arc's own incidence sine at mid-range, m), zeros with no arcs.
+
+    (Sliding along the arc with the heading's rounding moves a pose along the walls: that part
+    of the position error reproduces the readings and is left out of the reading error.)"""
+    phi = query.rig.angles
+    tau = np.arctan2(workspace.directions[:, 1], workspace.directions[:, 0])
+    sliding = position = reading = 0.0
+    for block in blocks:
+        if getattr(block, "kind", None) != "arc" or len(block) == 0:
+            continue
+        cols = block.arrays()
+        basis = np.asarray(cols["basis"], dtype=float)
+        axes = np.hypot(np.hypot(*basis[:, 0].T), np.hypot(*basis[:, 1].T))
+        c = np.hypot(*np.asarray(cols["center"], dtype=float).T)
+        theta = np.asarray(cols["theta"], dtype=float).mean(axis=1)
+        edges = np.asarray(cols["edges"])
+        incidence = np.ones(len(c))
+        for k in range(edges.shape[1]):
+            ok = edges[:, k] >= 0
+            incidence[ok] = np.minimum(incidence[ok], np.abs(np.sin(theta[ok] + phi[k] - tau[edges[ok, k]])))
+        sliding = max(sliding, float(axes.max()))
+        position = max(position, UNIT_ROUNDOFF * float((c + (1.0 + 2.0 * math.pi) * axes).max()))
+        reading = max(reading, UNIT_ROUNDOFF * float(((c + axes) / np.maximum(incidence, 1e-300)).max()))
+    return sliding, position, reading
 
 
 def _min_incidence(workspace, query, blocks) -> float:
@@ -129,6 +172,8 @@ def warning(conditioning: dict) -> str | None:
         why.append(f"the readings' hit points are only {conditioning['chord']:.3g} m apart in the body frame")
     if conditioning["grazing_sin"] < 1e-3:
         why.append(f"a ray grazes its wall (incidence sine {conditioning['grazing_sin']:.2g})")
+    if conditioning.get("sliding", 0.0) * UNIT_ROUNDOFF > conditioning["rounding"] * conditioning["heading_condition"]:
+        why.append(f"two walls are so nearly parallel that poses slide along them by {conditioning['sliding']:.3g} m per radian")
     if not why:
         why.append(f"the map lies {conditioning['rounding'] / UNIT_ROUNDOFF:.3g} m from (0, 0)")
     return (
