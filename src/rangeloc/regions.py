@@ -448,9 +448,11 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
     """
     K = len(query.rig)
     n = len(cells["lo"])
-    order = np.lexsort((cells["lo"], cells["row"]))
-    if np.any(order != np.arange(n)):
-        cells = _reorder(cells, order)
+    row, lo_c = cells["row"], cells["lo"]
+    # (The kernel emits each pair's cells by heading, pairs in order: sorted already, as a
+    # linear check finds, where a sort of 1e5 cells was a tenth of the regions' time.)
+    if not np.all((row[1:] > row[:-1]) | ((row[1:] == row[:-1]) & (lo_c[1:] >= lo_c[:-1]))):
+        cells = _reorder(cells, np.lexsort((lo_c, row)))
     labels = group_cells(cells, K)
     r = int(labels.max()) + 1 if n else 0
     # Cells by region (stable: by pair and heading within; runs of slices already are).
