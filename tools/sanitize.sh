@@ -23,8 +23,9 @@
 # Environment: RANGELOC_SANITIZERS (default address,undefined,float-cast-overflow:
 # float-to-integer conversions out of range are undefined behaviour too, but
 # not part of GCC's -fsanitize=undefined), RANGELOC_SANITIZE_VENV (default
-# build/sanitize-venv; made with --system-site-packages, so that installed
-# numpy, shapely, pytest... are reused; pip fetches what is missing).
+# build/sanitize-venv; a plain venv, not --system-site-packages: a rangeloc
+# installed in the base interpreter, editable above all, would shadow the
+# sanitized build).
 # Exit status: pytest's (non-zero on any sanitizer report).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,7 +35,7 @@ VENV="${RANGELOC_SANITIZE_VENV:-build/sanitize-venv}"
 PY="$VENV/bin/python"
 
 if [ ! -x "$PY" ]; then
-    python3 -m venv --system-site-packages "$VENV"
+    python3 -m venv "$VENV"
 fi
 "$PY" -m pip install -q "scikit-build-core>=0.10" "nanobind>=2.0"
 # Debug, sanitized, in a build directory of its own (not the editable
@@ -44,6 +45,11 @@ fi
     -Ccmake.define.RANGELOC_SANITIZE="$SANITIZERS" \
     -Cbuild-dir=build/sanitize \
     ".[test]"
+
+# The tests must import the sanitized build, not another rangeloc on the path.
+# (Found, not imported: the sanitized extension loads only under the preload below.)
+"$PY" -c "import importlib.util, pathlib, sys; p = pathlib.Path(importlib.util.find_spec('rangeloc').origin).resolve(); \
+sys.exit(0 if pathlib.Path(sys.prefix).resolve() in p.parents else 'sanitize: rangeloc imports from ' + str(p) + ', not ' + sys.prefix)"
 
 CXX="${CXX:-g++}"
 ASAN_LIB="$("$CXX" -print-file-name=libasan.so)"
