@@ -31,6 +31,7 @@ from strategies import maps  # noqa: E402
 from rangeloc import InputError, Noise, Rig, Workspace, headings, load_workspace, locate, simulate  # noqa: E402
 from rangeloc.areas import AreaBlock, curve_points  # noqa: E402
 from rangeloc.hazmat import areas as kernels  # noqa: E402
+from rangeloc import tolerance as tol  # noqa: E402
 from rangeloc.plot import paper_workspace  # noqa: E402
 
 TOL = 1e-3  # the default tolerance (metres)
@@ -358,6 +359,24 @@ def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinea
     assert kernels.member(ws, pts, lo, hi)[0].tolist() == [True, True]
     assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
     assert_matches_membership(ws, res, lo, hi, n=20000, seed=2, both_kinds=False)
+
+
+@pytest.mark.parametrize("reading,noisy", [(2.9830062927369854, False), (2.842427432309447, True)])
+def test_no_zero_width_faces_along_walls(maps_dir, reading, noisy):
+    """stata_basement: rings of 1e-15 m2 along a wall (points of nearly coincident curves, a
+    picometre apart) were kept as faces: an answer area of 6.7e-16 m2, holes owned by no face
+    (``orphan_holes``) and faces repaired by make_valid. Found by a run over the shared maps.
+    Rings narrower than the arrangement's vertex snap now bound nothing."""
+    ws = load_workspace(maps_dir / "ros" / "stata_basement.yaml")
+    noise = Noise(abs=0.05) if noisy else None
+    lo, hi = (reading, reading) if noise is None else noise.interval(reading)
+    res = locate(ws, Rig.single(), [reading], noise=noise)
+    assert res.stats["orphan_holes"] == 0 and res.stats["repaired_faces"] == 0
+    snap = tol.AREA_SNAP * (1.0 + ws.scale)
+    for a in res.loci:
+        poly = a.polygon()
+        assert 2.0 * poly.area / poly.length > snap
+    assert_matches_membership(ws, res, lo, hi, n=8000, seed=3, both_kinds=False)
 
 
 # ----------------------------------------------------------------------

@@ -99,8 +99,9 @@ def hunt_single(ws, rng) -> tuple[int, int]:
         else:
             got, far = np.zeros(len(pts), dtype=bool), np.ones(len(pts), dtype=bool)
         wrong = np.flatnonzero((truth != got) & far)
+        odd = {k: res.stats[k] for k in ("orphan_holes", "repaired_faces") if res.stats.get(k)}
         print(f"  D={reading!r} noise={noise} {1e3 * seconds:.0f} ms, {len(res.loci)} areas, "
-              f"{int(truth.sum())}/{len(pts)} positions in, {len(wrong)} misclassified", flush=True)
+              f"{int(truth.sum())}/{len(pts)} positions in, {len(wrong)} misclassified" + (f", {odd}" if odd else ""), flush=True)
         if len(wrong):
             fails += 1
             ref = AR.can_read(ws, pts[wrong[:3]], lo, hi)

@@ -262,8 +262,14 @@ def _assemble(ws, query, tol_out, bounds, cf, ci, curve, t0, t1, coords, ring_st
     csum = np.concatenate([[0.0], np.cumsum(cross)])
     signed = 0.5 * (csum[ends] - csum[starts])
     count = ring_start[1:] - ring_start[:-1]
-    # rings enclosing no area (zero-width faces between coincident curves) bound nothing
-    alive = (count >= 4) & (np.abs(signed) > 1e-9 * tol_out * tol_out)
+    lsum = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    perimeter = lsum[ends] - lsum[starts]
+    # Rings enclosing no area bound nothing: zero-width faces between coincident curves,
+    # narrower (twice the area over the perimeter) than the distance at which the
+    # arrangement's vertices are one (stata_basement: rings of 1e-15 m2 along a wall were
+    # answer faces and holes of none).
+    snap = tol.AREA_SNAP * (1.0 + ws.scale)
+    alive = (count >= 4) & (np.abs(signed) > np.maximum(1e-9 * tol_out * tol_out, 0.5 * snap * perimeter))
     rings = [coords[ring_start[k]:ring_start[k + 1]] for k in range(n_rings)]
     ext = np.flatnonzero(alive & (signed > 0))
     holes = np.flatnonzero(alive & (signed < 0))
