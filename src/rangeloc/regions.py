@@ -444,7 +444,8 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
 
     ``cells``: the arrays of :func:`rangeloc.hazmat.cells.noise_cells`
     (row, edges, lo, hi, start, xy); ``lo``/``hi`` (K,): the true-distance
-    bounds of each beam (m); ``cast(ws, origins, dirs, reach)``: ray casting.
+    bounds of each beam (m); ``cast(ws, origins, dirs, reach)``: ray casting (the least-squares fit
+    of three or more readings).
     """
     K = len(query.rig)
     n = len(cells["lo"])
@@ -486,13 +487,11 @@ def build_regions(ws, query: Query, cells: dict, lo: np.ndarray, hi: np.ndarray,
     witness, readings = _find_witnesses(ws, query, cells, bounds, lo, hi)
     pose = bbox = None
     if K >= 3 and r:
-        vert_region = np.repeat(labels, np.diff(cells["start"]))
         vstart = cells["start"][first]
         bbox = np.zeros((r, 2, 3))
         bbox[:, 0, :2] = np.minimum.reduceat(cells["xy"], vstart, axis=0)
         bbox[:, 1, :2] = np.maximum.reduceat(cells["xy"], vstart, axis=0)
         bbox[:, 0, 2], bbox[:, 1, 2] = theta[:, 0], theta[:, 1]
-        del vert_region
         none = np.isnan(witness[:, 0])
         start = witness.copy()
         if none.any():
