@@ -435,9 +435,9 @@ void visibility(const Map& M, double ox, double oy, double R, double c0, double 
     }
 }
 
-// Distance from point (ox, oy) along the direction at angle phi to the line of edge e (INF if parallel or behind).
-double line_distance(const Map& M, int64_t e, double ox, double oy, double phi) {
-    double den = M.n.x(e) * std::cos(phi) + M.n.y(e) * std::sin(phi);
+// Distance from point (ox, oy) along the unit direction (ux, uy) to the line of edge e (INF if parallel or behind).
+inline double line_distance(const Map& M, int64_t e, double ox, double oy, double ux, double uy) {
+    double den = M.n.x(e) * ux + M.n.y(e) * uy;
     double k = M.offset(e) - (M.n.x(e) * ox + M.n.y(e) * oy);
     double t = k / den;
     return t > 0 ? t : INF;
@@ -898,8 +898,12 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                     double lo = part[0], hi = part[1];
                     int64_t eb = static_cast<int64_t>(part[2]);
                     auto F = [&](double phi) {  // > 0: the backward ray is free for R - T
-                        double T = line_distance(M, p.e, v.x, v.y, phi);
-                        double B = eb < 0 ? INF : line_distance(M, eb, v.x, v.y, phi + PI);
+                        // (The backward ray's direction is minus the forward one: one sincos,
+                        // in the thousands of evaluations of the searches below.)
+                        double sp, cp;
+                        sin_cos(phi, sp, cp);
+                        double T = line_distance(M, p.e, v.x, v.y, cp, sp);
+                        double B = eb < 0 ? INF : line_distance(M, eb, v.x, v.y, -cp, -sp);
                         return T + B - R;
                     };
                     std::vector<std::pair<double, double>> valid;
