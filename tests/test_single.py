@@ -379,6 +379,23 @@ def test_no_zero_width_faces_along_walls(maps_dir, reading, noisy):
     assert_matches_membership(ws, res, lo, hi, n=8000, seed=3, both_kinds=False)
 
 
+def test_repeated_bitangents_along_a_row_of_corners_are_kept_once(maps_dir):
+    """stata_basement, D = 26.87 m +-1 cm: a row of corners on one grid line gives the same 2 cm
+    bitangent piece from every pair of its corners (the wall seen past the row vanishes at one
+    place). Found by a run over the shared maps: 500 copies equal to rounding crossed one
+    another into 80,000 stretches of 1e-16 m, 36 s of a 37 s query; kept once, the same answer
+    (total area 336.936 m2 both ways) takes 1.5 s."""
+    ws = load_workspace(maps_dir / "ros" / "stata_basement.yaml")
+    reading, noise = 26.87037352379556, Noise(abs=0.01)
+    lo, hi = noise.interval(reading)
+    res = locate(ws, Rig.single(), [reading], noise=noise)
+    assert res.stats["repeated_bitangents"] > 1000
+    assert res.stats["stretches"] < 60000  # 158,301 with the copies
+    area, _ = region(res)
+    assert area.area == pytest.approx(336.9360244861348, rel=1e-9)
+    assert_matches_membership(ws, res, lo, hi, n=8000, seed=4, both_kinds=False)
+
+
 # ----------------------------------------------------------------------
 # noise
 @pytest.mark.parametrize("reading,bound", [(1.0, 0.05), (2.738, 0.137), (2.2, 0.66), (4.348, 1.304)])

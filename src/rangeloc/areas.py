@@ -187,7 +187,9 @@ def single_reading_area(
     offsets = np.cumsum([0] + [len(p[0]) for _, p in parts])
     known_c = np.concatenate([p[2] + off for (_, p), off in zip(parts, offsets)]) if parts else np.zeros(0, dtype=np.int64)
     known_t = np.concatenate([p[3] for _, p in parts]) if parts else np.zeros(0)
+    cf, ci, known_c, known_t, dropped = _without_repeated_bitangents(cf, ci, known_c, known_t, snap)
     stats["curves"] = int(len(cf))
+    stats["repeated_bitangents"] = dropped
     lap("curves")
     # 1a. arcs of vertex circles where a crossing passes from one edge to the next are never boundary: dropped
     if (PRUNE if prune is None else prune) and len(cf):
@@ -232,6 +234,37 @@ PRUNE = True
 #: The pruned arcs of vertex circles are shrunk at each end by this many
 #: chords' errors (half the tolerance): their ends lie on other curves.
 PRUNE_MARGIN = 20.0
+def _without_repeated_bitangents(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, snap: float):
+    """The curves with one bitangent piece per segment of the plane: (cf, ci, known_c, known_t, count dropped).
+
+    With noise, a row of corners on one line (an occupancy grid's walls lie on grid lines)
+    gives the same piece of that line from every pair of its corners: the stretch of wall
+    seen past the row vanishes at one place, whichever corner the ray grazes first.  On
+    stata_basement 500 copies of a 2 cm piece, equal to rounding, crossed one another
+    into 80,000 stretches of 1e-16 m (36 s of a 37 s query).  A copy adds no boundary, so
+    pieces whose two end points fall in the same cells of the vertex snap grid are kept once
+    (copies split by a cell's side stay: harmless).
+    """
+    bit = np.flatnonzero((ci[:, 0] == kernels.LINE) & (ci[:, 1] == kernels.BITANGENT))
+    if len(bit) < 2:
+        return cf, ci, known_c, known_t, 0
+    f = cf[bit]
+    a = f[:, 0:2] + f[:, 8:9] * f[:, 2:4]
+    b = f[:, 0:2] + f[:, 9:10] * f[:, 2:4]
+    first = (a[:, 0] < b[:, 0]) | ((a[:, 0] == b[:, 0]) & (a[:, 1] <= b[:, 1]))
+    lo, hi = np.where(first[:, None], a, b), np.where(first[:, None], b, a)
+    key = np.floor(np.column_stack([lo, hi]) / snap).astype(np.int64)
+    _, keep_at = np.unique(key, axis=0, return_index=True)
+    if len(keep_at) == len(bit):
+        return cf, ci, known_c, known_t, 0
+    keep = np.ones(len(cf), dtype=bool)
+    keep[bit] = False
+    keep[bit[keep_at]] = True
+    new_index = np.cumsum(keep) - 1
+    on_kept = keep[known_c] if len(known_c) else np.zeros(0, dtype=bool)
+    return cf[keep], ci[keep], new_index[known_c[on_kept]], known_t[on_kept], int(len(bit) - len(keep_at))
+
+
 def _curve_points(cf: np.ndarray, ci: np.ndarray, c: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Points (n, 2) of curves c at parameters t (vectorised; the kernels' formulas)."""
     f = cf[c]
