@@ -379,6 +379,25 @@ def test_no_zero_width_faces_along_walls(maps_dir, reading, noisy):
     assert_matches_membership(ws, res, lo, hi, n=8000, seed=3, both_kinds=False)
 
 
+def test_bitangent_walks_pass_collinear_corners_when_the_line_separates_its_two(maps_dir):
+    """willow, D = 3.87 m +-(5 cm + 1 %): corners 5077, 5075 and 2502 lie on one line; rays beside
+    it graze 5077 and 5075 (walls on one side), cross it, graze 2502 (walls on the other) and read
+    wall 2542. The bitangent of 5075 and 2502 separates its two corners, and its walks behind v
+    and beyond u were plain ray casts: the one behind 5075 stopped at 5077, so the piece of that
+    line bounding the region was missing and a face of 7.2 m2 was classified by a probe 2.9 m
+    away: a 10 x 4 cm patch that reads within the bounds was out. Found by a run over the shared
+    maps. Those walks now pass the corners on the line whose walls lie behind the rays."""
+    ws = load_workspace(maps_dir / "ros" / "willow.yaml")
+    reading, noise = 3.8735603585897374, Noise(abs=0.05, rel=0.01)
+    lo, hi = noise.interval(reading)
+    res = locate(ws, Rig.single(), [reading], noise=noise)
+    area, _ = region(res)
+    pts = np.array([[16.331157780178792, 23.275372035010257], [16.37, 23.2]])
+    assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True]
+    assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
+    assert_matches_membership(ws, res, lo, hi, n=8000, seed=5, both_kinds=False)
+
+
 def test_repeated_bitangents_along_a_row_of_corners_are_kept_once(maps_dir):
     """stata_basement, D = 26.87 m +-1 cm: a row of corners on one grid line gives the same 2 cm
     bitangent piece from every pair of its corners (the wall seen past the row vanishes at one

@@ -824,12 +824,15 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                 continue;
             }
             // (blocked by u's own edges only at u itself, which the open interval excludes)
-            Hit back = row ? first_hit_beside(M, nxt, v.x, v.y, -dx, -dy, r_hi, v.e_in, v.e_out, bnx, bny, S)
-                           : first_hit(M, v.x, v.y, -dx, -dy, 0.0, r_hi, v.e_in, v.e_out, S);
+            // Behind v the rays run on the side away from v's walls, and go past corners on
+            // the line whose walls lie on v's side; beyond u, on the side away from u's walls
+            // (v's side again unless the line separates the two: then they crossed it between).
+            // (willow: a corner on the line behind v, its walls on v's side, stopped the
+            // positions' walk there, and a 10 x 4 cm piece of the region was missing.)
+            Hit back = first_hit_beside(M, nxt, v.x, v.y, -dx, -dy, r_hi, v.e_in, v.e_out, bnx, bny, S);
             double mu_max = back.e >= 0 ? back.t : r_hi;
             double ends[2] = {rho, INF};
-            Hit beyond = row ? first_hit_beside(M, nxt, u.x, u.y, dx, dy, r_hi - rho, u.e_in, u.e_out, bnx, bny, S)
-                             : first_hit(M, u.x, u.y, dx, dy, 0.0, r_hi - rho, u.e_in, u.e_out, S);
+            Hit beyond = first_hit_beside(M, nxt, u.x, u.y, dx, dy, r_hi - rho, u.e_in, u.e_out, row ? bnx : -bnx, row ? bny : -bny, S);
             if (beyond.e >= 0) ends[1] = rho + beyond.t;
             for (double reach : ends) {
                 if (!(reach < r_hi)) continue;
