@@ -23,7 +23,6 @@ namespace rangeloc {
 
 namespace {
 
-constexpr int MAX_BEAMS = 16;
 constexpr int MAX_G = 12;
 //: Walls whose normals' cross product is below this use the sector cells
 //: (the parallelogram's frame 1 / det would be ill-conditioned).
@@ -166,14 +165,14 @@ void intersect_arc(Runs& R, double a, double b, double c, double grow) {
 struct Cell {
     double ta, tb;
     Poly poly;
-    int64_t edges[MAX_BEAMS];
+    int64_t edges[MAX_NOISE_BEAMS];
     int depth;
     // Per beam, the edges that may block some of the parent's poses (offset and
     // count in the pool of CellMaker::blockers; offset -1: not known yet, look
     // them up in the grid).  A child's poses are among its parent's, so no other
     // edge can block them.
-    int64_t blk_off[MAX_BEAMS];
-    int64_t blk_len[MAX_BEAMS];
+    int64_t blk_off[MAX_NOISE_BEAMS];
+    int64_t blk_len[MAX_NOISE_BEAMS];
 };
 
 class CellMaker {
@@ -278,8 +277,8 @@ class CellMaker {
     // allocation and copy per slice).
     std::vector<Cell> stack, pieces, parts, next_parts, next_pieces;
     std::vector<int64_t> cand_hits, hits, near;
-    std::vector<Poly> partial[MAX_BEAMS];
-    std::vector<int64_t> pids[MAX_BEAMS];
+    std::vector<Poly> partial[MAX_NOISE_BEAMS];
+    std::vector<int64_t> pids[MAX_NOISE_BEAMS];
 };
 
 // A convex polygon holding {R(theta) s : theta in [ta, tb]} (the origin's offset path).
@@ -338,8 +337,6 @@ inline Poly sector_hull(double lo, double hi, double pa, double pb, Pt ua, Pt ub
     inner();
     return hull(pts, m);
 }
-
-inline Poly sector_hull(double lo, double hi, double pa, double pb) { return sector_hull(lo, hi, pa, pb, unit_at(pa), unit_at(pb)); }
 
 inline Poly hull_of(const std::vector<Cell>& pieces) {
     Pt pts[2 * POLY_CAP + 2];
@@ -1167,7 +1164,7 @@ void bind_cells(nb::module_& m) {
            const EdgeGrid& ob_grid, IVec edge_piece, Mat2 s_body, Vec phi, Vec lo, Vec hi, Vec ang, Mat2 gbar, F2 G, IVec nG, int64_t k1, int64_t k2,
            double kappa, double max_span, double min_span, int64_t block_depth, double margin, int64_t budget) {
             int K = static_cast<int>(phi.shape(0));
-            if (K > MAX_BEAMS) throw nb::value_error("noise_cells: too many beams");
+            if (K > MAX_NOISE_BEAMS) throw nb::value_error("noise_cells: too many beams");
             if (G.shape(0) != static_cast<size_t>(K) || G.shape(1) != 2 * MAX_G) throw nb::value_error("noise_cells: G must be (K, 2 * 12)");
             std::vector<BeamSpec> beams(K);
             for (int k = 0; k < K; ++k) {

@@ -46,6 +46,8 @@ constexpr double TWO_PI = 2.0 * PI;
 constexpr double INF = std::numeric_limits<double>::infinity();
 constexpr double NaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double EPS = std::numeric_limits<double>::epsilon();
+// Beams of a bounded-noise rig, at most (solver.py refuses more): the cell and witness kernels' fixed arrays.
+constexpr int MAX_NOISE_BEAMS = 16;
 
 // The tolerances of rangeloc.tolerance, copied once at import
 // (rangeloc.hazmat.__init__ calls _core.configure): that module stays the one

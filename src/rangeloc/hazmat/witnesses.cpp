@@ -9,15 +9,13 @@ namespace rangeloc {
 
 namespace {
 
-constexpr int MAX_WITNESS_BEAMS = 16;
-
 struct Beams {
     int K;
     const double* s;    // (K, 2) body-frame origins, metres
     const double* phi;  // (K,) directions relative to the heading, rad
     const double* lo;   // (K,) true-distance bounds, metres
     const double* hi;
-    bool shared[MAX_WITNESS_BEAMS];  // beam k's origin is an earlier beam's (tested once)
+    bool shared[MAX_NOISE_BEAMS];  // beam k's origin is an earlier beam's (tested once)
 };
 
 struct Cells {
@@ -42,20 +40,21 @@ public:
     // Whether pose (x, y, th) reads within the bounds from free space; its readings into out.
     bool accept(double x, double y, double th, double* out) {
         double c = std::cos(th), s = std::sin(th);
+        double ox[MAX_NOISE_BEAMS], oy[MAX_NOISE_BEAMS];
         for (int k = 0; k < B.K; ++k) {
             double sx = B.s[2 * k], sy = B.s[2 * k + 1];
-            double ox = x + c * sx - s * sy, oy = y + s * sx + c * sy;
+            ox[k] = x + c * sx - s * sy;
+            oy[k] = y + s * sx + c * sy;
             double t = th + B.phi[k];
             double reach = B.hi[k] * (1 + 1e-9) + 1e-9;
-            Hit h = first_hit(ox, oy, std::cos(t), std::sin(t), reach, W.pad, W.ray_param, W.a, W.b, W.g, seen.data(), ++stamp);
+            Hit h = first_hit(ox[k], oy[k], std::cos(t), std::sin(t), reach, W.pad, W.ray_param, W.a, W.b, W.g, seen.data(), ++stamp);
             if (!(h.t >= B.lo[k] && h.t <= B.hi[k])) return false;
             out[k] = h.t;
         }
         // (After the readings: most candidates fail those, and this test walks a row of the grid.)
         for (int k = 0; k < B.K; ++k) {
             if (B.shared[k]) continue;
-            double sx = B.s[2 * k], sy = B.s[2 * k + 1];
-            if (!in_free_space(x + c * sx - s * sy, y + s * sx + c * sy, W.a, W.b, W.g, seen.data(), ++stamp)) return false;
+            if (!in_free_space(ox[k], oy[k], W.a, W.b, W.g, seen.data(), ++stamp)) return false;
         }
         return true;
     }
@@ -180,7 +179,7 @@ void bind_witnesses(nb::module_& m) {
         [](IVec bounds, Vec cell_lo, Vec cell_hi, IVec start, Mat2 xy, IMat edges, Mat2 s_body, Vec phi, Vec lo, Vec hi, Mat2 a, Mat2 b,
            Mat2 normals, Vec offsets, const EdgeGrid& grid, double pad, double ray_param, int64_t tries, bool on_lines, int threads) {
             int64_t K = len(phi), n = len(cell_lo), r = len(bounds) - 1;
-            require(K >= 2 && K <= MAX_WITNESS_BEAMS, "region_witnesses: between 2 and 16 beams");
+            require(K >= 2 && K <= MAX_NOISE_BEAMS, "region_witnesses: between 2 and 16 beams");
             require(rows(s_body) == K && len(lo) == K && len(hi) == K, "region_witnesses: s_body, lo and hi need one row per beam");
             require(r >= 0 && len(cell_hi) == n && len(start) == n + 1 && static_cast<int64_t>(edges.shape(0)) == n &&
                         static_cast<int64_t>(edges.shape(1)) == K,
