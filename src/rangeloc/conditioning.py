@@ -87,8 +87,9 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
     M = max(abs(x0), abs(y0), abs(x1), abs(y1), L)
     rounding = UNIT_ROUNDOFF * M
     cond = 1.0 + 2.0 * L / D if D > 0 else math.inf
-    grazing = _min_incidence(workspace, query, blocks)
-    sliding, arc_position, arc_reading = _arc_terms(workspace, query, blocks)
+    incidences = _incidences(workspace, query, blocks)
+    grazing = min((float(inc.min()) for _, _, inc in incidences), default=1.0)
+    sliding, arc_position, arc_reading = _arc_terms(incidences)
     readings = np.asarray(query.readings)
     out = {
         "chord": D,
@@ -105,37 +106,9 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
     return out
 
 
-def _arc_terms(workspace, query, blocks) -> tuple[float, float, float]:
-    """What the arcs' own terms add: (largest hypot(|u|, |v|), m/rad; largest position error
-    u (|c| + (1 + 2 pi) hypot(|u|, |v|)), m; largest reading error u (|c| + hypot(|u|, |v|)) / s
-    with s the arc's own incidence sine at mid-range, m), zeros with no arcs.
-
-    (Sliding along the arc with the heading's rounding moves a pose along the walls: that part
-    of the position error reproduces the readings and is left out of the reading error.)"""
-    phi = query.rig.angles
-    tau = np.arctan2(workspace.directions[:, 1], workspace.directions[:, 0])
-    sliding = position = reading = 0.0
-    for block in blocks:
-        if getattr(block, "kind", None) != "arc" or len(block) == 0:
-            continue
-        cols = block.arrays()
-        basis = np.asarray(cols["basis"], dtype=float)
-        axes = np.hypot(np.hypot(*basis[:, 0].T), np.hypot(*basis[:, 1].T))
-        c = np.hypot(*np.asarray(cols["center"], dtype=float).T)
-        theta = np.asarray(cols["theta"], dtype=float).mean(axis=1)
-        edges = np.asarray(cols["edges"])
-        incidence = np.ones(len(c))
-        for k in range(edges.shape[1]):
-            ok = edges[:, k] >= 0
-            incidence[ok] = np.minimum(incidence[ok], np.abs(np.sin(theta[ok] + phi[k] - tau[edges[ok, k]])))
-        sliding = max(sliding, float(axes.max()))
-        position = max(position, UNIT_ROUNDOFF * float((c + (1.0 + 2.0 * math.pi) * axes).max()))
-        reading = max(reading, UNIT_ROUNDOFF * float(((c + axes) / np.maximum(incidence, 1e-300)).max()))
-    return sliding, position, reading
-
-
-def _min_incidence(workspace, query, blocks) -> float:
-    """Smallest |sin| between a ray and the wall it hits at the loci's witness headings (1.0 with none).
+def _incidences(workspace, query, blocks) -> list[tuple[str, dict, np.ndarray]]:
+    """Per block with loci: (kind, its columns, each locus's smallest |sin| between a ray and
+    the wall it hits at the locus's witness heading).
 
     The witness heading is an arc's mid-range heading, a segment's or a
     pose's own.  (Over an arc's whole range the minimum is often exactly 0:
@@ -143,7 +116,7 @@ def _min_incidence(workspace, query, blocks) -> float:
     """
     phi = query.rig.angles
     tau = np.arctan2(workspace.directions[:, 1], workspace.directions[:, 0])
-    best = 1.0
+    out = []
     for block in blocks:
         cols = block.arrays()
         edges = cols.get("edges")
@@ -155,12 +128,33 @@ def _min_incidence(workspace, query, blocks) -> float:
             theta = np.asarray(cols.get("theta"), dtype=float)
             if theta.ndim == 2:
                 theta = 0.5 * (theta[:, 0] + theta[:, 1])
+        inc = np.ones(len(edges))
         for k in range(edges.shape[1]):
             e = edges[:, k]
             ok = e >= 0
-            if ok.any():
-                best = min(best, float(np.abs(np.sin(theta[ok] + phi[k] - tau[e[ok]])).min()))
-    return best
+            inc[ok] = np.minimum(inc[ok], np.abs(np.sin(theta[ok] + phi[k] - tau[e[ok]])))
+        out.append((getattr(block, "kind", None), cols, inc))
+    return out
+
+
+def _arc_terms(incidences) -> tuple[float, float, float]:
+    """What the arcs' own terms add: (largest hypot(|u|, |v|), m/rad; largest position error
+    u (|c| + (1 + 2 pi) hypot(|u|, |v|)), m; largest reading error u (|c| + hypot(|u|, |v|)) / s
+    with s the arc's own incidence sine at mid-range, m), zeros with no arcs.
+
+    (Sliding along the arc with the heading's rounding moves a pose along the walls: that part
+    of the position error reproduces the readings and is left out of the reading error.)"""
+    sliding = position = reading = 0.0
+    for kind, cols, incidence in incidences:
+        if kind != "arc":
+            continue
+        basis = np.asarray(cols["basis"], dtype=float)
+        axes = np.hypot(np.hypot(*basis[:, 0].T), np.hypot(*basis[:, 1].T))
+        c = np.hypot(*np.asarray(cols["center"], dtype=float).T)
+        sliding = max(sliding, float(axes.max()))
+        position = max(position, UNIT_ROUNDOFF * float((c + (1.0 + 2.0 * math.pi) * axes).max()))
+        reading = max(reading, UNIT_ROUNDOFF * float(((c + axes) / np.maximum(incidence, 1e-300)).max()))
+    return sliding, position, reading
 
 
 def warning(conditioning: dict) -> str | None:
