@@ -532,14 +532,8 @@ Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, doub
     // (The rounding margin is taken off where the region is used: kill and subtraction
     // tests ask for a clearance of one margin inside it.)
     if (B.s.x != 0 || B.s.y != 0) {
-        Poly out;
-        for (int h = 0; h < H.n; ++h) {
-            Poly moved = K;
-            for (int i = 0; i < moved.n; ++i) moved.v[i] = moved.v[i] - H.v[h];
-            out = h == 0 ? moved : intersect_inside(out, moved);
-            if (out.n < 3) return Poly{};
-        }
-        K = out;
+        K = erode(without_short_edges(K), H);
+        if (K.n < 3) return Poly{};
     }
     return K.overflow ? Poly{} : without_short_edges(K);
 }

@@ -195,6 +195,25 @@ inline Poly intersect_inside(const Poly& P, const Poly& Q) {
     return intersect(P, q);
 }
 
+// K eroded by H: the points x with x + h in K for every h in H (K CCW, every
+// edge with a direction: without_short_edges).  For convex K that is the
+// intersection of K's half-planes, each moved inward by H's support in its
+// normal: one clip per edge of K, where intersecting the translates K - h,
+// one per vertex of H, costs a polygon intersection each.
+inline Poly erode(const Poly& K, const Poly& H) {
+    if (K.n < 3 || H.n == 0) return Poly{};
+    Poly out = K;
+    for (int i = 0; i < out.n; ++i) out.v[i] = K.v[i] - H.v[0];  // (contains the result)
+    for (int i = 0; i < K.n && out.n >= 3; ++i) {
+        Pt a = K.v[i], e = K.v[i + 1 == K.n ? 0 : i + 1] - a;
+        Pt nrm{e.y, -e.x};
+        double support = dot(nrm, H.v[0]);
+        for (int h = 1; h < H.n; ++h) support = std::max(support, dot(nrm, H.v[h]));
+        out = clip(out, nrm, dot(nrm, a) - support);
+    }
+    return out.n < 3 ? Poly{} : out;
+}
+
 // Minkowski sum of convex polygons (CCW), by merging their edges by angle.
 inline Poly minkowski(const Poly& A, const Poly& B) {
     Poly out;
