@@ -191,60 +191,51 @@ void write_double(Text& out, double x) {
         return;
     }
     char sci[32];
-    auto res = std::to_chars(sci, sci + sizeof sci, x, std::chars_format::scientific);
+    const char* end = std::to_chars(sci, sci + sizeof sci, x, std::chars_format::scientific).ptr;
     const char* p = sci;
-    const char* end = res.ptr;
     // At most 17 digits, a sign, "0." and 4 zeros, or an exponent of 3 digits: 32 characters.
     char* w = out.room(32);
     if (*p == '-') {
         *w++ = '-';
         ++p;
     }
-    // p: d[.ddd]e(+|-)XX
-    char digits[20];
-    int nd = 0;
-    while (*p != 'e') {
-        if (*p != '.') digits[nd++] = *p;
-        ++p;
-    }
-    ++p;  // 'e'
+    // p: d[.ddd]e(+|-)XX[X] -- the exponent has two digits or three, as in Python's repr.
+    const char* sign = end[-3] == '+' || end[-3] == '-' ? end - 3 : end - 4;
+    const char* rest = p + 2;                        // the digits after the first
+    int nr = static_cast<int>(sign - 1 - p) - 2;     // how many (-1 without a point: none)
+    if (nr < 0) nr = 0;
     int e = 0;
-    std::from_chars(*p == '+' ? p + 1 : p, end, e);
+    for (const char* q = sign + 1; q < end; ++q) e = 10 * e + (*q - '0');
+    if (*sign == '-') e = -e;
     if (e < -4 || e >= 16) {
-        *w++ = digits[0];
-        if (nd > 1) {
-            *w++ = '.';
-            std::memcpy(w, digits + 1, nd - 1);
-            w += nd - 1;
-        }
-        *w++ = 'e';
-        *w++ = e < 0 ? '-' : '+';
-        int a = e < 0 ? -e : e;
-        if (a < 10) *w++ = '0';
-        w = std::to_chars(w, w + 4, a).ptr;
+        // The exponent form: to_chars's text as it is.
+        std::memcpy(w, p, static_cast<size_t>(end - p));
+        w += end - p;
     } else if (e >= 0) {
         // e + 1 digits before the point.
-        if (nd <= e + 1) {
-            std::memcpy(w, digits, nd);
-            w += nd;
-            std::memset(w, '0', e + 1 - nd);
-            w += e + 1 - nd;
+        *w++ = *p;
+        if (nr <= e) {
+            std::memcpy(w, rest, nr);
+            w += nr;
+            std::memset(w, '0', e - nr);
+            w += e - nr;
             *w++ = '.';
             *w++ = '0';
         } else {
-            std::memcpy(w, digits, e + 1);
-            w += e + 1;
+            std::memcpy(w, rest, e);
+            w += e;
             *w++ = '.';
-            std::memcpy(w, digits + e + 1, nd - e - 1);
-            w += nd - e - 1;
+            std::memcpy(w, rest + e, nr - e);
+            w += nr - e;
         }
     } else {
         *w++ = '0';
         *w++ = '.';
         std::memset(w, '0', -e - 1);
         w += -e - 1;
-        std::memcpy(w, digits, nd);
-        w += nd;
+        *w++ = *p;
+        std::memcpy(w, rest, nr);
+        w += nr;
     }
     out.commit(w);
 }
