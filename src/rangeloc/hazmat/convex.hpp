@@ -207,8 +207,12 @@ inline Poly erode(const Poly& K, const Poly& H) {
     for (int i = 0; i < K.n && out.n >= 3; ++i) {
         Pt a = K.v[i], e = K.v[i + 1 == K.n ? 0 : i + 1] - a;
         Pt nrm{e.y, -e.x};
-        double support = dot(nrm, H.v[0]);
+        double first = dot(nrm, H.v[0]), support = first;
         for (int h = 1; h < H.n; ++h) support = std::max(support, dot(nrm, H.v[h]));
+        // (Where the first vertex of H is the support, K - H.v[0] already lies in the
+        // half-plane: clipping at its own edge would only cut rounding slivers, whose
+        // near-repeated vertices give edges without a direction.)
+        if (support <= first) continue;
         out = clip(out, nrm, dot(nrm, a) - support);
     }
     return out.n < 3 ? Poly{} : out;
