@@ -594,6 +594,69 @@ def test_trim_blocked_matches_brute_force():
 
 
 # ----------------------------------------------------------------------
+# convex erosion (the blocked regions of beams with an offset origin)
+def _clip_left_of(P, a, b):
+    """Sutherland-Hodgman: the part of the polygon P left of the directed line a -> b (numpy reference)."""
+    out = []
+    for i in range(len(P)):
+        p, q = P[i], P[(i + 1) % len(P)]
+        fp = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+        fq = (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0])
+        if fp >= 0:
+            out.append(p)
+        if (fp > 0 > fq) or (fp < 0 < fq):
+            out.append(p + fp / (fp - fq) * (q - p))
+    return np.array(out).reshape(-1, 2)
+
+
+def _shoelace(P):
+    return 0.5 * float(np.sum(P[:, 0] * np.roll(P[:, 1], -1) - P[:, 1] * np.roll(P[:, 0], -1))) if len(P) >= 3 else 0.0
+
+
+def test_convex_erosion_equals_the_intersection_of_translates():
+    import shapely
+
+    from rangeloc.hazmat.cells import erode
+
+    rng = np.random.default_rng(21)
+    for trial in range(400):
+        K = np.asarray(shapely.convex_hull(shapely.multipoints(rng.normal(size=(3 + trial % 9, 2)))).exterior.coords)[:-1]
+        K = K[::-1] if _shoelace(K) < 0 else K
+        scale = 0.02 if trial % 3 else 0.4
+        H = np.asarray(shapely.convex_hull(shapely.multipoints(scale * rng.normal(size=(1 + trial % 5, 2)))).exterior.coords)[:-1] \
+            if trial % 5 > 1 else scale * rng.normal(size=(1 + trial % 5, 2))
+        # reference: K - h for every vertex h of H, intersected by clipping
+        ref = K - H[0]
+        for h in H[1:]:
+            M = K - h
+            for i in range(len(M)):
+                ref = _clip_left_of(ref, M[i], M[(i + 1) % len(M)])
+                if len(ref) == 0:
+                    break
+        got = erode(K, H)
+        # One vertex: K moved, vertex for vertex (no clip at rounding level along its own edges).
+        assert np.array_equal(erode(K, H[:1]), K - H[0]), trial
+        # The erosion's edges are some of K's: no more vertices than K (no rounding slivers).
+        assert len(got) <= len(K), (trial, got)
+        a_ref, a_got = _shoelace(ref), _shoelace(got)
+        assert abs(a_got - a_ref) <= 1e-12 * (1.0 + _shoelace(K)), (trial, a_got, a_ref)
+        if len(got):
+            # inside every translate, and no edge without a direction (no rounding slivers)
+            for h in H:
+                M = K - h
+                for i in range(len(M)):
+                    e = M[(i + 1) % len(M)] - M[i]
+                    cr = e[0] * (got[:, 1] - M[i][1]) - e[1] * (got[:, 0] - M[i][0])
+                    assert np.all(cr >= -1e-12 * (1.0 + np.hypot(*e))), (trial, h)
+            edges = np.hypot(*(np.roll(got, -1, axis=0) - got).T)
+            assert edges.min() > 1e-10 * np.ptp(got, axis=0).max(), (trial, got)
+    # a single point: K moved, vertex for vertex
+    K = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]])
+    assert np.array_equal(erode(K, np.array([[0.25, -0.5]])), K - [0.25, -0.5])
+    assert erode(K, np.array([[0.0, 0.0], [3.0, 0.0]])).shape == (0, 2)
+
+
+# ----------------------------------------------------------------------
 # end to end
 def _distance_to_loci(res, pose):
     x, y, th = pose

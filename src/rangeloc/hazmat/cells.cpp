@@ -1212,6 +1212,22 @@ void bind_cells(nb::module_& m) {
         "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "grid"_a, "ob_start"_a, "ob_xy"_a, "ob_grid"_a, "edge_piece"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
         "min_span"_a, "block_depth"_a, "margin"_a, "budget"_a,
         "Bounded-noise cells of the edge pairs (i, j): see rangeloc.hazmat.cells.");
+    m.def(
+        "convex_erode",
+        [](F2 K, F2 H) {
+            if (K.shape(1) != 2 || H.shape(1) != 2 || K.shape(0) > POLY_CAP || H.shape(0) > POLY_CAP || H.shape(0) == 0)
+                throw nb::value_error("convex_erode: K and H must be (n, 2) with 1..64 vertices");
+            Poly k, h;
+            for (size_t i = 0; i < K.shape(0); ++i) k.push({K(i, 0), K(i, 1)});
+            for (size_t i = 0; i < H.shape(0); ++i) h.push({H(i, 0), H(i, 1)});
+            Poly e = erode(without_short_edges(k), h);
+            std::vector<double> xy;
+            for (int i = 0; i < e.n; ++i) xy.insert(xy.end(), {e.v[i].x, e.v[i].y});
+            return to_numpy(std::move(xy), {static_cast<size_t>(e.n), 2});
+        },
+        "K"_a, "H"_a,
+        "The convex polygon K (counter-clockwise) eroded by the convex polygon H: the points x with x + H inside K "
+        "(convex.hpp erode, as the blocked regions of offset beams use it); for the kernel tests.");
 }
 
 }  // namespace rangeloc

@@ -159,3 +159,14 @@ def noise_cells(
         np.ascontiguousarray(beams.angle, dtype=float), np.ascontiguousarray(beams.gbar, dtype=float),
         G, nG, int(k1), int(k2), float(kappa), float(max_span), float(min_span), int(block_depth), float(margin), int(budget),
     )
+
+
+def erode(K: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """The convex polygon K (counter-clockwise, (n, 2), m) eroded by the convex polygon H ((m, 2), m).
+
+    The points x with x + h in K for every h in H, as the blocked regions of
+    beams with an offset origin use it (``convex.hpp`` ``erode``: K's
+    half-planes moved inward by H's support); an empty (0, 2) array when
+    nothing is left.
+    """
+    return _core.convex_erode(np.ascontiguousarray(K, dtype=float), np.ascontiguousarray(H, dtype=float))
