@@ -81,10 +81,12 @@ class Query:
         hits = p + self.hits_body @ R.T
         return Witness(float(theta), (float(x), float(y)), tuple(map(tuple, origins.tolist())), tuple(map(tuple, hits.tolist())))
 
-    def witness_points(self, poses: np.ndarray, hits_body: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def witness_points(self, poses: np.ndarray, hits_body: np.ndarray | None = None,
+                       origins: bool = True) -> tuple[np.ndarray | None, np.ndarray]:
         """World beam origins and hit points at many poses (n, 3): two (n, K, 2) arrays.
 
-        ``hits_body`` (K, 2) replaces the body-frame hit points (default: the readings').
+        ``hits_body`` (K, 2) replaces the body-frame hit points (default: the
+        readings'); ``origins=False`` skips the origins (None in their place).
         """
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
@@ -93,7 +95,7 @@ class Query:
         def world(w: np.ndarray) -> np.ndarray:
             return p + np.stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]], axis=-1)
 
-        return world(self.rig.origins), world(self.hits_body if hits_body is None else hits_body)
+        return world(self.rig.origins) if origins else None, world(self.hits_body if hits_body is None else hits_body)
 
     def to_json(self) -> dict:
         out = {
@@ -449,9 +451,11 @@ def dumps(obj, indent: int | None = None) -> bytes:
 
 def _witness_json(query: Query, poses: np.ndarray, hits_body: np.ndarray | None = None) -> "_core.Records":
     """The ``witness`` objects of many poses (n, 3), described in bulk."""
-    origins, hits = query.witness_points(poses, hits_body)
+    # (Origins only where a beam is offset: elsewhere they are the position, and not written.)
+    offset = bool(np.any(query.rig.origins != 0.0))
+    origins, hits = query.witness_points(poses, hits_body, origins=offset)
     cols = {"theta": poses[:, 2], "position": poses[:, :2], "hits": hits}
-    if np.any(query.rig.origins != 0.0):
+    if offset:
         cols["origins"] = origins
     return describe(len(poses), **cols)
 
