@@ -90,8 +90,20 @@ def test_zero_noise_is_the_exact_answer(maps):
     assert "noise" not in zero.to_json()["query"]
 
 
+def test_a_bad_tightness_is_refused_with_or_without_noise(maps):
+    ws, rig = maps[SQ1], Rig.rotating(math.radians(90))
+    for noise in (Noise(abs=0.01), None, Noise()):
+        for bad in (0.0, -0.1, math.inf, math.nan):
+            with pytest.raises(InputError, match="tightness must be a positive number"):
+                locate(ws, rig, [1.0, 1.0], noise=noise, tightness=bad)
+    # a good one has no effect on exact readings (zero bounds included)
+    exact = locate(ws, rig, [1.0, 1.0]).to_json()["loci"]
+    assert locate(ws, rig, [1.0, 1.0], noise=Noise(), tightness=0.01).to_json()["loci"] == exact
+
+
 def test_cli_bad_noise_is_one_line_exit_2(tmp_path):
-    for args in (["--noise", "-1"], ["--noise-rel", "1.5"], ["--angle-noise", "95"], ["--noise", "nan"]):
+    for args in (["--noise", "-1"], ["--noise-rel", "1.5"], ["--angle-noise", "95"], ["--noise", "nan"], ["--tightness", "0"],
+                 ["--noise", "0.01", "--tightness", "-1"]):
         p = subprocess.run(
             [sys.executable, "-m", "rangeloc", "locate", str(SQ1), "--alpha", "90", "--d1", "1", "--d2", "1", *args],
             capture_output=True, text=True,

@@ -31,6 +31,7 @@ beam) has a two-dimensional answer, computed by :mod:`rangeloc.areas`.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 import threading
 import time
@@ -164,7 +165,10 @@ def locate(
         relative to the cell's width across the band of poses (default
         0.05).  Smaller is tighter and slower: below the default, slices
         where a region ends or is blocked in part are also halved once more
-        per halving of the value (up to five times more).
+        per halving of the value (up to five times more).  Exact readings
+        (no bounds, or zero bounds) take it and ignore it; a value that is
+        not a positive finite number is refused either way, and a single
+        reading refuses any other than the default.
     tolerance : float, optional
         A single reading's answer is a region of positions: the largest
         Hausdorff distance (metres) between its polygons and the exact
@@ -211,10 +215,12 @@ def locate(
     else:
         if tolerance is not None:
             raise InputError("a tolerance applies to a single reading's area only (give one beam)")
+        # (Checked with exact readings too, where it has no effect: a sweep of bounds from zero
+        # takes the same tightness throughout, and a bad value is refused whatever the bounds.)
+        if not (isinstance(tightness, numbers.Real) and tightness > 0 and math.isfinite(tightness)):
+            raise InputError(f"tightness must be a positive number, got {tightness!r}")
         base = _base_pair(query, workspace)
         if query.noise is not None:
-            if not (tightness > 0 and math.isfinite(tightness)):
-                raise InputError(f"tightness must be a positive number, got {tightness!r}")
             blocks = _noisy_regions(workspace, query, base, stats, float(tightness), window)
         elif K == 2:
             blocks = _two_beam_loci(workspace, query, base, stats)
