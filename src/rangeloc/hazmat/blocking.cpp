@@ -161,11 +161,11 @@ static inline bool arc_events_free(const Form& O, const Form& H, double lo, doub
 // exact test at each piece's midpoint decides, and blocked pieces merge into
 // runs (pieces shorter than TOL.min_piece carry no status and never split a
 // run).  (tcm, tsm): cos and sin of the midpoint (arcs).  scr: the root
-// searches' scratch (its row out holds the break points).
-static void blocked_runs(bool periodic, const Form& O, const Form& H, double lo, double hi, double tcm, double tsm, const Edge& e,
-                         RootScratch& scr, std::vector<Run>& out) {
+// searches' scratch (its row out holds the break points).  scale:
+// form_scale(periodic, O, H), computed once per beam by the callers.
+static void blocked_runs(bool periodic, const Form& O, const Form& H, double scale, double lo, double hi, double tcm, double tsm,
+                         const Edge& e, RootScratch& scr, std::vector<Run>& out) {
     const double min_piece = TOL.min_piece;
-    const double scale = form_scale(periodic, O, H);
     const int64_t cap = EVENT_CAP + 1;  // one place left for hi
     int64_t nb = 1;
     double* bp = scr.out;
@@ -593,7 +593,7 @@ static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, Gri
                         break;
                     }
                     cv.clear();
-                    blocked_runs(periodic, O, H, plo, phi_, cm, sm, e, scr, cv);
+                    blocked_runs(periodic, O, H, scale[bi], plo, phi_, cm, sm, e, scr, cv);
                     double sp = phi_ - plo;
                     for (const Run& r : cv) {
                         if (r.lo <= plo + TOL.cover * sp && r.hi >= phi_ - TOL.cover * sp) alive = false;
@@ -643,7 +643,7 @@ static void trim_blocked(const Pieces& P, double max_span, const EdgeSet& E, Gri
                     if (segment_blocks(ox, oy, hx, hy, e.ax, e.ay, e.bx, e.by, ray_param, collinear, scale[bi])) bl.push_back({plo, phi_});
                     continue;
                 }
-                blocked_runs(periodic, O, H, plo, phi_, cm, sm, e, scr, bl);
+                blocked_runs(periodic, O, H, scale[bi], plo, phi_, cm, sm, e, scr, bl);
             }
             // The piece minus the union of the blocked intervals.
             size_t w = 0;
@@ -704,7 +704,7 @@ static void blocked_runs_rows(bool periodic, const double* geo, const double* lo
         double m = 0.5 * (lo[r] + hi[r]);
         double tcm = periodic ? std::cos(m) : 0.0, tsm = periodic ? std::sin(m) : 0.0;
         Edge e{ea.x(r), ea.y(r), eb.x(r), eb.y(r), en.x(r), en.y(r), ec[r]};
-        blocked_runs(periodic, O, H, lo[r], hi[r], tcm, tsm, e, scr, runs);
+        blocked_runs(periodic, O, H, form_scale(periodic, O, H), lo[r], hi[r], tcm, tsm, e, scr, runs);
         row.insert(row.end(), runs.size() - before, r);
     }
 }
