@@ -219,7 +219,7 @@ def single_reading_area(
         cf, ci, curve, lines, line_starts, origin, origin_xy, nxt, cycle, cycle_in
     )
     lap("boundary")
-    block = _assemble(ws, query, tol_out, (r_lo, r_hi), cf, ci, curve, t0, t1, coords, ring_start, ring_curve, ring_dir, curve_start,
+    block = _assemble(ws, query, tol_out, snap, (r_lo, r_hi), cf, ci, curve, t0, t1, coords, ring_start, ring_curve, ring_dir, curve_start,
                       probes[ring_cycle] if len(ring_cycle) else np.zeros((0, 2)), cycle_hit[ring_cycle] if len(ring_cycle) else np.zeros((0, 2)),
                       cycle_edge[ring_cycle] if len(ring_cycle) else np.zeros(0, dtype=np.int64), stats)
     lap("polygons")
@@ -234,6 +234,8 @@ PRUNE = True
 #: The pruned arcs of vertex circles are shrunk at each end by this many
 #: chords' errors (half the tolerance): their ends lie on other curves.
 PRUNE_MARGIN = 20.0
+
+
 def _without_repeated_bitangents(cf: np.ndarray, ci: np.ndarray, known_c: np.ndarray, known_t: np.ndarray, snap: float):
     """The curves with one bitangent piece per segment of the plane: (cf, ci, known_c, known_t, count dropped).
 
@@ -248,9 +250,7 @@ def _without_repeated_bitangents(cf: np.ndarray, ci: np.ndarray, known_c: np.nda
     bit = np.flatnonzero((ci[:, 0] == kernels.LINE) & (ci[:, 1] == kernels.BITANGENT))
     if len(bit) < 2:
         return cf, ci, known_c, known_t, 0
-    f = cf[bit]
-    a = f[:, 0:2] + f[:, 8:9] * f[:, 2:4]
-    b = f[:, 0:2] + f[:, 9:10] * f[:, 2:4]
+    a, b = _curve_points(cf, ci, bit, cf[bit, 8]), _curve_points(cf, ci, bit, cf[bit, 9])
     first = (a[:, 0] < b[:, 0]) | ((a[:, 0] == b[:, 0]) & (a[:, 1] <= b[:, 1]))
     lo, hi = np.where(first[:, None], a, b), np.where(first[:, None], b, a)
     key = np.floor(np.column_stack([lo, hi]) / snap).astype(np.int64)
@@ -281,9 +281,10 @@ def _curve_points(cf: np.ndarray, ci: np.ndarray, c: np.ndarray, t: np.ndarray) 
     return out
 
 
-def _assemble(ws, query, tol_out, bounds, cf, ci, curve, t0, t1, coords, ring_start, ring_curve, ring_dir, curve_start,
+def _assemble(ws, query, tol_out, snap, bounds, cf, ci, curve, t0, t1, coords, ring_start, ring_curve, ring_dir, curve_start,
               ring_probe, ring_hit, ring_edge, stats) -> "AreaBlock":
-    """Rings -> faces (exterior and holes) -> one area each, with curves and witnesses."""
+    """Rings -> faces (exterior and holes) -> one area each, with curves and witnesses (snap: the
+    arrangement's vertex snap distance, metres)."""
     n_rings = len(ring_start) - 1
     if n_rings == 0:
         return AreaBlock.empty(query, tol_out)
@@ -301,7 +302,6 @@ def _assemble(ws, query, tol_out, bounds, cf, ci, curve, t0, t1, coords, ring_st
     # narrower (twice the area over the perimeter) than the distance at which the
     # arrangement's vertices are one (stata_basement: rings of 1e-15 m2 along a wall were
     # answer faces and holes of none).
-    snap = tol.AREA_SNAP * (1.0 + ws.scale)
     alive = (count >= 4) & (np.abs(signed) > np.maximum(1e-9 * tol_out * tol_out, 0.5 * snap * perimeter))
     rings = [coords[ring_start[k]:ring_start[k + 1]] for k in range(n_rings)]
     ext = np.flatnonzero(alive & (signed > 0))
