@@ -585,22 +585,29 @@ def checkpoint(maps_dir):
 
 
 def test_slow_queries_time_out_and_bound_the_queue(checkpoint, monkeypatch):
+    import threading
+
     import rangeloc.viewer.app as viewer_app
 
-    # A query that takes 0.5 s (whatever the solver's speed): far over a 5 ms limit.
+    # A query that runs until the test lets it go (whatever the solver's speed and the
+    # machine's load): far over a 5 ms limit, and still running when the next one comes.
     real_locate = viewer_app.locate
+    release = threading.Event()
 
     def slow_locate(*args, **kwargs):
-        time.sleep(0.5)
+        release.wait(30)
         return real_locate(*args, **kwargs)
 
     monkeypatch.setattr(viewer_app, "locate", slow_locate)
     limits = Limits(timeout_s=0.005, workers=1, max_pending=1)
     with TestClient(create_app(checkpoint, limits=limits)) as c:
-        body = {"d1": 3.0, "alpha": 90, "d2": 4.5}
-        assert "longer than" in assert_json_error(post(c, "/api/locate", body), 504)
-        # The timed-out query still runs (threads cannot be killed): no room for another.
-        assert "busy" in assert_json_error(post(c, "/api/locate", body), 503)
+        try:
+            body = {"d1": 3.0, "alpha": 90, "d2": 4.5}
+            assert "longer than" in assert_json_error(post(c, "/api/locate", body), 504)
+            # The timed-out query still runs (threads cannot be killed): no room for another.
+            assert "busy" in assert_json_error(post(c, "/api/locate", body), 503)
+        finally:
+            release.set()
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             status = post(c, "/api/simulate", {"alpha": 90, "pose": [0, 0, 0]}).status_code
