@@ -15,11 +15,20 @@ JSON bytes, what the viewer sends; the CLI's ``--json`` writes it indented).
 The table gives the medians and the overhead of each over ``locate``
 alone, median over queries of the per-query ratio (target: at most 20 %).
 A version of rangeloc without ``Result.dumps`` shows "-" in its columns.
+
+The last column is a yardstick for ``to_json()``: the same loci (the list
+of dicts of the document) loaded back, and dropped, by ``marshal.loads``
+from bytes made beforehand -- CPython's own fastest loader of dicts, lists
+and numbers -- as a share of ``locate``.  ``to_json()`` makes its objects
+straight from the columns through the C API; what it costs is CPython's
+allocation and freeing of those objects (36 per arc), which no builder of
+a document of one dict per locus avoids.
 """
 
 from __future__ import annotations
 
 import argparse
+import marshal
 import sys
 import time
 
@@ -50,7 +59,7 @@ def main(argv=None) -> int:
     rig = Rig.rotating(1.0)
     has_dumps = hasattr(Result, "dumps")
     print(f"{'map':<14}{'edges':>7}{'loci (med)':>12}{'locate ms':>11}{'+ list ms':>11}{'+ to_json ms':>14}{'+ dumps ms':>12}"
-          f"{'list +%':>9}{'to_json +%':>12}{'dumps +%':>10}")
+          f"{'list +%':>9}{'to_json +%':>12}{'dumps +%':>10}{'marshal +%':>12}")
     for target in args.edges:
         ws = office_map(target, seed=0)
         rng = np.random.default_rng(args.seed)
@@ -64,19 +73,24 @@ def main(argv=None) -> int:
         if has_dumps:
             variants["dumps"] = lambda d: locate(ws, rig, d).dumps()
         t = {k: [] for k in variants}
-        n_loci = []
+        n_loci, floor = [], []
         for q, d in enumerate(queries):
             order = list(variants)[q % len(variants):] + list(variants)[: q % len(variants)]
             for k in order:
                 t[k].append(_time(lambda: variants[k](d)))
-            n_loci.append(len(locate(ws, rig, d).loci))
+            result = locate(ws, rig, d)
+            n_loci.append(len(result.loci))
+            blob = marshal.dumps(result.to_json()["loci"])
+            floor.append(_time(lambda: marshal.loads(blob)))
         med = {k: 1e3 * float(np.median(v)) for k, v in t.items()}
         base = np.asarray(t["locate"])
         over = {k: 100 * float(np.median(np.asarray(t[k]) / base - 1.0)) for k in t if k != "locate"}
+        floor_over = 100 * float(np.median(np.asarray(floor) / base))
         dumps_ms = f"{med['dumps']:>12.1f}" if has_dumps else f"{'-':>12}"
         dumps_over = f"{over['dumps']:>10.1f}" if has_dumps else f"{'-':>10}"
         print(f"{'office-' + str(target):<14}{ws.n_edges:>7}{int(np.median(n_loci)):>12}{med['locate']:>11.1f}"
-              f"{med['list']:>11.1f}{med['json']:>14.1f}{dumps_ms}{over['list']:>9.1f}{over['json']:>12.1f}{dumps_over}", flush=True)
+              f"{med['list']:>11.1f}{med['json']:>14.1f}{dumps_ms}{over['list']:>9.1f}{over['json']:>12.1f}{dumps_over}"
+              f"{floor_over:>12.1f}", flush=True)
     return 0
 
 
