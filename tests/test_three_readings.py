@@ -277,3 +277,26 @@ def test_nearly_collinear_and_parallel_walls_give_exact_poses(maps_dir, angles, 
     for i in range(len(poses)):
         near = np.hypot(*(poses[i + 1 :, :2] - poses[i, :2]).T) <= 1e-6
         assert not near.any(), (poses[i], poses[i + 1 :][near])
+
+
+def test_a_ray_grazing_a_spike_tip_names_the_wall_it_reaches_from_the_free_side(maps_dir):
+    # A run of tools/map_hunt.py poses (seed 50) over the shared maps: on stata_basement a
+    # pose's third ray passes the tip of a one-cell spike of the occupancy contour, to
+    # rounding, and lands on it at the reading.  The caster stops there and named the spike's
+    # far wall (2433), which that ray meets from behind; the wall it reaches from the free
+    # side is the near one (2434).
+    ws = load_workspace(maps_dir / "ros" / "stata_basement.yaml")
+    rig = Rig((Beam(), Beam((0.0, 0.0), -3.0991660013416347), Beam((0.0, 0.0), -0.9071808240656463)))
+    readings = [2.518170892079581, 1.76792466849866, 4.058163502962088]
+    result = locate(ws, rig, readings)
+    points = [loc for loc in result.loci if loc.kind == "point"]
+    assert any(loc.edges[:2] == (2449, 102) and loc.edges[2] in (2433, 2434) for loc in points)
+    for loc in points:
+        x, y, theta = loc.pose()
+        for k, beam in enumerate(rig.beams):
+            u = np.array([math.cos(theta + beam.angle), math.sin(theta + beam.angle)])
+            e = loc.edges[k]
+            assert ws.normals[e] @ u < 0, (loc.edges, k)  # reached from the free side
+            hit = np.array([x, y]) + readings[k] * u
+            t = (hit - ws.a[e]) @ (ws.b[e] - ws.a[e]) / ws.lengths[e] ** 2
+            assert -1e-9 <= t <= 1 + 1e-9, (loc.edges, k, t)  # on that wall

@@ -840,7 +840,7 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
 
         parts = _in_chunks(len(o), run)
         dist = np.concatenate([p[0] for _, p in parts])
-        first = np.concatenate([p[1] for _, p in parts])
+        first = _facing_walls(ws, np.concatenate([p[1] for _, p in parts]), o, dirs, dist)
         # Rounding of far-away coordinates moves the hit by ulps / sin(incidence) along the ray.
         safe = np.maximum(first, 0)
         sin_inc = np.abs(trig.cross2(dirs, ws.directions[safe]))
@@ -863,6 +863,30 @@ def _verify_poses(ws: Workspace, query: Query, poses_all: np.ndarray, order: Seq
     ok_all = np.zeros(n_all, dtype=bool)
     ok_all[alive] = True
     return ok_all, edges_all
+
+
+def _facing_walls(ws: Workspace, first: np.ndarray, origins: np.ndarray, dirs: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """The wall each ray reaches from its free side, from the caster's first walls (-1: none).
+
+    The caster stops at a vertex and may name either of its two walls.  A ray from free space
+    meets a wall from behind only at an end point; there the wall on the other side of that
+    vertex, when it faces the ray, is the one hit (the tip of a spike grazed by the ray: its
+    far wall is seen edge-on from behind, its near wall from the front).
+    """
+    safe = np.maximum(first, 0)
+    back = (first >= 0) & (np.einsum("ij,ij->i", ws.normals[safe], dirs) > 0)
+    if not back.any():
+        return first
+    rows = np.flatnonzero(back)
+    e = first[rows]
+    hit = origins[rows] + dist[rows, None] * dirs[rows]
+    prev, nxt = ws.ring_neighbours
+    at_end = np.hypot(*(hit - ws.b[e]).T) < np.hypot(*(hit - ws.a[e]).T)
+    other = np.where(at_end, nxt[e], prev[e])
+    faces = np.einsum("ij,ij->i", ws.normals[other], dirs[rows]) < 0
+    out = first.copy()
+    out[rows[faces]] = other[faces]
+    return out
 
 
 def _polish_poses(ws: Workspace, query: Query, P: np.ndarray, E: np.ndarray, steps: int = 4) -> tuple[np.ndarray, np.ndarray]:

@@ -311,6 +311,18 @@ class Workspace:
         return math.hypot(x1 - x0, y1 - y0)
 
     @cached_property
+    def ring_neighbours(self) -> tuple[np.ndarray, np.ndarray]:
+        """For each edge, the edge before it and the edge after it in its ring (int64 arrays):
+        edge k ends at ``b[k]``, where the edge after it starts."""
+        prev = np.empty(self.n_edges, dtype=np.int64)
+        nxt = np.empty(self.n_edges, dtype=np.int64)
+        for info in self.ring_infos:
+            k = np.arange(info.first_edge, info.first_edge + info.n_edges)
+            prev[k] = np.roll(k, 1)
+            nxt[k] = np.roll(k, -1)
+        return prev, nxt
+
+    @cached_property
     def edge_tree(self) -> shapely.STRtree:
         """Spatial index (STR tree) over the edges; tree index = edge index."""
         return shapely.STRtree(self.edge_geometries)

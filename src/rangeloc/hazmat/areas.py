@@ -49,22 +49,11 @@ def _i(x) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.int64)
 
 
-def ring_neighbours(ws) -> tuple[np.ndarray, np.ndarray]:
-    """For each edge, the edge before it and the edge after it in its ring (int64 arrays)."""
-    prev = np.empty(ws.n_edges, dtype=np.int64)
-    nxt = np.empty(ws.n_edges, dtype=np.int64)
-    for info in ws.ring_infos:
-        k = np.arange(info.first_edge, info.first_edge + info.n_edges)
-        prev[k] = np.roll(k, 1)
-        nxt[k] = np.roll(k, -1)
-    return prev, nxt
-
-
 def area_map(ws):
     """The workspace as the area kernels read it (built once per workspace)."""
     held = _MAPS.get(ws)
     if held is None:
-        prev, nxt = ring_neighbours(ws)
+        prev, nxt = ws.ring_neighbours
         arrays = [_f(x) for x in (ws.a, ws.b, ws.normals)]
         m = _core.AreaMap(*arrays, prev, nxt, edge_grid(ws), float(ws.scale))
         # The kernel object reads these arrays in place: they live as long as it does.
