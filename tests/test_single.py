@@ -333,6 +333,33 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     assert_matches_membership(ws, res, lo, hi, n=20000, seed=1)
 
 
+def test_curves_on_one_chord_are_ordered_by_where_the_exact_curves_lie(maps_dir):
+    """ROS's depot map, D = 10.357 m: past the corner of an obstacle the walls of a zigzag 10.3 m
+    away are read through the corner; the conchoids of that pole onto two adjacent walls of the
+    zigzag run 2e-5 m apart over 13 mm, each one chord of the polylines, between the same two
+    vertices.  Their order about the vertices was the stretches' index order, not the curves'
+    (one lies left of the other), so the probe of the face beyond them, 1.7e-7 m beside the exact
+    curve, fell between the two curves, in the region, and a 6 mm band beside the obstacle that
+    reads nothing at that distance was answered as region (257 of 6,561 points of a 4 cm square,
+    up to 4 mm from the boundary).  Found by a run of tools/map_hunt.py single (seed 17)."""
+    ws = load_workspace(maps_dir / "ros" / "depot.yaml")
+    reading = 10.357472593897707
+    res = locate(ws, Rig.single(), [reading])
+    area, boundary = region(res)
+    band = np.array([[17.7525, 10.484], [17.755, 10.486], [17.751932371197697, 10.482879102422814]])
+    assert AR.can_read(ws, band, reading).tolist() == [False, False, False]
+    assert shapely.contains_xy(area, band[:, 0], band[:, 1]).tolist() == [False, False, False]
+    # the square about the band, point by point against the membership predicate
+    xs, ys = np.meshgrid(np.linspace(17.73, 17.77, 81), np.linspace(10.465, 10.505, 81))
+    pts = np.column_stack([xs.ravel(), ys.ravel()])
+    pts = pts[ws.contains(pts)]
+    truth = kernels.member(ws, pts, reading, reading)[0]
+    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
+    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
+    wrong = pts[(truth != got) & far]
+    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
+
+
 @pytest.mark.parametrize("reading,noisy", [(9.610724508903754, False), (8.84213697560095, True)])
 def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinear_walls(maps_dir, reading, noisy):
     """FDML's checkpoint, D = 9.61 m: positions 0-30 cm above the line of wall 231 read it at

@@ -1782,7 +1782,46 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
                     // their other end, which the key (stretch for forward, minus
                     // stretch for backward) gives.
                     auto key = [](int64_t hh) { return hh % 2 == 0 ? hh / 2 : -(hh / 2) - 1; };
-                    std::sort(L0 + static_cast<int64_t>(i), L0 + static_cast<int64_t>(j), [&](int64_t p, int64_t q) { return key(p) < key(q); });
+                    // Unless they are single chords between the same two vertices: then the
+                    // exact curves lie on either side of the one chord, apart by more than
+                    // rounding (two conchoids of one pole onto adjacent walls, 2e-5 m apart
+                    // over 13 mm, within one chord's error), and the faces' probes beside the
+                    // exact curves must find the faces where the order says: the curve whose
+                    // middle lies more to the left of the chord comes later counter-clockwise
+                    // (mirrored at the other end, where left and right swap).
+                    int64_t far0 = -1;
+                    bool chords = true;
+                    for (size_t g = i; g < j && chords; ++g) {
+                        int64_t hh = L0[g];
+                        size_t k = static_cast<size_t>(hh / 2);
+                        int64_t far_root = find(static_cast<int64_t>(hh % 2 == 0 ? n + k : k));
+                        chords = LS[k + 1] - LS[k] == 2 && far_root != static_cast<int64_t>(v) && (g == i || far_root == far0);
+                        far0 = far_root;
+                    }
+                    if (chords) {
+                        double ox = px(v), oy = py(v), ux = px(static_cast<size_t>(far0)) - ox, uy = py(static_cast<size_t>(far0)) - oy;
+                        double ul = std::hypot(ux, uy);
+                        std::vector<std::pair<double, int64_t>> side;
+                        for (size_t g = i; g < j; ++g) {
+                            int64_t hh = L0[g];
+                            size_t k = static_cast<size_t>(hh / 2);
+                            Point2 m = at(cs[curve[k]], 0.5 * (T0[k] + T1[k]));
+                            side.emplace_back((ux * (m.y - oy) - uy * (m.x - ox)) / ul, hh);
+                        }
+                        // apart by less than the coordinates' rounding: equal to second order (key
+                        // order).  That comparison is not transitive, so no std::sort: an insertion
+                        // sort (groups hold two or three half-edges).
+                        double eps = 64 * std::numeric_limits<double>::epsilon() * (std::fabs(ox) + std::fabs(oy) + ul);
+                        auto before = [&](const std::pair<double, int64_t>& p, const std::pair<double, int64_t>& q) {
+                            if (std::fabs(p.first - q.first) > eps) return p.first < q.first;
+                            return key(p.second) < key(q.second);
+                        };
+                        for (size_t g = 1; g < side.size(); ++g)
+                            for (size_t r = g; r > 0 && before(side[r], side[r - 1]); --r) std::swap(side[r], side[r - 1]);
+                        for (size_t g = i; g < j; ++g) L0[static_cast<int64_t>(g)] = side[g - i].second;
+                    } else {
+                        std::sort(L0 + static_cast<int64_t>(i), L0 + static_cast<int64_t>(j), [&](int64_t p, int64_t q) { return key(p) < key(q); });
+                    }
                 }
                 i = j;
             }
