@@ -73,10 +73,15 @@ def assert_matches_reference(ws, reading: float, noise: Noise | None = None, n: 
 def assert_matches_membership(ws, result, lo: float, hi: float, n: int, seed: int, both_kinds: bool = True):
     """Random positions of the map more than 2 mm from the answer's boundary are classified as
     the membership predicate classifies them (itself checked against the independent reference)."""
-    area, boundary = region(result)
     rng = np.random.default_rng(seed)
     x0, y0, x1, y1 = ws.bounds
-    pts = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+    assert_classified_like_membership(ws, result, np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)]), lo, hi)
+
+
+def assert_classified_like_membership(ws, result, pts: np.ndarray, lo: float, hi: float):
+    """The positions of pts in free space and more than 2 mm from the answer's boundary are
+    classified as the membership predicate classifies them."""
+    area, boundary = region(result)
     pts = pts[ws.contains(pts)]
     truth = kernels.member(ws, pts, lo, hi)[0]
     got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
@@ -345,19 +350,13 @@ def test_curves_on_one_chord_are_ordered_by_where_the_exact_curves_lie(maps_dir)
     ws = load_workspace(maps_dir / "ros" / "depot.yaml")
     reading = 10.357472593897707
     res = locate(ws, Rig.single(), [reading])
-    area, boundary = region(res)
+    area, _ = region(res)
     band = np.array([[17.7525, 10.484], [17.755, 10.486], [17.751932371197697, 10.482879102422814]])
     assert AR.can_read(ws, band, reading).tolist() == [False, False, False]
     assert shapely.contains_xy(area, band[:, 0], band[:, 1]).tolist() == [False, False, False]
-    # the square about the band, point by point against the membership predicate
+    # the square about the band, point by point
     xs, ys = np.meshgrid(np.linspace(17.73, 17.77, 81), np.linspace(10.465, 10.505, 81))
-    pts = np.column_stack([xs.ravel(), ys.ravel()])
-    pts = pts[ws.contains(pts)]
-    truth = kernels.member(ws, pts, reading, reading)[0]
-    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
-    far = shapely.distance(boundary, shapely.points(pts)) > 0.002
-    wrong = pts[(truth != got) & far]
-    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
+    assert_classified_like_membership(ws, res, np.column_stack([xs.ravel(), ys.ravel()]), reading, reading)
 
 
 @pytest.mark.parametrize("reading,noisy", [(9.610724508903754, False), (8.84213697560095, True)])
