@@ -75,12 +75,15 @@ def assert_matches_membership(ws, result, lo: float, hi: float, n: int, seed: in
     the membership predicate classifies them (itself checked against the independent reference)."""
     rng = np.random.default_rng(seed)
     x0, y0, x1, y1 = ws.bounds
-    assert_classified_like_membership(ws, result, np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)]), lo, hi)
+    truth = assert_classified_like_membership(ws, result, np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)]), lo, hi)
+    if both_kinds:
+        assert truth.sum() > 100 and (~truth).sum() > 100
 
 
-def assert_classified_like_membership(ws, result, pts: np.ndarray, lo: float, hi: float):
+def assert_classified_like_membership(ws, result, pts: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """The positions of pts in free space and more than 2 mm from the answer's boundary are
-    classified as the membership predicate classifies them."""
+    classified as the membership predicate classifies them; returns its classes of the
+    positions in free space."""
     area, boundary = region(result)
     pts = pts[ws.contains(pts)]
     truth = kernels.member(ws, pts, lo, hi)[0]
@@ -88,8 +91,7 @@ def assert_classified_like_membership(ws, result, pts: np.ndarray, lo: float, hi
     far = shapely.distance(boundary, shapely.points(pts)) > 0.002
     wrong = pts[(truth != got) & far]
     assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
-    if both_kinds:
-        assert truth.sum() > 100 and (~truth).sum() > 100
+    return truth
 
 
 def test_collinear_walls_seen_edge_on_from_a_reflex_vertex():
