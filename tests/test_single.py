@@ -340,6 +340,30 @@ def test_occupancy_grid_corners_on_a_wall_line_do_not_stop_its_grazing_line(maps
     assert_matches_membership(ws, res, lo, hi, n=20000, seed=1)
 
 
+def test_a_wall_on_a_grazing_line_to_rounding_does_not_cut_it_short(maps_dir):
+    """ROS's willow map, D = 3.146 m: the grazing line of wall 4016 runs on along its line to an
+    obstacle's peak, whose far wall 4027 lies on that line to rounding (1e-13 off it in
+    direction).  The kernels' ray cast took that wall's crossing parameter, a quotient of
+    rounding, for a hit 0.85 mm before the peak, so the line stopped short of the obstacle, the
+    face on one side of it leaked round its end into the other, and a 0.3 x 0.4 m patch that
+    reads the distance was answered as out (its face classified by a probe beyond the line).
+    Found by a run of tools/map_hunt.py single (seed 22)."""
+    ws = load_workspace(maps_dir / "ros" / "willow.yaml")
+    reading = 3.1458089948360755
+    cf, ci, _, _ = kernels.curves(ws, reading, reading, 4016, 4017, 1e-10 * (1 + ws.scale))
+    grazing = cf[ci[:, 1] == kernels.GRAZING]
+    assert len(grazing) == 1
+    # the peak lies 1.7 * sqrt(2) m along it (a candidate line may run on: it only adds faces)
+    assert grazing[0, 9] >= 1.7 * math.sqrt(2) - 1e-9
+    res = locate(ws, Rig.single(), [reading])
+    area, _ = region(res)
+    patch = np.array([[38.58124195338005, 46.79606606881366], [38.4, 46.95], [38.7, 46.75]])
+    assert AR.can_read(ws, patch, reading).tolist() == [True, True, True]
+    assert shapely.contains_xy(area, patch[:, 0], patch[:, 1]).tolist() == [True, True, True]
+    xs, ys = np.meshgrid(np.linspace(38.25, 38.95, 71), np.linspace(46.45, 47.15, 71))
+    assert_classified_like_membership(ws, res, np.column_stack([xs.ravel(), ys.ravel()]), reading, reading)
+
+
 def test_curves_on_one_chord_are_ordered_by_where_the_exact_curves_lie(maps_dir):
     """ROS's depot map, D = 10.357 m: past the corner of an obstacle the walls of a zigzag 10.3 m
     away are read through the corner; the conchoids of that pole onto two adjacent walls of the

@@ -192,6 +192,17 @@ void edges_near(const Map& M, double px, double py, double rin, double rout, Scr
     });
 }
 
+// Whether wall e runs along a line of unit direction (dx, dy) to rounding (den: the cross
+// product of the direction and the wall's vector): its direction is known only to
+// direction_ulps of its coordinates, and for such a wall the crossing parameters are
+// quotients of rounding (willow: a wall on the line of a grazing line, 1e-13 off it in
+// direction, "crossed" it 0.85 mm before its own end).  Like an exactly parallel wall it
+// is not met; its ends are met as the ends of the walls beside it.
+inline bool runs_along(const Map& M, int64_t e, double den) {
+    return std::fabs(den) <= ATOL.direction_ulps * std::numeric_limits<double>::epsilon() *
+                                 (std::max(std::fabs(M.a.x(e)), std::fabs(M.a.y(e))) + M.scale);
+}
+
 // Whether an edge other than skip1/skip2 meets the segment p + t (q - p),
 // t in (tlo, thi), inclusively at the edges' end points.
 bool blocked(const Map& M, double px, double py, double qx, double qy, double tlo, double thi, int64_t skip1, int64_t skip2,
@@ -211,7 +222,7 @@ bool blocked(const Map& M, double px, double py, double qx, double qy, double tl
                 S.seen[e] = stamp;
                 double ex = M.b.x(e) - M.a.x(e), ey = M.b.y(e) - M.a.y(e);
                 double den = dx * ey - dy * ex;
-                if (den == 0) continue;
+                if (runs_along(M, e, den / std::hypot(dx, dy))) continue;
                 double wx = M.a.x(e) - px, wy = M.a.y(e) - py;
                 double t = (wx * ey - wy * ex) / den;
                 double u = (wx * dy - wy * dx) / den;
@@ -246,7 +257,7 @@ Hit first_hit(const Map& M, double ox, double oy, double dx, double dy, double t
                 S.seen[e] = stamp;
                 double ex = M.b.x(e) - M.a.x(e), ey = M.b.y(e) - M.a.y(e);
                 double den = dx * ey - dy * ex;
-                if (den == 0) continue;
+                if (runs_along(M, e, den)) continue;
                 double wx = M.a.x(e) - ox, wy = M.a.y(e) - oy;
                 double t = (wx * ey - wy * ex) / den;
                 double u = (wx * dy - wy * dx) / den;
