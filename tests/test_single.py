@@ -364,15 +364,37 @@ def test_a_wall_on_a_grazing_line_to_rounding_does_not_cut_it_short(maps_dir):
     assert_classified_like_membership(ws, res, np.column_stack([xs.ravel(), ys.ravel()]), reading, reading)
 
 
-def test_curves_on_one_chord_are_ordered_by_where_the_exact_curves_lie(maps_dir):
+def test_stretches_along_one_polyline_keep_a_mirrored_order(maps_dir):
+    """ROS's stata_basement, D = 11.237 m: a grazing line runs along a row of walls on one grid
+    line, its stretches drawn by the walls' own chords.  Ordering single chords between the same
+    two vertices by their exact curves (a first fix of the depot band above) was not mirrored
+    where a third polyline left one of the vertices along the line, the faces on either side of
+    the walls were joined, and a strip 0.36 m wide and over a metre long was answered as out with
+    the outside of the map.  Found by a run of tools/map_hunt.py single (seed 27)."""
+    ws = load_workspace(maps_dir / "ros" / "stata_basement.yaml")
+    reading = 11.23727770175046
+    res = locate(ws, Rig.single(), [reading])
+    area, _ = region(res)
+    strip = np.array([[-0.37157352352857487, 0.29718590120848454], [-0.36745393435965923, 0.8529038357422127]])
+    assert AR.can_read(ws, strip, reading).tolist() == [True, True]
+    assert shapely.contains_xy(area, strip[:, 0], strip[:, 1]).tolist() == [True, True]
+    xs, ys = np.meshgrid(np.linspace(-1.5, 0.5, 81), np.linspace(-0.5, 0.9, 57))
+    assert_classified_like_membership(ws, res, np.column_stack([xs.ravel(), ys.ravel()]), reading, reading)
+
+
+def test_a_face_is_probed_beside_a_polyline_no_other_curve_shares(maps_dir):
     """ROS's depot map, D = 10.357 m: past the corner of an obstacle the walls of a zigzag 10.3 m
     away are read through the corner; the conchoids of that pole onto two adjacent walls of the
     zigzag run 2e-5 m apart over 13 mm, each one chord of the polylines, between the same two
-    vertices.  Their order about the vertices was the stretches' index order, not the curves'
-    (one lies left of the other), so the probe of the face beyond them, 1.7e-7 m beside the exact
-    curve, fell between the two curves, in the region, and a 6 mm band beside the obstacle that
-    reads nothing at that distance was answered as region (257 of 6,561 points of a 4 cm square,
-    up to 4 mm from the boundary).  Found by a run of tools/map_hunt.py single (seed 17)."""
+    vertices.  The arrangement orders such stretches about their vertices by index (mirrored at
+    both ends), not by where the exact curves lie, and the face beyond them was probed 1.7e-7 m
+    beside one of the two exact curves: between them, in the region.  A 6 mm band beside the
+    obstacle that reads nothing at that distance was answered as region (257 of 6,561 points of
+    a 4 cm square about it, up to 4 mm from the boundary).  Found by a run of
+    tools/map_hunt.py single (seed 17).  Ordering those stretches by their exact curves instead
+    broke the mirrored order where a third polyline left a vertex along the same line (a grazing
+    line on a wall, stata_basement, below): faces are now probed beside a stretch whose polyline
+    no other shares."""
     ws = load_workspace(maps_dir / "ros" / "depot.yaml")
     reading = 10.357472593897707
     res = locate(ws, Rig.single(), [reading])

@@ -1765,6 +1765,7 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         for (size_t h = 0; h < nh; ++h)
             if (origin[h] >= 0) around[vfill[static_cast<size_t>(origin[h])]++] = static_cast<int64_t>(h);
         std::vector<int64_t> slot(nh, -1);
+        std::vector<char> overlapped(n, 0);  // stretches leaving a vertex along another's polyline
         for (size_t v = 0; v < nh; ++v) {
             auto L0 = around.begin() + vstart[v], L1 = around.begin() + vstart[v + 1];
             size_t deg = static_cast<size_t>(L1 - L0);
@@ -1793,46 +1794,10 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
                     // their other end, which the key (stretch for forward, minus
                     // stretch for backward) gives.
                     auto key = [](int64_t hh) { return hh % 2 == 0 ? hh / 2 : -(hh / 2) - 1; };
-                    // Unless they are single chords between the same two vertices: then the
-                    // exact curves lie on either side of the one chord, apart by more than
-                    // rounding (two conchoids of one pole onto adjacent walls, 2e-5 m apart
-                    // over 13 mm, within one chord's error), and the faces' probes beside the
-                    // exact curves must find the faces where the order says: the curve whose
-                    // middle lies more to the left of the chord comes later counter-clockwise
-                    // (mirrored at the other end, where left and right swap).
-                    int64_t far0 = -1;
-                    bool chords = true;
-                    for (size_t g = i; g < j && chords; ++g) {
-                        int64_t hh = L0[g];
-                        size_t k = static_cast<size_t>(hh / 2);
-                        int64_t far_root = find(static_cast<int64_t>(hh % 2 == 0 ? n + k : k));
-                        chords = LS[k + 1] - LS[k] == 2 && far_root != static_cast<int64_t>(v) && (g == i || far_root == far0);
-                        far0 = far_root;
-                    }
-                    if (chords) {
-                        double ox = px(v), oy = py(v), ux = px(static_cast<size_t>(far0)) - ox, uy = py(static_cast<size_t>(far0)) - oy;
-                        double ul = std::hypot(ux, uy);
-                        std::vector<std::pair<double, int64_t>> side;
-                        for (size_t g = i; g < j; ++g) {
-                            int64_t hh = L0[g];
-                            size_t k = static_cast<size_t>(hh / 2);
-                            Point2 m = at(cs[curve[k]], 0.5 * (T0[k] + T1[k]));
-                            side.emplace_back((ux * (m.y - oy) - uy * (m.x - ox)) / ul, hh);
-                        }
-                        // apart by less than the coordinates' rounding: equal to second order (key
-                        // order).  That comparison is not transitive, so no std::sort: an insertion
-                        // sort (groups hold two or three half-edges).
-                        double eps = 64 * std::numeric_limits<double>::epsilon() * (std::fabs(ox) + std::fabs(oy) + ul);
-                        auto before = [&](const std::pair<double, int64_t>& p, const std::pair<double, int64_t>& q) {
-                            if (std::fabs(p.first - q.first) > eps) return p.first < q.first;
-                            return key(p.second) < key(q.second);
-                        };
-                        for (size_t g = 1; g < side.size(); ++g)
-                            for (size_t r = g; r > 0 && before(side[r], side[r - 1]); --r) std::swap(side[r], side[r - 1]);
-                        for (size_t g = i; g < j; ++g) L0[static_cast<int64_t>(g)] = side[g - i].second;
-                    } else {
-                        std::sort(L0 + static_cast<int64_t>(i), L0 + static_cast<int64_t>(j), [&](int64_t p, int64_t q) { return key(p) < key(q); });
-                    }
+                    std::sort(L0 + static_cast<int64_t>(i), L0 + static_cast<int64_t>(j), [&](int64_t p, int64_t q) { return key(p) < key(q); });
+                    // That order is the polylines' only: the exact curves of such stretches may
+                    // lie either way round, apart by more than a probe's offset.
+                    for (size_t g = i; g < j; ++g) overlapped[static_cast<size_t>(L0[g] / 2)] = 1;
                 }
                 i = j;
             }
@@ -1867,22 +1832,35 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         for (size_t h0 = 0; h0 < nh; ++h0) {
             if (origin[h0] < 0 || cycle[h0] >= 0) continue;
             int64_t id = static_cast<int64_t>(probes.size() / 2);
-            int64_t best = -1, fallback = -1;
-            double best_len = -1, fallback_len = -1;
+            // The probe goes beside a stretch whose polyline no other shares where it can: two
+            // curves drawn by one chord between the same vertices (conchoids of one pole onto
+            // adjacent walls of a zigzag, 2e-5 m apart over 13 mm, on depot) are ordered by
+            // their stretches, not by where the exact curves lie, and a probe beside one may
+            // fall between the two, in the face on the far side.
+            int64_t best = -1, shared = -1, fallback = -1;
+            double best_len = -1, shared_len = -1, fallback_len = -1;
             size_t h = h0;
             for (size_t guard = 0; guard <= nh && cycle[h] < 0; ++guard) {
                 cycle[h] = id;
                 size_t k = h / 2;
                 double len = polylen(k);
-                if (exact_site(k) && len > best_len) {
+                if (exact_site(k) && !overlapped[k] && len > best_len) {
                     best_len = len;
                     best = static_cast<int64_t>(h);
+                }
+                if (exact_site(k) && len > shared_len) {
+                    shared_len = len;
+                    shared = static_cast<int64_t>(h);
                 }
                 if (len > fallback_len) {
                     fallback_len = len;
                     fallback = static_cast<int64_t>(h);
                 }
                 h = static_cast<size_t>(next[h]);
+            }
+            if (best < 0) {  // every exact site shared with another polyline
+                best = shared;
+                best_len = shared_len;
             }
             if (best < 0) {  // only single-chord curved stretches: their chords' middles (within the chord error)
                 best = fallback;
