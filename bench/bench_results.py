@@ -19,7 +19,7 @@ A version of rangeloc without ``Result.dumps`` shows "-" in its columns.
 The last column is a yardstick for ``to_json()``: the same loci (the list
 of dicts of the document) loaded back, and dropped, by ``marshal.loads``
 from bytes made beforehand -- CPython's own fastest loader of dicts, lists
-and numbers -- as a share of ``locate``.  ``to_json()`` makes its objects
+and numbers -- with the garbage collector off, as a share of ``locate``.  ``to_json()`` makes its objects
 straight from the columns through the C API; what it costs is CPython's
 allocation and freeing of those objects (36 per arc), which no builder of
 a document of one dict per locus avoids.
@@ -28,6 +28,7 @@ a document of one dict per locus avoids.
 from __future__ import annotations
 
 import argparse
+import gc
 import marshal
 import sys
 import time
@@ -81,7 +82,11 @@ def main(argv=None) -> int:
             result = locate(ws, rig, d)
             n_loci.append(len(result.loci))
             blob = marshal.dumps(result.to_json()["loci"])
-            floor.append(_time(lambda: marshal.loads(blob)))
+            gc.disable()  # (the collector off, as to_json() keeps it off its containers)
+            try:
+                floor.append(_time(lambda: marshal.loads(blob)))
+            finally:
+                gc.enable()
         med = {k: 1e3 * float(np.median(v)) for k, v in t.items()}
         base = np.asarray(t["locate"])
         over = {k: 100 * float(np.median(np.asarray(t[k]) / base - 1.0)) for k in t if k != "locate"}
