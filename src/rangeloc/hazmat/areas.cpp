@@ -64,6 +64,7 @@ struct Map {
     int64_t m = 0;
     GridView g;
     double scale = 1.0;      // bounding-box diagonal (metres)
+    double along_slack = 0.0;  // runs_along's bound (metres), from the coordinates' size
 
     double dirx(int64_t e) const { return b.x(e) - a.x(e); }
     double diry(int64_t e) const { return b.y(e) - a.y(e); }
@@ -192,16 +193,13 @@ void edges_near(const Map& M, double px, double py, double rin, double rout, Scr
     });
 }
 
-// Whether wall e runs along a line of unit direction (dx, dy) to rounding (den: the cross
-// product of the direction and the wall's vector): its direction is known only to
-// direction_ulps of its coordinates, and for such a wall the crossing parameters are
+// Whether a wall runs along a line of unit direction to rounding (den: the cross product of
+// that direction and the wall's vector, metres): a wall's direction is known only to
+// direction_ulps of the coordinates, and for such a wall the crossing parameters are
 // quotients of rounding (willow: a wall on the line of a grazing line, 1e-13 off it in
 // direction, "crossed" it 0.85 mm before its own end).  Like an exactly parallel wall it
 // is not met; its ends are met as the ends of the walls beside it.
-inline bool runs_along(const Map& M, int64_t e, double den) {
-    return std::fabs(den) <= ATOL.direction_ulps * std::numeric_limits<double>::epsilon() *
-                                 (std::max(std::fabs(M.a.x(e)), std::fabs(M.a.y(e))) + M.scale);
-}
+inline bool runs_along(const Map& M, double den) { return std::fabs(den) <= M.along_slack; }
 
 // Whether an edge other than skip1/skip2 meets the segment p + t (q - p),
 // t in (tlo, thi), inclusively at the edges' end points.
@@ -210,6 +208,7 @@ bool blocked(const Map& M, double px, double py, double qx, double qy, double tl
     const GridView& g = M.g;
     int64_t stamp = S.next_stamp();
     double dx = qx - px, dy = qy - py;
+    double inv_len = 1.0 / std::hypot(dx, dy);  // (for runs_along, which takes a unit direction)
     double pad = 1e-9 * (1.0 + M.scale);
     int64_t iy1 = g.row(std::max(py, qy) + pad);
     for (int64_t iy = g.row(std::min(py, qy) - pad); iy <= iy1; ++iy) {
@@ -222,7 +221,7 @@ bool blocked(const Map& M, double px, double py, double qx, double qy, double tl
                 S.seen[e] = stamp;
                 double ex = M.b.x(e) - M.a.x(e), ey = M.b.y(e) - M.a.y(e);
                 double den = dx * ey - dy * ex;
-                if (runs_along(M, e, den / std::hypot(dx, dy))) continue;
+                if (runs_along(M, den * inv_len)) continue;
                 double wx = M.a.x(e) - px, wy = M.a.y(e) - py;
                 double t = (wx * ey - wy * ex) / den;
                 double u = (wx * dy - wy * dx) / den;
@@ -257,7 +256,7 @@ Hit first_hit(const Map& M, double ox, double oy, double dx, double dy, double t
                 S.seen[e] = stamp;
                 double ex = M.b.x(e) - M.a.x(e), ey = M.b.y(e) - M.a.y(e);
                 double den = dx * ey - dy * ex;
-                if (runs_along(M, e, den)) continue;
+                if (runs_along(M, den)) continue;
                 double wx = M.a.x(e) - ox, wy = M.a.y(e) - oy;
                 double t = (wx * ey - wy * ex) / den;
                 double u = (wx * dy - wy * dx) / den;
@@ -1133,6 +1132,7 @@ struct MapArgs {
     IVec prev, next;
     const EdgeGrid* grid;
     double scale;
+    double along_slack;
     Map view() const {
         Map M;
         M.a = Points(a);
@@ -1142,6 +1142,7 @@ struct MapArgs {
         M.m = static_cast<int64_t>(a.shape(0));
         M.g = grid->view();
         M.scale = scale;
+        M.along_slack = along_slack;
         return M;
     }
 };
@@ -2089,7 +2090,10 @@ void bind_areas(nb::module_& m) {
                 require(rows(b) == m && rows(n) == m && len(prev) == m && len(next) == m, "AreaMap: inconsistent array lengths");
                 require(grid.n_edges == m, "AreaMap: the grid is not of these edges");
                 require(indices_in(prev.data(), m, 0, m) && indices_in(next.data(), m, 0, m), "AreaMap: ring neighbours out of range");
-                new (self) MapArgs{a, b, n, prev, next, &grid, scale};
+                double big = 0.0;  // the largest coordinate
+                for (int64_t k = 0; k < m; ++k) big = std::max({big, std::fabs(a(k, 0)), std::fabs(a(k, 1))});
+                double slack = ATOL.direction_ulps * std::numeric_limits<double>::epsilon() * (big + scale);
+                new (self) MapArgs{a, b, n, prev, next, &grid, scale, slack};
             },
             "a"_a, "b"_a, "n"_a, "prev"_a, "next"_a, "grid"_a, "scale"_a, nb::keep_alive<1, 7>(),
             "A workspace as the area kernels read it (edge ends, free normals, ring neighbours, its EdgeGrid).");
