@@ -364,6 +364,24 @@ def test_a_wall_on_a_grazing_line_to_rounding_does_not_cut_it_short(maps_dir):
     assert_classified_like_membership(ws, res, np.column_stack([xs.ravel(), ys.ravel()]), reading, reading)
 
 
+def test_a_face_is_probed_where_it_is_wider_than_the_chords_error(maps_dir):
+    """ROS's warehouse, D = 6.966 m: positions reading a 6 cm wall 7 m away through a gap form a
+    sliver between a vertex circle and a conchoid, 1.3 m long, that narrows in the middle of its
+    longest stretch to less than the chords' error.  The face was probed there, 1.7e-7 m beside
+    the circle but beyond the conchoid's exact curve, and read out: the sliver (0.035 m2, 99 % of
+    it reading the distance) was answered as out.  The probe now stands farther than the chords'
+    error from the face's other polylines.  Found by a run of tools/map_hunt.py single (seed 51)."""
+    ws = load_workspace(maps_dir / "ros" / "warehouse.yaml")
+    reading = 6.966292542205041
+    res = locate(ws, Rig.single(), [reading])
+    area, _ = region(res)
+    sliver = np.array([[10.625576842763753, -4.720389368285108], [11.439455733919466, -5.26670873509784], [10.505, -4.6304]])
+    assert AR.can_read(ws, sliver, reading).tolist() == [True, True, True]
+    assert shapely.contains_xy(area, sliver[:, 0], sliver[:, 1]).tolist() == [True, True, True]
+    xs, ys = np.meshgrid(np.linspace(10.3, 11.7, 71), np.linspace(-5.5, -4.45, 53))
+    assert_classified_like_membership(ws, res, np.column_stack([xs.ravel(), ys.ravel()]), reading, reading)
+
+
 def test_stretches_along_one_polyline_keep_a_mirrored_order(maps_dir):
     """ROS's stata_basement, D = 11.237 m: a grazing line runs along a row of walls on one grid
     line, its stretches drawn by the walls' own chords.  Ordering single chords between the same
@@ -485,7 +503,8 @@ def test_repeated_bitangents_along_a_row_of_corners_are_kept_once(maps_dir):
     assert res.stats["repeated_bitangents"] > 1000
     assert res.stats["stretches"] < 60000  # 158,301 with the copies
     area, _ = region(res)
-    assert area.area == pytest.approx(336.9360244861348, rel=1e-9)
+    # (to 1e-4 m2: slivers thinner than the tolerance, 1e-5 m2 here, may come and go with the faces' probes)
+    assert area.area == pytest.approx(336.93602, abs=1e-4)
     assert_matches_membership(ws, res, lo, hi, n=8000, seed=4, both_kinds=False)
 
 

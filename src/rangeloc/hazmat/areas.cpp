@@ -1830,6 +1830,7 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         }
         auto polylen = [&](size_t k) { return plen[k]; };
         auto exact_site = [&](size_t k) { return site[k] != 0; };
+        std::vector<int64_t> face_hs, by_len;
         for (size_t h0 = 0; h0 < nh; ++h0) {
             if (origin[h0] < 0 || cycle[h0] >= 0) continue;
             int64_t id = static_cast<int64_t>(probes.size() / 2);
@@ -1841,8 +1842,10 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
             int64_t best = -1, shared = -1, fallback = -1;
             double best_len = -1, shared_len = -1, fallback_len = -1;
             size_t h = h0;
+            face_hs.clear();
             for (size_t guard = 0; guard <= nh && cycle[h] < 0; ++guard) {
                 cycle[h] = id;
+                face_hs.push_back(static_cast<int64_t>(h));
                 size_t k = h / 2;
                 double len = polylen(k);
                 if (exact_site(k) && !overlapped[k] && len > best_len) {
@@ -1869,7 +1872,6 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
             }
             size_t k = static_cast<size_t>(best) / 2;
             const Curve& C = cs[curve[k]];
-            double sgn = best % 2 == 0 ? 1.0 : -1.0;
             double x, y, dx, dy;
             int64_t a = LS[k], b = LS[k + 1];
             // the distance of point (px_, py_) to the stretch's polyline
@@ -1926,11 +1928,73 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
                 dx = LP.x(q + 1) - LP.x(q);
                 dy = LP.y(q + 1) - LP.y(q);
             }
-            double sp = std::hypot(dx, dy);
-            double floor = ATOL.probe_floor * (std::fabs(x) + std::fabs(y) + scale);
-            double eta = std::max(floor, std::min({offset_max, 0.05 * best_len, 0.01 * best_len * best_len * kappa}));
-            probes.push_back(sp > 0 ? x - sgn * dy / sp * eta : x);
-            probes.push_back(sp > 0 ? y + sgn * dx / sp * eta : y);
+            // the probe beside the site (x, y) of half-edge hh, its tangent (dx, dy)
+            auto beside = [&](int64_t hh, double sx, double sy, double tx, double ty, double& qx, double& qy) {
+                double len = polylen(static_cast<size_t>(hh / 2)), sg = hh % 2 == 0 ? 1.0 : -1.0;
+                double sp = std::hypot(tx, ty);
+                double floor = ATOL.probe_floor * (std::fabs(sx) + std::fabs(sy) + scale);
+                double eta = std::max(floor, std::min({offset_max, 0.05 * len, 0.01 * len * len * kappa}));
+                qx = sp > 0 ? sx - sg * ty / sp * eta : sx;
+                qy = sp > 0 ? sy + sg * tx / sp * eta : sy;
+            };
+            double prx, pry;
+            beside(best, x, y, dx, dy, prx, pry);
+            // Where that site is the face may be thinner than the chords' error: two of its exact
+            // curves closer than its polylines say (warehouse: a sliver between a vertex circle and
+            // a conchoid, pinched in the middle of its longest stretch, its probe beyond the
+            // conchoid).  The probe must stand farther than that from the face's other polylines;
+            // if it does not, the face's other exact sites are tried, longest stretches first, and
+            // the one standing farthest from them is kept.
+            double need = 4.0 * chord;
+            auto clearance = [&](double qx, double qy, int64_t own) {
+                double d2 = INF;
+                for (int64_t hh : face_hs) {
+                    if (hh == own || hh == (own ^ 1)) continue;
+                    size_t kk = static_cast<size_t>(hh / 2);
+                    for (int64_t r = LS[kk]; r + 1 < LS[kk + 1]; ++r) {
+                        double ex = LP.x(r + 1) - LP.x(r), ey = LP.y(r + 1) - LP.y(r);
+                        double L2 = ex * ex + ey * ey;
+                        double f = L2 > 0 ? std::clamp(((qx - LP.x(r)) * ex + (qy - LP.y(r)) * ey) / L2, 0.0, 1.0) : 0.0;
+                        double ux = LP.x(r) + f * ex - qx, uy = LP.y(r) + f * ey - qy;
+                        d2 = std::min(d2, ux * ux + uy * uy);
+                    }
+                }
+                return std::sqrt(d2);
+            };
+            double cl = face_hs.size() > 1 ? clearance(prx, pry, best) : INF;
+            if (cl < need) {
+                by_len.assign(face_hs.begin(), face_hs.end());
+                std::sort(by_len.begin(), by_len.end(), [&](int64_t p, int64_t q) {
+                    double lp = polylen(static_cast<size_t>(p / 2)), lq = polylen(static_cast<size_t>(q / 2));
+                    return lp != lq ? lp > lq : p < q;
+                });
+                size_t tried = 0;
+                for (size_t i = 0; i < by_len.size() && i < 8 && cl < need; ++i) {
+                    int64_t hh = by_len[i];
+                    size_t kk = static_cast<size_t>(hh / 2);
+                    const Curve& CC = cs[curve[kk]];
+                    int64_t a2 = LS[kk], b2 = LS[kk + 1];
+                    auto consider = [&](double sx, double sy, double tx, double ty) {
+                        double qx, qy;
+                        beside(hh, sx, sy, tx, ty, qx, qy);
+                        double c = clearance(qx, qy, hh);
+                        if (c > cl) cl = c, prx = qx, pry = qy;
+                        ++tried;
+                    };
+                    if (CC.kind == LINE) {
+                        for (int64_t r = a2; r + 1 < b2 && cl < need && tried < 64; ++r)
+                            consider(0.5 * (LP.x(r) + LP.x(r + 1)), 0.5 * (LP.y(r) + LP.y(r + 1)), LP.x(r + 1) - LP.x(r), LP.y(r + 1) - LP.y(r));
+                    } else if (b2 - a2 >= 3) {
+                        for (int64_t r = a2 + 1; r + 1 < b2 && cl < need && tried < 64; ++r) {
+                            double ex_, ey_, tx, ty;
+                            eval(CC, LT[r], ex_, ey_, tx, ty);
+                            consider(LP.x(r), LP.y(r), tx, ty);  // interior samples lie on the curve
+                        }
+                    }
+                }
+            }
+            probes.push_back(prx);
+            probes.push_back(pry);
         }
     }
     size_t ncyc = probes.size() / 2;
