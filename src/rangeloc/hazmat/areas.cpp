@@ -1874,17 +1874,19 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
             const Curve& C = cs[curve[k]];
             double x, y, dx, dy;
             int64_t a = LS[k], b = LS[k + 1];
-            // the distance of point (px_, py_) to the stretch's polyline
-            auto off_polyline = [&](double px_, double py_) {
-                double best_d = INF;
-                for (int64_t r = a; r + 1 < b; ++r) {
+            // the squared distance of point (qx, qy) to stretch kk's polyline
+            auto dist2_polyline = [&](size_t kk, double qx, double qy) {
+                double d2 = INF;
+                for (int64_t r = LS[kk]; r + 1 < LS[kk + 1]; ++r) {
                     double ex = LP.x(r + 1) - LP.x(r), ey = LP.y(r + 1) - LP.y(r);
                     double L2 = ex * ex + ey * ey;
-                    double f = L2 > 0 ? std::clamp(((px_ - LP.x(r)) * ex + (py_ - LP.y(r)) * ey) / L2, 0.0, 1.0) : 0.0;
-                    best_d = std::min(best_d, std::hypot(LP.x(r) + f * ex - px_, LP.y(r) + f * ey - py_));
+                    double f = L2 > 0 ? std::clamp(((qx - LP.x(r)) * ex + (qy - LP.y(r)) * ey) / L2, 0.0, 1.0) : 0.0;
+                    double ux = LP.x(r) + f * ex - qx, uy = LP.y(r) + f * ey - qy;
+                    d2 = std::min(d2, ux * ux + uy * uy);
                 }
-                return best_d;
+                return d2;
             };
+            auto off_polyline = [&](double px_, double py_) { return std::sqrt(dist2_polyline(k, px_, py_)); };
             Point2 mid = at(C, 0.5 * (T0[k] + T1[k]));
             if (C.kind != LINE && b - a >= 3 && !(off_polyline(mid.x, mid.y) <= 2.0 * chord)) {
                 // an interior sample (on the curve), the one farthest from the stretch's ends: the
@@ -1948,17 +1950,8 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
             double need = 4.0 * chord;
             auto clearance = [&](double qx, double qy, int64_t own) {
                 double d2 = INF;
-                for (int64_t hh : face_hs) {
-                    if (hh == own || hh == (own ^ 1)) continue;
-                    size_t kk = static_cast<size_t>(hh / 2);
-                    for (int64_t r = LS[kk]; r + 1 < LS[kk + 1]; ++r) {
-                        double ex = LP.x(r + 1) - LP.x(r), ey = LP.y(r + 1) - LP.y(r);
-                        double L2 = ex * ex + ey * ey;
-                        double f = L2 > 0 ? std::clamp(((qx - LP.x(r)) * ex + (qy - LP.y(r)) * ey) / L2, 0.0, 1.0) : 0.0;
-                        double ux = LP.x(r) + f * ex - qx, uy = LP.y(r) + f * ey - qy;
-                        d2 = std::min(d2, ux * ux + uy * uy);
-                    }
-                }
+                for (int64_t hh : face_hs)
+                    if (hh != own && hh != (own ^ 1)) d2 = std::min(d2, dist2_polyline(static_cast<size_t>(hh / 2), qx, qy));
                 return std::sqrt(d2);
             };
             double cl = face_hs.size() > 1 ? clearance(prx, pry, best) : INF;
