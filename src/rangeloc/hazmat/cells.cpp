@@ -9,10 +9,11 @@
 // the chord error eps = (tb - ta)^2 / 8 * max |p''|.  Cells are clipped by
 // strips that hold every hit within its edge over the slice, and removed only
 // where an edge provably blocks the first lo_k metres of a beam for every pose
-// of the cell.  Nearly parallel walls (and the further beams of K >= 3 rigs)
-// use the set of positions from which a beam can hit an edge at a distance in
-// [lo_k, hi_k] over the slice (an edge plus an annular sector, enclosed by a
-// convex polygon).
+// of the cell.  Nearly parallel walls use, per beam, the rectangle in its wall's
+// frame of the positions whose hit can lie on the wall over the slice (wall_box);
+// the further beams of K >= 3 rigs the set of positions from which a beam can
+// hit an edge at a distance in [lo_k, hi_k] over the slice (an edge plus an
+// annular sector, enclosed by a convex polygon).
 #include <cstring>
 
 #include "common.hpp"
@@ -247,6 +248,8 @@ class CellMaker {
 
     Poly base_cell(double ta, double tb, double& dt_target) const;
     Poly sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const;
+    Poly wall_box(const BeamSpec& B, int64_t e, double ta, double tb) const;
+    Poly wall_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly strip_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
     int block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
@@ -401,9 +404,29 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
         // keep that within kappa of the band (hi - lo) of either beam.
         double rel = std::min((B1.hi - B1.lo) / B1.hi, (B2.hi - B2.lo) / B2.hi);
         dt_target = 2.0 * P.kappa * rel;
-        Poly c = sector_cell(B1, ei, ta, tb);
-        if (c.n == 0) return c;
-        return intersect(c, sector_cell(B2, ej, ta, tb));
+        // Sharper where the beams meet their walls steeply: each beam's band across its
+        // wall (width w_k at mid-slice) moves by its rate r_k (and hi dt^2 / 2 more) across
+        // the slice; keep the sum within 2 kappa of the narrower band.
+        double tm = 0.5 * (ta + tb), c = std::cos(tm), s = std::sin(tm);
+        double w = INF, r = 0, gm = 0;
+        for (int side = 0; side < 2; ++side) {
+            const BeamSpec& B = side == 0 ? B1 : B2;
+            Pt n = N(side == 0 ? ei : ej);
+            double lo = INF, hi = -INF, rate = 0;
+            for (int q = 0; q < B.nG; ++q) {
+                Pt f = form(n, B.G[q]);
+                double v = f.x * c + f.y * s;
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+                rate = std::max(rate, std::fabs(f.y * c - f.x * s));
+            }
+            w = std::min(w, hi - lo);
+            r += rate;
+            gm += B.gmax;
+        }
+        double sharp = std::min(r > 0 ? 2.0 * P.kappa * w / r : INF, std::sqrt(4.0 * P.kappa * w / std::max(gm, 1e-300)));
+        dt_target = std::max(dt_target, sharp);
+        return wall_clip(wall_box(B1, ei, ta, tb), B2, ej, ta, tb);
     }
     Pt n1 = N(ei), n2 = N(ej);
     Pt pts[8];
@@ -458,6 +481,43 @@ Poly CellMaker::sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) 
     Poly q = msum(segment_poly(A(e), Bv(e)), negate(sect));
     if (B.s.x != 0 || B.s.y != 0) q = msum(q, negate(offset_arc(B.s, ta, tb)));
     return q;
+}
+
+// The positions from which beam B's hit can lie on edge e for a heading in
+// [ta, tb], enclosed in the edge's frame: the hit p + R(theta) g (g in G) on the
+// edge's line puts n . p in n . a - {n . R(theta) g}, within the edge puts t . p in
+// [t . a, t . a + len] - {t . R(theta) g}; both ranges are exact over the slice and
+// G (form_range), so the rectangle holds every such position.  For nearly parallel
+// walls this is the cell (each beam's rectangle, one clipped by the other): it holds
+// what the edge minus the beam's sector holds, less the sector hull's slack, and
+// costs four ranges and four clips instead of two Minkowski sums and an intersection.
+Poly CellMaker::wall_box(const BeamSpec& B, int64_t e, double ta, double tb) const {
+    Pt ua = U(ta), ub = U(tb), n = N(e), t = T(e), a = A(e);
+    auto [flo, fhi] = form_range(n, B, ta, tb, ua, ub);
+    auto [glo, ghi] = form_range(t, B, ta, tb, ua, ub);
+    double v0 = dot(n, a) - fhi - P.margin, v1 = dot(n, a) - flo + P.margin;
+    double s0 = dot(t, a) - ghi - P.margin, s1 = dot(t, a) + W.len[e] - glo + P.margin;
+    Poly out;
+    if (!(v0 <= v1) || !(s0 <= s1)) return out;
+    Pt c00 = s0 * t + v0 * n, c10 = s1 * t + v0 * n, c11 = s1 * t + v1 * n, c01 = s0 * t + v1 * n;
+    if (crs(t, n) > 0) {
+        out.push(c00), out.push(c10), out.push(c11), out.push(c01);
+    } else {
+        out.push(c00), out.push(c01), out.push(c11), out.push(c10);
+    }
+    return out;
+}
+
+// C clipped to wall_box(B, e, ta, tb) (its four half-planes).
+Poly CellMaker::wall_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const {
+    if (C.n == 0) return C;
+    Pt n = N(e);
+    auto [flo, fhi] = form_range(n, B, ta, tb, U(ta), U(tb));
+    double na = dot(n, A(e));
+    Poly out = clip(C, -1.0 * n, -(na - fhi) + P.margin);
+    out = clip(out, n, na - flo + P.margin);
+    if (out.overflow) return C;
+    return strip_clip(out, B, e, ta, tb);
 }
 
 // Clip C to the strip that holds beam B's hit within edge e over the slice.
@@ -998,9 +1058,9 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
             if (cell.n) cell = strip_clip(cell, B2, ej, cur.ta, cur.tb);
             end_cut = cell.n == 0 ? 1.0 : 1.0 - area(cell) / std::max(before, 1e-300);
             at_end = end_cut > END_CUT;
-        } else {
-            at_end = true;  // (sector cells carry their ends inside)
         }
+        // (Nearly parallel walls: each sub-slice's rectangles carry the on-edge limits, and
+        // halving them where a region ends added cells, not tightness.)
         // Intersected with the hull of the parent's pieces (what the parent's
         // blocking left): the child's feasible poses are among the parent's.
         if (cell.n && cur.poly.n >= 3) {

@@ -26,9 +26,14 @@ Construction (every step enlarges, none shrinks):
    |w1| max|g1| + |w2| max|g2|; far less where a beam meets its wall
    obliquely).  Each cell is then grown by eps as the intersection of the
    half-planes tangent to the polygon plus a disk of radius eps, in turns of
-   at most pi / 4 at each vertex (convex.hpp ``grown``).  Nearly parallel walls (|n_i x n_j| < 1e-3), and the further
-   beams of K >= 3 rigs, use instead the positions from which the beam can hit
-   the edge at a distance in [lo, hi] over the slice: the edge plus the
+   at most pi / 4 at each vertex (convex.hpp ``grown``).  Nearly parallel
+   walls (|n_i x n_j| < 1e-3), whose parallelogram frame is ill-conditioned,
+   use instead each beam's rectangle in its wall's frame: a hit R(theta) g on
+   the wall's line puts n . p in n . a - {n . R(theta) g}, within the edge puts
+   t . p in [t . a, t . a + length] - {t . R(theta) g}, both ranges exact over
+   the slice and G; the cell is one beam's rectangle clipped by the other's.
+   The further beams of K >= 3 rigs use the positions from which the beam can
+   hit the edge at a distance in [lo, hi] over the slice: the edge plus the
    annular sector of directions, enclosed by a convex polygon.
 4. *Trim.*  Each cell is clipped to the strips that hold every hit within its
    edge over the slice (exact ranges of the sinusoids over the slice and over
@@ -170,3 +175,4 @@ def erode(K: np.ndarray, H: np.ndarray) -> np.ndarray:
     nothing is left.
     """
     return _core.convex_erode(np.ascontiguousarray(K, dtype=float), np.ascontiguousarray(H, dtype=float))
+
