@@ -656,6 +656,34 @@ def test_convex_erosion_equals_the_intersection_of_translates():
     assert erode(K, np.array([[0.0, 0.0], [3.0, 0.0]])).shape == (0, 2)
 
 
+def test_two_sweeps_of_a_convex_polygon_meet_as_their_intersection():
+    import shapely
+
+    from rangeloc.hazmat.cells import sweeps_meet
+
+    rng = np.random.default_rng(5)
+    for trial in range(400):
+        Q = np.asarray(shapely.convex_hull(shapely.multipoints(rng.normal(size=(3 + trial % 9, 2)))).exterior.coords)[:-1]
+        Q = Q[::-1] if _shoelace(Q) < 0 else Q
+        lo = rng.uniform(0.05, 4.0)
+        a = rng.uniform(0, 2 * np.pi)
+        b = a + (rng.uniform(0, 0.3) if trial % 4 else rng.uniform(0, 3.0))
+        da, db = -lo * np.array([np.cos(a), np.sin(a)]), -lo * np.array([np.cos(b), np.sin(b)])
+        sweep = lambda d: shapely.convex_hull(shapely.multipoints(np.vstack([Q, Q + d])))  # noqa: E731
+        ref = sweep(da).intersection(sweep(db))
+        got = sweeps_meet(Q, da, db)
+        scale = 1.0 + ref.area + shapely.Polygon(Q).area
+        if len(got) < 3:
+            assert ref.area <= 1e-12 * scale, trial
+            continue
+        assert abs(_shoelace(got) - ref.area) <= 1e-11 * scale, (trial, _shoelace(got), ref.area)
+        assert shapely.Polygon(got).symmetric_difference(ref).area <= 1e-11 * scale, trial
+    # Q itself when both sweeps are empty, and a swept square cut by the other side
+    Q = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert abs(_shoelace(sweeps_meet(Q, (0.0, 0.0), (0.0, 0.0))) - 1.0) < 1e-15
+    assert abs(_shoelace(sweeps_meet(Q, (2.0, 0.0), (0.0, 2.0))) - 1.0) < 1e-12
+
+
 # ----------------------------------------------------------------------
 # end to end
 def _distance_to_loci(res, pose):

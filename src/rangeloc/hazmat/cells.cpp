@@ -246,7 +246,7 @@ class CellMaker {
     Pt N(int64_t e) const { return {W.n.x(e), W.n.y(e)}; }
     Pt T(int64_t e) const { return {W.t.x(e), W.t.y(e)}; }
 
-    Poly base_cell(double ta, double tb, double& dt_target) const;
+    Poly base_cell(double ta, double tb, double* dt_target) const;
     Poly sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly wall_box(const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly wall_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const;
@@ -396,18 +396,37 @@ inline Poly msum(const Poly& A, const Poly& B) {
     return h;
 }
 
-Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
+// The unit vector (c, s) at the middle of the slice [ta, tb]: the bisector of its
+// end vectors (no cos or sin) when the slice is shorter than a half turn.
+inline void mid_unit(double ta, double tb, Pt ua, Pt ub, double& c, double& s) {
+    Pt m = ua + ub;
+    double l = norm(m);
+    if (tb - ta < 0.5 * PI && l > 0) {
+        c = m.x / l;
+        s = m.y / l;
+    } else {
+        c = std::cos(0.5 * (ta + tb));
+        s = std::sin(0.5 * (ta + tb));
+    }
+}
+
+// dt_target (null: not wanted): the widest slice whose chord error stays within kappa.
+Poly CellMaker::base_cell(double ta, double tb, double* dt_target) const {
     const BeamSpec& B1 = beams[k1];
     const BeamSpec& B2 = beams[k2];
     if (sector_mode) {
         // A sector cell's heights over the wall grow by about hi * dt across a slice:
         // keep that within kappa of the band (hi - lo) of either beam.
+        Poly cell = wall_clip(wall_box(B1, ei, ta, tb), B2, ej, ta, tb);
+        if (!dt_target) return cell;
         double rel = std::min((B1.hi - B1.lo) / B1.hi, (B2.hi - B2.lo) / B2.hi);
-        dt_target = 2.0 * P.kappa * rel;
+        double& target = *dt_target;
+        target = 2.0 * P.kappa * rel;
         // Sharper where the beams meet their walls steeply: each beam's band across its
         // wall (width w_k at mid-slice) moves by its rate r_k (and hi dt^2 / 2 more) across
         // the slice; keep the sum within 2 kappa of the narrower band.
-        double tm = 0.5 * (ta + tb), c = std::cos(tm), s = std::sin(tm);
+        double c, s;
+        mid_unit(ta, tb, U(ta), U(tb), c, s);
         double w = INF, r = 0, gm = 0;
         for (int side = 0; side < 2; ++side) {
             const BeamSpec& B = side == 0 ? B1 : B2;
@@ -425,8 +444,8 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
             gm += B.gmax;
         }
         double sharp = std::min(r > 0 ? 2.0 * P.kappa * w / r : INF, std::sqrt(4.0 * P.kappa * w / std::max(gm, 1e-300)));
-        dt_target = std::max(dt_target, sharp);
-        return wall_clip(wall_box(B1, ei, ta, tb), B2, ej, ta, tb);
+        target = std::max(target, sharp);
+        return cell;
     }
     Pt n1 = N(ei), n2 = N(ej);
     Pt pts[8];
@@ -454,8 +473,10 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
     // takes off, at most SHORT_EDGE of the extent, is grown back.)
     Poly clean = without_short_edges(hullp);
     Poly cell = clean.n >= 3 ? grown(clean, eps + SHORT_EDGE * extent(hullp)) : minkowski(msum(hullp, octagon(P.margin)), octagon(eps));
+    if (!dt_target) return cell;
     // Transverse width at mid-slice, for the chord-error target.
-    double tm = 0.5 * (ta + tb), c = std::cos(tm), s = std::sin(tm);
+    double c, s;
+    mid_unit(ta, tb, ends[0], ends[1], c, s);
     Pt f1 = form(n1, B1.gbar), f2 = form(n2, B2.gbar);
     double d1 = -f1.x * s + f1.y * c, d2 = -f2.x * s + f2.y * c;
     Pt tan = -d1 * w1 - d2 * w2;
@@ -470,7 +491,7 @@ Poly CellMaker::base_cell(double ta, double tb, double& dt_target) const {
     } else {
         width = std::min(norm(e1), norm(e2));
     }
-    dt_target = std::sqrt(8.0 * P.kappa * std::max(width, P.margin) / std::max(Sk, 1e-300));
+    *dt_target = std::sqrt(8.0 * P.kappa * std::max(width, P.margin) / std::max(Sk, 1e-300));
     return cell;
 }
 
@@ -585,9 +606,7 @@ static void bbox(const Poly& C, double& x0, double& x1, double& y0, double& y1) 
 Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub, const Poly& H) const {
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
     if (!(B.lo > 0) || pb - pa >= PI - 1e-9 || Q.n < 3) return Poly{};
-    Poly Ka = sweep(Q, -B.lo * ua);
-    Poly Kb = sweep(Q, -B.lo * ub);
-    Poly K = intersect_inside(Ka, Kb);
+    Poly K = sweeps_meet(Q, -B.lo * ua, -B.lo * ub);
     if (K.n < 3 || K.overflow) return Poly{};
     // (The rounding margin is taken off where the region is used: kill and subtraction
     // tests ask for a clearance of one margin inside it.)
@@ -649,10 +668,15 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     bool offset = B.s.x != 0 || B.s.y != 0;
     Poly H = offset ? offset_arc(B.s, ta, tb) : Poly{};
     Poly sect = sector_hull(0.0, B.lo, pa, pb, ua, ub);
-    Poly swept = msum(C, offset ? msum(H, sect) : sect);
+    Poly rays = offset ? msum(H, sect) : sect;
+    // (The swept region C + rays is built only once a piece passes the box test, which
+    // most tests' pieces fail: its box is the sum of the two boxes.)
+    Poly swept;
+    bool have_swept = false;
     Box hb{0, 0, 0, 0};
     if (offset) bbox(H, hb.x0, hb.x1, hb.y0, hb.y1);
-    Box sb = box_of(swept), cb = box_of(C);
+    Box rb = box_of(rays), cb = box_of(C);
+    Box sb{cb.x0 + rb.x0, cb.x1 + rb.x1, cb.y0 + rb.y0, cb.y1 + rb.y1};
     Pt da = -B.lo * ua, db = -B.lo * ub;
     const int64_t* list = known;
     int64_t n = n_known;
@@ -673,6 +697,10 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         const double* pb = &pbox[4 * id];
         Box qb{pb[0] - ref.x, pb[1] - ref.x, pb[2] - ref.y, pb[3] - ref.y};
         if (!sb.meets(qb, P.margin)) continue;
+        if (!have_swept) {
+            swept = msum(C, rays);
+            have_swept = true;
+        }
         Poly Q = piece_poly(id);
         if (!polys_meet(swept, Q, P.margin)) continue;
         state = 1;
@@ -785,8 +813,7 @@ void CellMaker::emit_fine(int64_t row, const Cell& part, const std::vector<Cell>
     double w = dt / m;
     for (int q = 0; q < m; ++q) {
         double ta = part.ta + q * w, tb = q == m - 1 ? part.tb : part.ta + (q + 1) * w;
-        double unused;
-        Poly sub = base_cell(ta, tb, unused);
+        Poly sub = base_cell(ta, tb, nullptr);
         if (sub.n && !sector_mode) {
             sub = strip_clip(sub, beams[k1], ei, ta, tb);
             if (sub.n) sub = strip_clip(sub, beams[k2], ej, ta, tb);
@@ -1041,7 +1068,7 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
         stack.pop_back();
         ++n_slices;
         double dt_target;
-        Poly cell = base_cell(cur.ta, cur.tb, dt_target);
+        Poly cell = base_cell(cur.ta, cur.tb, &dt_target);
         if (cell.n == 0 || cell.overflow) {
             if (cell.overflow) cell = cur.poly;  // keep the parent (sound)
             if (cell.n == 0) {
@@ -1288,6 +1315,21 @@ void bind_cells(nb::module_& m) {
         "K"_a, "H"_a,
         "The convex polygon K (counter-clockwise) eroded by the convex polygon H: the points x with x + H inside K "
         "(convex.hpp erode, as the blocked regions of offset beams use it); for the kernel tests.");
+    m.def(
+        "convex_sweeps_meet",
+        [](F2 Q, double dax, double day, double dbx, double dby) {
+            if (Q.shape(1) != 2 || Q.shape(0) < 3 || Q.shape(0) + 2 > POLY_CAP)
+                throw nb::value_error("convex_sweeps_meet: Q must be (n, 2) with 3..62 vertices");
+            Poly q;
+            for (size_t i = 0; i < Q.shape(0); ++i) q.push({Q(i, 0), Q(i, 1)});
+            Poly k = sweeps_meet(q, {dax, day}, {dbx, dby});
+            std::vector<double> xy;
+            for (int i = 0; i < k.n; ++i) xy.insert(xy.end(), {k.v[i].x, k.v[i].y});
+            return to_numpy(std::move(xy), {static_cast<size_t>(k.n), 2});
+        },
+        "Q"_a, "dax"_a, "day"_a, "dbx"_a, "dby"_a,
+        "(Q + [0, da]) intersected with (Q + [0, db]) for the convex polygon Q (counter-clockwise) "
+        "(convex.hpp sweeps_meet, as the blocked regions use it); for the kernel tests.");
 }
 
 }  // namespace rangeloc

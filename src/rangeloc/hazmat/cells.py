@@ -176,3 +176,12 @@ def erode(K: np.ndarray, H: np.ndarray) -> np.ndarray:
     """
     return _core.convex_erode(np.ascontiguousarray(K, dtype=float), np.ascontiguousarray(H, dtype=float))
 
+
+def sweeps_meet(Q: np.ndarray, da, db) -> np.ndarray:
+    """(Q + [0, da]) intersected with (Q + [0, db]), Q convex and counter-clockwise ((n, 2), m).
+
+    The blocked regions' core (``convex.hpp`` ``sweeps_meet``: the first sweep
+    clipped by the half-planes of the second that are tighter); an empty
+    (0, 2) array when nothing is left.
+    """
+    return _core.convex_sweeps_meet(np.ascontiguousarray(Q, dtype=float), float(da[0]), float(da[1]), float(db[0]), float(db[1]))

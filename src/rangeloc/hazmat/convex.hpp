@@ -337,6 +337,34 @@ inline Poly sweep(const Poly& Q, Pt d) {
     return out;
 }
 
+// (Q + [0, da]) intersected with (Q + [0, db]) for convex Q (CCW).  The second
+// sweep's half-planes are Q's edges, each at its support c + max(0, n . db), and
+// its two sides along db; the first sweep already lies within every edge
+// half-plane whose support is no tighter than its own (c + max(0, n . da)), so
+// only the others and the sides clip it: a few clips, not a polygon intersection.
+// (Edges too short to have a direction clip at most a rounding sliver too much:
+// the result can only shrink, as blocked regions may.)
+inline Poly sweeps_meet(const Poly& Q, Pt da, Pt db) {
+    Poly K = sweep(Q, da);
+    if (K.n < 3) return K;
+    Pt w{-db.y, db.x};
+    double wmax = -INF, wmin = INF;
+    for (int i = 0; i < Q.n; ++i) {
+        double v = dot(w, Q.v[i]);
+        wmax = std::max(wmax, v);
+        wmin = std::min(wmin, v);
+    }
+    K = clip(K, w, wmax);
+    K = clip(K, -1.0 * w, -wmin);
+    for (int i = 0; i < Q.n && K.n >= 3; ++i) {
+        Pt a = Q.v[i], e = Q.v[i + 1 == Q.n ? 0 : i + 1] - a;
+        Pt nrm{e.y, -e.x};  // outward for CCW
+        double na = dot(nrm, da), nb = dot(nrm, db);
+        if (na > 0 && nb < na) K = clip(K, nrm, dot(nrm, a) + std::max(0.0, nb));
+    }
+    return K;
+}
+
 // Regular octagon circumscribing the disk of radius r about the origin.
 inline Poly octagon(double r) {
     Poly o;
