@@ -260,6 +260,49 @@ class CellMaker {
     Obstacles obs;
     GridView pgrid;
     std::vector<int64_t> pseen;
+    // The separating axes of a Minkowski sum A + B of convex polygons (CCW): the outward
+    // edge normals of A and of B, each with the sum's support (plus the margin).
+    Pt ax_n[2 * POLY_CAP];
+    double ax_c[2 * POLY_CAP];
+    int n_ax = 0;
+    void sum_axes(const Poly& A, const Poly& B, double margin) {
+        n_ax = 0;
+        for (int pass = 0; pass < 2; ++pass) {
+            const Poly& X = pass == 0 ? A : B;
+            const Poly& Y = pass == 0 ? B : A;
+            if (X.n < 2 || Y.n == 0) continue;
+            for (int i = 0; i < X.n; ++i) {
+                Pt p = X.v[i], q = X.v[i + 1 == X.n ? 0 : i + 1];
+                Pt en{q.y - p.y, p.x - q.x};
+                if (en.x == 0 && en.y == 0) continue;
+                double hy = -INF;
+                for (int j = 0; j < Y.n; ++j) hy = std::max(hy, dot(en, Y.v[j]));
+                ax_n[n_ax] = en;
+                ax_c[n_ax] = dot(en, p) + hy + margin * norm(en);
+                ++n_ax;
+            }
+        }
+    }
+    // Whether A + B (axes from sum_axes) meets the convex polygon Q within the margin:
+    // polys_meet without building the sum.
+    bool sum_meets(const Poly& A, const Poly& B, const Poly& Q, double margin) const {
+        if (A.n == 0 || B.n == 0 || Q.n == 0) return false;
+        for (int k = 0; k < n_ax; ++k) {
+            bool separated = true;
+            for (int j = 0; j < Q.n && separated; ++j) separated = dot(ax_n[k], Q.v[j]) > ax_c[k];
+            if (separated) return false;
+        }
+        for (int i = 0; i < Q.n; ++i) {
+            Pt p = Q.v[i], q = Q.v[i + 1 == Q.n ? 0 : i + 1];
+            Pt en{q.y - p.y, p.x - q.x};
+            double c = dot(en, p) + margin * norm(en);
+            double la = INF, lb = INF;
+            for (int j = 0; j < A.n; ++j) la = std::min(la, dot(en, A.v[j]));
+            for (int j = 0; j < B.n; ++j) lb = std::min(lb, dot(en, B.v[j]));
+            if (la + lb > c) return false;
+        }
+        return true;
+    }
     std::vector<double> pbox;  // per piece: x0, x1, y0, y1 (world frame)
     int64_t pstamp = 0;
     Poly piece_poly(int64_t id) const {
@@ -669,10 +712,10 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     Poly H = offset ? offset_arc(B.s, ta, tb) : Poly{};
     Poly sect = sector_hull(0.0, B.lo, pa, pb, ua, ub);
     Poly rays = offset ? msum(H, sect) : sect;
-    // (The swept region C + rays is built only once a piece passes the box test, which
-    // most tests' pieces fail: its box is the sum of the two boxes.)
-    Poly swept;
-    bool have_swept = false;
+    // (The swept region C + rays is never built: its box is the sum of the two boxes,
+    // and its separating axes, once a piece passes the box test, are the edge normals of
+    // C and of the rays, each with the sum of their supports.)
+    bool have_axes = false;
     Box hb{0, 0, 0, 0};
     if (offset) bbox(H, hb.x0, hb.x1, hb.y0, hb.y1);
     Box rb = box_of(rays), cb = box_of(C);
@@ -697,12 +740,12 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         const double* pb = &pbox[4 * id];
         Box qb{pb[0] - ref.x, pb[1] - ref.x, pb[2] - ref.y, pb[3] - ref.y};
         if (!sb.meets(qb, P.margin)) continue;
-        if (!have_swept) {
-            swept = msum(C, rays);
-            have_swept = true;
+        if (!have_axes) {
+            sum_axes(C, rays, P.margin);
+            have_axes = true;
         }
         Poly Q = piece_poly(id);
-        if (!polys_meet(swept, Q, P.margin)) continue;
+        if (!sum_meets(C, rays, Q, P.margin)) continue;
         state = 1;
         ids.push_back(id);
         // (The blocked region lies in Q swept by -lo u(pa) and by -lo u(pb), so in the
