@@ -458,10 +458,10 @@ Poly CellMaker::base_cell(double ta, double tb, double* dt_target) const {
     const BeamSpec& B1 = beams[k1];
     const BeamSpec& B2 = beams[k2];
     if (sector_mode) {
-        // A sector cell's heights over the wall grow by about hi * dt across a slice:
-        // keep that within kappa of the band (hi - lo) of either beam.
         Poly cell = wall_clip(wall_box(B1, ei, ta, tb), B2, ej, ta, tb);
         if (!dt_target) return cell;
+        // The cell's heights over the wall grow by about hi * dt across a slice: keep
+        // that within kappa of the band (hi - lo) of either beam.
         double rel = std::min((B1.hi - B1.lo) / B1.hi, (B2.hi - B2.lo) / B2.hi);
         double& target = *dt_target;
         target = 2.0 * P.kappa * rel;
