@@ -255,6 +255,10 @@ class CellMaker {
     int block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
                    std::vector<int64_t>& ids, std::vector<Poly>& partial);
     Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub, const Poly& H) const;
+    bool blocks_all(const Poly& Q, const Poly& C, const Poly& H, Pt ra, Pt rb);
+    std::vector<int64_t> near_;  // block_test's pieces whose blocked regions are built
+    Pt kq_n[POLY_CAP];           // blocks_all's half-planes
+    double kq_c[POLY_CAP];
     bool subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces);
     // The convex pieces of non-free space, and a grid over their bounding boxes.
     Obstacles obs;
@@ -731,6 +735,9 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         n = static_cast<int64_t>(cand.size());
     }
     int state = 0;
+    near_.clear();
+    // (blocked_region's conditions: some distance to block within, a slice under a half turn.)
+    bool can_block = pb - pa < PI - 1e-9;
     int64_t own_piece = own >= 0 && obs.edge_piece ? obs.edge_piece[own] : -1;
     for (int64_t q = 0; q < n; ++q) {
         int64_t id = list[q];
@@ -756,32 +763,67 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         Box kb2{std::min(qb.x0, qb.x0 + db.x), std::max(qb.x1, qb.x1 + db.x), std::min(qb.y0, qb.y0 + db.y), std::max(qb.y1, qb.y1 + db.y)};
         Box kk{std::max(ka.x0, kb2.x0) - hb.x1, std::min(ka.x1, kb2.x1) - hb.x0, std::max(ka.y0, kb2.y0) - hb.y1, std::min(ka.y1, kb2.y1) - hb.y0};
         if (!kk.meets(cb, P.margin)) continue;
+        // (A piece that blocks every pose is looked for first, without building blocked
+        // regions: those are built, below, only when none does.)
+        if (can_block && cb.x0 >= kk.x0 && cb.x1 <= kk.x1 && cb.y0 >= kk.y0 && cb.y1 <= kk.y1 && blocks_all(Q, C, H, B.lo * ua, B.lo * ub)) {
+            ids.clear();
+            partial.clear();
+            return 2;
+        }
+        near_.push_back(id);
+    }
+    for (int64_t id : near_) {
+        Poly Q = piece_poly(id);
         // (Kq holds positions p, as C does.)
         Poly Kq = blocked_region(Q, B, ta, tb, ua, ub, H);
         if (Kq.n < 3) continue;
         Box kb = box_of(Kq);
         // (A region that misses the cell's box removes nothing from it.)
         if (!kb.meets(cb, 0.0)) continue;
-        // All in only if the cell's box is inside the region's.
-        bool all_in = C.n > 0 && cb.x0 >= kb.x0 && cb.x1 <= kb.x1 && cb.y0 >= kb.y0 && cb.y1 <= kb.y1;
-        for (int i = 0; i < C.n && all_in; ++i) {
-            // Inside the region, clear of its boundary by the margin: to the left of every edge.
-            for (int t = 0; t < Kq.n; ++t) {
-                Pt a = Kq.v[t], b = Kq.v[t + 1 == Kq.n ? 0 : t + 1];
-                if (crs(b - a, C.v[i] - a) < P.margin * norm(b - a)) {
-                    all_in = false;
-                    break;
-                }
-            }
-        }
-        if (all_in) {
-            ids.clear();
-            partial.clear();
-            return 2;
-        }
         partial.push_back(Kq);
     }
     return state;
+}
+
+// Whether the convex piece Q blocks beam B for every pose of the cell C: each
+// beam origin of a vertex of C (moved by each vertex of the offset's path H, for
+// an offset origin) reaches Q shrunk by the margin within the segments ra and rb
+// (lo u(pa), lo u(pb)) -- then every origin of C + H does (convexity), and its
+// rays in every direction between meet Q strictly before lo (blocked_region's
+// argument).  The same test as "C inside the blocked region, clear of its
+// boundary by the margin", without building the region.
+bool CellMaker::blocks_all(const Poly& Q, const Poly& C, const Poly& H, Pt ra, Pt rb) {
+    if (Q.n < 3 || C.n == 0) return false;
+    // Q's half-planes, moved inward by the margin (every edge: a near-degenerate one
+    // can only shrink the polygon tested against).
+    for (int i = 0; i < Q.n; ++i) {
+        Pt a = Q.v[i], e = Q.v[i + 1 == Q.n ? 0 : i + 1] - a;
+        kq_n[i] = {e.y, -e.x};
+        kq_c[i] = dot(kq_n[i], a) - P.margin * norm(kq_n[i]);
+    }
+    // Whether the segment [o, o + r] meets them all (Cyrus-Beck).
+    auto reaches = [&](Pt o, Pt r) {
+        double t0 = 0, t1 = 1;
+        for (int i = 0; i < Q.n; ++i) {
+            double f0 = dot(kq_n[i], o) - kq_c[i], fr = dot(kq_n[i], r);
+            if (fr == 0) {
+                if (f0 > 0) return false;
+                continue;
+            }
+            double t = -f0 / fr;
+            if (fr > 0) t1 = std::min(t1, t);
+            else t0 = std::max(t0, t);
+            if (t0 > t1) return false;
+        }
+        return true;
+    };
+    int nh = H.n > 0 ? H.n : 1;
+    for (int i = 0; i < C.n; ++i)
+        for (int h = 0; h < nh; ++h) {
+            Pt o = H.n > 0 ? C.v[i] + H.v[h] : C.v[i];
+            if (!reaches(o, ra) || !reaches(o, rb)) return false;
+        }
+    return true;
 }
 
 // The parts of cell c that no surely blocking edge removes, as convex pieces
