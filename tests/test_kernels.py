@@ -684,6 +684,76 @@ def test_two_sweeps_of_a_convex_polygon_meet_as_their_intersection():
     assert abs(_shoelace(sweeps_meet(Q, (2.0, 0.0), (0.0, 2.0))) - 1.0) < 1e-12
 
 
+def _random_convex(rng, n, scale=1.0, centre=(0.0, 0.0)):
+    import shapely
+
+    P = np.asarray(shapely.convex_hull(shapely.multipoints(centre + scale * rng.normal(size=(n, 2)))).exterior.coords)[:-1]
+    return P[::-1] if _shoelace(P) < 0 else P
+
+
+def _sat_meets(P, Q, margin):
+    """numpy reference: separating axes of two convex polygons (CCW), each edge's gap beyond the margin."""
+    for X, Y in ((P, Q), (Q, P)):
+        for i in range(len(X)):
+            p, q = X[i], X[(i + 1) % len(X)]
+            en = np.array([q[1] - p[1], p[0] - q[0]])
+            if np.all(Y @ en > en @ p + margin * np.hypot(*en)):
+                return False
+    return True
+
+
+def test_the_separating_axes_of_a_minkowski_sum_decide_as_the_sum_itself():
+    import shapely
+
+    from rangeloc.hazmat.cells import sum_meets
+
+    rng = np.random.default_rng(9)
+    met = 0
+    for trial in range(600):
+        A = _random_convex(rng, 3 + trial % 7)
+        B = _random_convex(rng, 3 + trial % 4, scale=0.5) if trial % 5 else rng.normal(size=(2, 2)) * 0.5
+        Q = _random_convex(rng, 3 + trial % 5, scale=0.7, centre=rng.uniform(-3, 3, 2))
+        S = np.asarray(shapely.convex_hull(shapely.multipoints((A[:, None, :] + B[None, :, :]).reshape(-1, 2))).exterior.coords)[:-1]
+        S = S[::-1] if _shoelace(S) < 0 else S
+        for margin in (0.0, 0.05):
+            assert sum_meets(A, B, Q, margin) == _sat_meets(S, Q, margin), (trial, margin)
+        # without a margin: as the polygons themselves (away from touching)
+        gap = shapely.Polygon(S).distance(shapely.Polygon(Q))
+        if gap > 1e-9 or shapely.Polygon(S).intersection(shapely.Polygon(Q)).area > 1e-9:
+            assert sum_meets(A, B, Q) == (gap == 0.0), trial
+            met += gap == 0.0
+    assert 50 < met < 550  # both outcomes drawn
+
+
+def test_the_whole_cell_kill_test_reaches_the_shrunk_piece_from_every_origin():
+    import shapely
+
+    from rangeloc.hazmat.cells import reaches_all
+
+    rng = np.random.default_rng(13)
+    outcomes = set()
+    for trial in range(500):
+        Q = _random_convex(rng, 3 + trial % 6, scale=1.0, centre=(2.0, 0.0))
+        C = _random_convex(rng, 3 + trial % 5, scale=0.05 + 0.3 * (trial % 3))
+        H = _random_convex(rng, 3, scale=0.05) if trial % 2 else np.zeros((0, 2))
+        lo, a = rng.uniform(1.0, 4.0), rng.uniform(-0.4, 0.4)
+        ra = lo * np.array([np.cos(a), np.sin(a)])
+        rb = lo * np.array([np.cos(a + 0.2), np.sin(a + 0.2)])
+        margin = 0.0 if trial % 4 else 0.02
+        shrunk = shapely.Polygon(Q).buffer(-margin, join_style="mitre") if margin else shapely.Polygon(Q)
+        origins = C if len(H) == 0 else (C[:, None, :] + H[None, :, :]).reshape(-1, 2)
+        segs = [shapely.LineString([o, o + r]) for o in origins for r in (ra, rb)]
+        dist = min(s.distance(shrunk) for s in segs) if not shrunk.is_empty else 1.0
+        ref = not shrunk.is_empty and all(s.intersects(shrunk) for s in segs)
+        # (Away from grazing: a segment that just touches the shrunk piece may go either way.)
+        near = min(abs(s.distance(shrunk.exterior)) for s in segs if not s.intersects(shrunk)) if not ref and not shrunk.is_empty and dist == 0 else 1.0
+        if near < 1e-9:
+            continue
+        assert reaches_all(Q, C, H, ra, rb, margin) == ref, trial
+        outcomes.add(ref)
+    assert outcomes == {True, False}
+
+
 # ----------------------------------------------------------------------
 # end to end
 def _distance_to_loci(res, pose):

@@ -255,58 +255,13 @@ class CellMaker {
     int block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
                    std::vector<int64_t>& ids, std::vector<Poly>& partial);
     Poly blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub, const Poly& H) const;
-    bool blocks_all(const Poly& Q, const Poly& C, const Poly& H, Pt ra, Pt rb);
     std::vector<int64_t> near_;  // block_test's pieces whose blocked regions are built
-    Pt kq_n[POLY_CAP];           // blocks_all's half-planes
-    double kq_c[POLY_CAP];
     bool subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces);
     // The convex pieces of non-free space, and a grid over their bounding boxes.
     Obstacles obs;
     GridView pgrid;
     std::vector<int64_t> pseen;
-    // The separating axes of a Minkowski sum A + B of convex polygons (CCW): the outward
-    // edge normals of A and of B, each with the sum's support (plus the margin).
-    Pt ax_n[2 * POLY_CAP];
-    double ax_c[2 * POLY_CAP];
-    int n_ax = 0;
-    void sum_axes(const Poly& A, const Poly& B, double margin) {
-        n_ax = 0;
-        for (int pass = 0; pass < 2; ++pass) {
-            const Poly& X = pass == 0 ? A : B;
-            const Poly& Y = pass == 0 ? B : A;
-            if (X.n < 2 || Y.n == 0) continue;
-            for (int i = 0; i < X.n; ++i) {
-                Pt p = X.v[i], q = X.v[i + 1 == X.n ? 0 : i + 1];
-                Pt en{q.y - p.y, p.x - q.x};
-                if (en.x == 0 && en.y == 0) continue;
-                double hy = -INF;
-                for (int j = 0; j < Y.n; ++j) hy = std::max(hy, dot(en, Y.v[j]));
-                ax_n[n_ax] = en;
-                ax_c[n_ax] = dot(en, p) + hy + margin * norm(en);
-                ++n_ax;
-            }
-        }
-    }
-    // Whether A + B (axes from sum_axes) meets the convex polygon Q within the margin:
-    // polys_meet without building the sum.
-    bool sum_meets(const Poly& A, const Poly& B, const Poly& Q, double margin) const {
-        if (A.n == 0 || B.n == 0 || Q.n == 0) return false;
-        for (int k = 0; k < n_ax; ++k) {
-            bool separated = true;
-            for (int j = 0; j < Q.n && separated; ++j) separated = dot(ax_n[k], Q.v[j]) > ax_c[k];
-            if (separated) return false;
-        }
-        for (int i = 0; i < Q.n; ++i) {
-            Pt p = Q.v[i], q = Q.v[i + 1 == Q.n ? 0 : i + 1];
-            Pt en{q.y - p.y, p.x - q.x};
-            double c = dot(en, p) + margin * norm(en);
-            double la = INF, lb = INF;
-            for (int j = 0; j < A.n; ++j) la = std::min(la, dot(en, A.v[j]));
-            for (int j = 0; j < B.n; ++j) lb = std::min(lb, dot(en, B.v[j]));
-            if (la + lb > c) return false;
-        }
-        return true;
-    }
+    SumAxes swept_axes;  // block_test's swept region C + rays, by its separating axes
     std::vector<double> pbox;  // per piece: x0, x1, y0, y1 (world frame)
     int64_t pstamp = 0;
     Poly piece_poly(int64_t id) const {
@@ -748,11 +703,11 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         Box qb{pb[0] - ref.x, pb[1] - ref.x, pb[2] - ref.y, pb[3] - ref.y};
         if (!sb.meets(qb, P.margin)) continue;
         if (!have_axes) {
-            sum_axes(C, rays, P.margin);
+            swept_axes.build(C, rays, P.margin);
             have_axes = true;
         }
         Poly Q = piece_poly(id);
-        if (!sum_meets(C, rays, Q, P.margin)) continue;
+        if (!sum_meets(swept_axes, C, rays, Q, P.margin)) continue;
         state = 1;
         ids.push_back(id);
         // (The blocked region lies in Q swept by -lo u(pa) and by -lo u(pb), so in the
@@ -764,8 +719,12 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         Box kk{std::max(ka.x0, kb2.x0) - hb.x1, std::min(ka.x1, kb2.x1) - hb.x0, std::max(ka.y0, kb2.y0) - hb.y1, std::min(ka.y1, kb2.y1) - hb.y0};
         if (!kk.meets(cb, P.margin)) continue;
         // (A piece that blocks every pose is looked for first, without building blocked
-        // regions: those are built, below, only when none does.)
-        if (can_block && cb.x0 >= kk.x0 && cb.x1 <= kk.x1 && cb.y0 >= kk.y0 && cb.y1 <= kk.y1 && blocks_all(Q, C, H, B.lo * ua, B.lo * ub)) {
+        // regions: those are built, below, only when none does.  Every origin of the
+        // cell's poses lies in C + H, and its rays in every direction between meet Q
+        // strictly before lo when the origins of the vertices of C + H reach Q, shrunk by
+        // the margin, within lo in both end directions -- blocked_region's argument; the
+        // same test as "C inside the region, clear of its boundary by the margin".)
+        if (can_block && cb.x0 >= kk.x0 && cb.x1 <= kk.x1 && cb.y0 >= kk.y0 && cb.y1 <= kk.y1 && reaches_all(Q, C, H, B.lo * ua, B.lo * ub, P.margin)) {
             ids.clear();
             partial.clear();
             return 2;
@@ -785,46 +744,6 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     return state;
 }
 
-// Whether the convex piece Q blocks beam B for every pose of the cell C: each
-// beam origin of a vertex of C (moved by each vertex of the offset's path H, for
-// an offset origin) reaches Q shrunk by the margin within the segments ra and rb
-// (lo u(pa), lo u(pb)) -- then every origin of C + H does (convexity), and its
-// rays in every direction between meet Q strictly before lo (blocked_region's
-// argument).  The same test as "C inside the blocked region, clear of its
-// boundary by the margin", without building the region.
-bool CellMaker::blocks_all(const Poly& Q, const Poly& C, const Poly& H, Pt ra, Pt rb) {
-    if (Q.n < 3 || C.n == 0) return false;
-    // Q's half-planes, moved inward by the margin (every edge: a near-degenerate one
-    // can only shrink the polygon tested against).
-    for (int i = 0; i < Q.n; ++i) {
-        Pt a = Q.v[i], e = Q.v[i + 1 == Q.n ? 0 : i + 1] - a;
-        kq_n[i] = {e.y, -e.x};
-        kq_c[i] = dot(kq_n[i], a) - P.margin * norm(kq_n[i]);
-    }
-    // Whether the segment [o, o + r] meets them all (Cyrus-Beck).
-    auto reaches = [&](Pt o, Pt r) {
-        double t0 = 0, t1 = 1;
-        for (int i = 0; i < Q.n; ++i) {
-            double f0 = dot(kq_n[i], o) - kq_c[i], fr = dot(kq_n[i], r);
-            if (fr == 0) {
-                if (f0 > 0) return false;
-                continue;
-            }
-            double t = -f0 / fr;
-            if (fr > 0) t1 = std::min(t1, t);
-            else t0 = std::max(t0, t);
-            if (t0 > t1) return false;
-        }
-        return true;
-    };
-    int nh = H.n > 0 ? H.n : 1;
-    for (int i = 0; i < C.n; ++i)
-        for (int h = 0; h < nh; ++h) {
-            Pt o = H.n > 0 ? C.v[i] + H.v[h] : C.v[i];
-            if (!reaches(o, ra) || !reaches(o, rb)) return false;
-        }
-    return true;
-}
 
 // The parts of cell c that no surely blocking edge removes, as convex pieces
 // (c minus each blocked region, by the half-planes of its edges).
@@ -1415,6 +1334,31 @@ void bind_cells(nb::module_& m) {
         "Q"_a, "dax"_a, "day"_a, "dbx"_a, "dby"_a,
         "(Q + [0, da]) intersected with (Q + [0, db]) for the convex polygon Q (counter-clockwise) "
         "(convex.hpp sweeps_meet, as the blocked regions use it); for the kernel tests.");
+    auto poly_of = [](F2 X, const char* what) {
+        if (X.shape(1) != 2 || X.shape(0) > POLY_CAP) throw nb::value_error((std::string(what) + " must be (n, 2) with at most 64 vertices").c_str());
+        Poly out;
+        for (size_t i = 0; i < X.shape(0); ++i) out.push({X(i, 0), X(i, 1)});
+        return out;
+    };
+    m.def(
+        "convex_sum_meets",
+        [poly_of](F2 A, F2 B, F2 Q, double margin) {
+            Poly a = poly_of(A, "A"), b = poly_of(B, "B"), q = poly_of(Q, "Q");
+            SumAxes ax;
+            ax.build(a, b, margin);
+            return sum_meets(ax, a, b, q, margin);
+        },
+        "A"_a, "B"_a, "Q"_a, "margin"_a,
+        "Whether the Minkowski sum A + B of convex polygons (counter-clockwise) meets the convex polygon Q within the "
+        "margin, by separating axes without the sum (convex.hpp sum_meets, as the blocking tests use it); for the kernel tests.");
+    m.def(
+        "convex_reaches_all",
+        [poly_of](F2 Q, F2 C, F2 H, double rax, double ray, double rbx, double rby, double margin) {
+            return reaches_all(poly_of(Q, "Q"), poly_of(C, "C"), poly_of(H, "H"), {rax, ray}, {rbx, rby}, margin);
+        },
+        "Q"_a, "C"_a, "H"_a, "rax"_a, "ray"_a, "rbx"_a, "rby"_a, "margin"_a,
+        "Whether every segment [o, o + ra] and [o, o + rb], o a vertex of C + H, meets the convex polygon Q shrunk by "
+        "the margin (convex.hpp reaches_all, the whole-cell kill test); for the kernel tests.");
 }
 
 }  // namespace rangeloc

@@ -185,3 +185,24 @@ def sweeps_meet(Q: np.ndarray, da, db) -> np.ndarray:
     (0, 2) array when nothing is left.
     """
     return _core.convex_sweeps_meet(np.ascontiguousarray(Q, dtype=float), float(da[0]), float(da[1]), float(db[0]), float(db[1]))
+
+
+def sum_meets(A: np.ndarray, B: np.ndarray, Q: np.ndarray, margin: float = 0.0) -> bool:
+    """Whether the Minkowski sum A + B meets Q within ``margin`` (all convex, counter-clockwise, (n, 2), m).
+
+    The blocking tests' filter (``convex.hpp`` ``sum_meets``): the separating-axis
+    test on the edge normals of A, B and Q, each at the sum's support, without
+    building the sum.
+    """
+    return bool(_core.convex_sum_meets(*(np.ascontiguousarray(X, dtype=float).reshape(-1, 2) for X in (A, B, Q)), float(margin)))
+
+
+def reaches_all(Q: np.ndarray, C: np.ndarray, H: np.ndarray, ra, rb, margin: float = 0.0) -> bool:
+    """Whether every segment [o, o + ra] and [o, o + rb], o a vertex of C + H, meets Q shrunk by ``margin``.
+
+    The whole-cell kill test (``convex.hpp`` ``reaches_all``): o runs over each
+    vertex of C moved by each vertex of H (H empty: C's vertices); Q convex and
+    counter-clockwise, its half-planes moved inward by the margin (m).
+    """
+    Q, C, H = (np.ascontiguousarray(X, dtype=float).reshape(-1, 2) for X in (Q, C, H))
+    return bool(_core.convex_reaches_all(Q, C, H, float(ra[0]), float(ra[1]), float(rb[0]), float(rb[1]), float(margin)))

@@ -365,6 +365,94 @@ inline Poly sweeps_meet(const Poly& Q, Pt da, Pt db) {
     return K;
 }
 
+// The separating axes of the Minkowski sum A + B of convex polygons (CCW),
+// without building it: its edges are edges of A and of B, so its outward edge
+// normals are theirs, each at the sum's support (the edge's own offset plus the
+// other polygon's support), here plus the margin.
+struct SumAxes {
+    Pt n[2 * POLY_CAP];
+    double c[2 * POLY_CAP];
+    int count = 0;
+    void build(const Poly& A, const Poly& B, double margin) {
+        count = 0;
+        for (int pass = 0; pass < 2; ++pass) {
+            const Poly& X = pass == 0 ? A : B;
+            const Poly& Y = pass == 0 ? B : A;
+            if (X.n < 2 || Y.n == 0) continue;
+            for (int i = 0; i < X.n; ++i) {
+                Pt p = X.v[i], q = X.v[i + 1 == X.n ? 0 : i + 1];
+                Pt en{q.y - p.y, p.x - q.x};
+                if (en.x == 0 && en.y == 0) continue;
+                double hy = -INF;
+                for (int j = 0; j < Y.n; ++j) hy = std::max(hy, dot(en, Y.v[j]));
+                n[count] = en;
+                c[count] = dot(en, p) + hy + margin * norm(en);
+                ++count;
+            }
+        }
+    }
+};
+
+// Whether A + B (its axes built with the same margin) meets the convex polygon Q
+// within the margin: the separating-axis test of A + B against Q (as the cells'
+// polys_meet), on A's, B's and Q's edge normals, without the sum.
+inline bool sum_meets(const SumAxes& ax, const Poly& A, const Poly& B, const Poly& Q, double margin) {
+    if (A.n == 0 || B.n == 0 || Q.n == 0) return false;
+    for (int k = 0; k < ax.count; ++k) {
+        bool separated = true;
+        for (int j = 0; j < Q.n && separated; ++j) separated = dot(ax.n[k], Q.v[j]) > ax.c[k];
+        if (separated) return false;
+    }
+    for (int i = 0; i < Q.n; ++i) {
+        Pt p = Q.v[i], q = Q.v[i + 1 == Q.n ? 0 : i + 1];
+        Pt en{q.y - p.y, p.x - q.x};
+        double c = dot(en, p) + margin * norm(en);
+        double la = INF, lb = INF;
+        for (int j = 0; j < A.n; ++j) la = std::min(la, dot(en, A.v[j]));
+        for (int j = 0; j < B.n; ++j) lb = std::min(lb, dot(en, B.v[j]));
+        if (la + lb > c) return false;
+    }
+    return true;
+}
+
+// Whether every segment [o, o + ra] and [o, o + rb], o a vertex of C + H (each
+// vertex of C moved by each vertex of H; H empty: C's vertices), meets the convex
+// polygon Q (CCW) shrunk by the margin -- its half-planes moved inward, every edge
+// kept (a near-degenerate one can only shrink what is tested against).
+inline bool reaches_all(const Poly& Q, const Poly& C, const Poly& H, Pt ra, Pt rb, double margin) {
+    if (Q.n < 3 || C.n == 0) return false;
+    Pt qn[POLY_CAP];
+    double qc[POLY_CAP];
+    for (int i = 0; i < Q.n; ++i) {
+        Pt a = Q.v[i], e = Q.v[i + 1 == Q.n ? 0 : i + 1] - a;
+        qn[i] = {e.y, -e.x};
+        qc[i] = dot(qn[i], a) - margin * norm(qn[i]);
+    }
+    // (Cyrus-Beck: the segment's parameters inside every half-plane.)
+    auto reaches = [&](Pt o, Pt r) {
+        double t0 = 0, t1 = 1;
+        for (int i = 0; i < Q.n; ++i) {
+            double f0 = dot(qn[i], o) - qc[i], fr = dot(qn[i], r);
+            if (fr == 0) {
+                if (f0 > 0) return false;
+                continue;
+            }
+            double t = -f0 / fr;
+            if (fr > 0) t1 = std::min(t1, t);
+            else t0 = std::max(t0, t);
+            if (t0 > t1) return false;
+        }
+        return true;
+    };
+    int nh = H.n > 0 ? H.n : 1;
+    for (int i = 0; i < C.n; ++i)
+        for (int h = 0; h < nh; ++h) {
+            Pt o = H.n > 0 ? C.v[i] + H.v[h] : C.v[i];
+            if (!reaches(o, ra) || !reaches(o, rb)) return false;
+        }
+    return true;
+}
+
 // Regular octagon circumscribing the disk of radius r about the origin.
 inline Poly octagon(double r) {
     Poly o;
