@@ -712,15 +712,19 @@ def test_the_separating_axes_of_a_minkowski_sum_decide_as_the_sum_itself():
     for trial in range(600):
         A = _random_convex(rng, 3 + trial % 7)
         B = _random_convex(rng, 3 + trial % 4, scale=0.5) if trial % 5 else rng.normal(size=(2, 2)) * 0.5
+        C = _random_convex(rng, 3, scale=0.2) if trial % 3 == 0 else None  # a third term (the offset's path)
         Q = _random_convex(rng, 3 + trial % 5, scale=0.7, centre=rng.uniform(-3, 3, 2))
-        S = np.asarray(shapely.convex_hull(shapely.multipoints((A[:, None, :] + B[None, :, :]).reshape(-1, 2))).exterior.coords)[:-1]
+        pts = (A[:, None, :] + B[None, :, :]).reshape(-1, 2)
+        if C is not None:
+            pts = (pts[:, None, :] + C[None, :, :]).reshape(-1, 2)
+        S = np.asarray(shapely.convex_hull(shapely.multipoints(pts)).exterior.coords)[:-1]
         S = S[::-1] if _shoelace(S) < 0 else S
         for margin in (0.0, 0.05):
-            assert sum_meets(A, B, Q, margin) == _sat_meets(S, Q, margin), (trial, margin)
+            assert sum_meets(A, B, Q, margin, C) == _sat_meets(S, Q, margin), (trial, margin)
         # without a margin: as the polygons themselves (away from touching)
         gap = shapely.Polygon(S).distance(shapely.Polygon(Q))
         if gap > 1e-9 or shapely.Polygon(S).intersection(shapely.Polygon(Q)).area > 1e-9:
-            assert sum_meets(A, B, Q) == (gap == 0.0), trial
+            assert sum_meets(A, B, Q, 0.0, C) == (gap == 0.0), trial
             met += gap == 0.0
     assert 50 < met < 550  # both outcomes drawn
 

@@ -49,6 +49,7 @@ struct BeamSpec {
     int nG;
     double gmax;    // max |g| over G
     double grad;    // max |g - gbar| over G
+    double s_norm, s_angle;  // |s| and its direction (the offset path's radius and phase)
 };
 
 struct Params {
@@ -261,7 +262,7 @@ class CellMaker {
     Obstacles obs;
     GridView pgrid;
     std::vector<int64_t> pseen;
-    SumAxes swept_axes;  // block_test's swept region C + rays, by its separating axes
+    SumAxes swept_axes;  // block_test's swept region C + H + sector, by its separating axes
     std::vector<double> pbox;  // per piece: x0, x1, y0, y1 (world frame)
     int64_t pstamp = 0;
     Poly piece_poly(int64_t id) const {
@@ -286,15 +287,15 @@ class CellMaker {
     std::vector<int64_t> pids[MAX_NOISE_BEAMS];
 };
 
-// A convex polygon holding {R(theta) s : theta in [ta, tb]} (the origin's offset path).
-inline Poly offset_arc(Pt s, double ta, double tb) {
+// A convex polygon holding {R(theta) s : theta in [ta, tb]}, s = B.s (the origin's offset path).
+inline Poly offset_arc(const BeamSpec& B, double ta, double tb) {
     Poly out;
-    double r = norm(s);
+    double r = B.s_norm;
     if (r == 0) {
         out.push({0, 0});
         return out;
     }
-    double a0 = std::atan2(s.y, s.x);
+    double a0 = B.s_angle;
     Pt pts[64];
     int m = 0;
     int pieces = std::max(1, static_cast<int>(std::ceil((tb - ta) / 0.5)));
@@ -502,7 +503,7 @@ Poly CellMaker::sector_cell(const BeamSpec& B, int64_t e, double ta, double tb) 
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
     Poly sect = sector_hull(B.lo, B.hi, pa, pb, U(pa), U(pb));
     Poly q = msum(segment_poly(A(e), Bv(e)), negate(sect));
-    if (B.s.x != 0 || B.s.y != 0) q = msum(q, negate(offset_arc(B.s, ta, tb)));
+    if (B.s.x != 0 || B.s.y != 0) q = msum(q, negate(offset_arc(B, ta, tb)));
     return q;
 }
 
@@ -557,7 +558,7 @@ Poly CellMaker::strip_clip(const Poly& C, const BeamSpec& B, int64_t e, double t
 // The beam origins O = p + R(theta) s of the poses of a cell.
 Poly CellMaker::origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const {
     if (B.s.x == 0 && B.s.y == 0) return C;
-    return msum(C, offset_arc(B.s, ta, tb));
+    return msum(C, offset_arc(B, ta, tb));
 }
 
 // Candidate edges of the grid cells meeting the box [x0, x1] x [y0, y1] (local frame).
@@ -603,7 +604,7 @@ static void bbox(const Poly& C, double& x0, double& x1, double& y0, double& y1) 
 // for an offset origin O = p + R(theta) s, by the hull of the offset's path.
 // A ray meeting non-free space before lo reads less than lo, or starts
 // outside free space: no such pose explains the readings.
-// (ua, ub: the unit vectors of the end directions pa, pb; H: offset_arc(B.s, ta, tb), the
+// (ua, ub: the unit vectors of the end directions pa, pb; H: offset_arc(B, ta, tb), the
 // same for every piece of one test, computed there once.)
 Poly CellMaker::blocked_region(const Poly& Q, const BeamSpec& B, double ta, double tb, Pt ua, Pt ub, const Poly& H) const {
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
@@ -666,19 +667,18 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     double pa = ta + B.phi - B.ang, pb = tb + B.phi + B.ang;
     Pt ua = U(pa), ub = U(pb);
     // The rays' region: the origins (C plus the offset's path H) plus the sector of
-    // their first lo metres -- C + (H + sector), one sum with the cell's polygon.
+    // their first lo metres -- C + H + sector.
     bool offset = B.s.x != 0 || B.s.y != 0;
-    Poly H = offset ? offset_arc(B.s, ta, tb) : Poly{};
+    Poly H = offset ? offset_arc(B, ta, tb) : Poly{};
     Poly sect = sector_hull(0.0, B.lo, pa, pb, ua, ub);
-    Poly rays = offset ? msum(H, sect) : sect;
-    // (The swept region C + rays is never built: its box is the sum of the two boxes,
-    // and its separating axes, once a piece passes the box test, are the edge normals of
-    // C and of the rays, each with the sum of their supports.)
+    // (The swept region is never built: its box is the sum of the boxes, and its
+    // separating axes, once a piece passes the box test, are the edge normals of C, H and
+    // the sector, each at the sum of the supports.)
     bool have_axes = false;
     Box hb{0, 0, 0, 0};
     if (offset) bbox(H, hb.x0, hb.x1, hb.y0, hb.y1);
-    Box rb = box_of(rays), cb = box_of(C);
-    Box sb{cb.x0 + rb.x0, cb.x1 + rb.x1, cb.y0 + rb.y0, cb.y1 + rb.y1};
+    Box rb = box_of(sect), cb = box_of(C);
+    Box sb{cb.x0 + rb.x0 + hb.x0, cb.x1 + rb.x1 + hb.x1, cb.y0 + rb.y0 + hb.y0, cb.y1 + rb.y1 + hb.y1};
     Pt da = -B.lo * ua, db = -B.lo * ub;
     const int64_t* list = known;
     int64_t n = n_known;
@@ -703,11 +703,11 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
         Box qb{pb[0] - ref.x, pb[1] - ref.x, pb[2] - ref.y, pb[3] - ref.y};
         if (!sb.meets(qb, P.margin)) continue;
         if (!have_axes) {
-            swept_axes.build(C, rays, P.margin);
+            swept_axes.build({&C, &sect, &H}, P.margin);
             have_axes = true;
         }
         Poly Q = piece_poly(id);
-        if (!sum_meets(swept_axes, C, rays, Q, P.margin)) continue;
+        if (!sum_meets(swept_axes, Q, P.margin)) continue;
         state = 1;
         ids.push_back(id);
         // (The blocked region lies in Q swept by -lo u(pa) and by -lo u(pb), so in the
@@ -1255,6 +1255,8 @@ void bind_cells(nb::module_& m) {
             for (int k = 0; k < K; ++k) {
                 BeamSpec& B = beams[k];
                 B.s = {s_body.data()[2 * k], s_body.data()[2 * k + 1]};
+                B.s_norm = norm(B.s);
+                B.s_angle = std::atan2(B.s.y, B.s.x);
                 B.phi = phi.data()[k];
                 B.lo = lo.data()[k];
                 B.hi = hi.data()[k];
@@ -1342,15 +1344,16 @@ void bind_cells(nb::module_& m) {
     };
     m.def(
         "convex_sum_meets",
-        [poly_of](F2 A, F2 B, F2 Q, double margin) {
-            Poly a = poly_of(A, "A"), b = poly_of(B, "B"), q = poly_of(Q, "Q");
+        [poly_of](F2 A, F2 B, F2 C, F2 Q, double margin) {
+            Poly a = poly_of(A, "A"), b = poly_of(B, "B"), c = poly_of(C, "C"), q = poly_of(Q, "Q");
             SumAxes ax;
-            ax.build(a, b, margin);
-            return sum_meets(ax, a, b, q, margin);
+            ax.build({&a, &b, &c}, margin);
+            return sum_meets(ax, q, margin);
         },
-        "A"_a, "B"_a, "Q"_a, "margin"_a,
-        "Whether the Minkowski sum A + B of convex polygons (counter-clockwise) meets the convex polygon Q within the "
-        "margin, by separating axes without the sum (convex.hpp sum_meets, as the blocking tests use it); for the kernel tests.");
+        "A"_a, "B"_a, "C"_a, "Q"_a, "margin"_a,
+        "Whether the Minkowski sum A + B + C of convex polygons (counter-clockwise; C may have no vertex) meets the convex "
+        "polygon Q within the margin, by separating axes without the sum (convex.hpp sum_meets, as the blocking tests use it); "
+        "for the kernel tests.");
     m.def(
         "convex_reaches_all",
         [poly_of](F2 Q, F2 C, F2 H, double rax, double ray, double rbx, double rby, double margin) {

@@ -187,14 +187,16 @@ def sweeps_meet(Q: np.ndarray, da, db) -> np.ndarray:
     return _core.convex_sweeps_meet(np.ascontiguousarray(Q, dtype=float), float(da[0]), float(da[1]), float(db[0]), float(db[1]))
 
 
-def sum_meets(A: np.ndarray, B: np.ndarray, Q: np.ndarray, margin: float = 0.0) -> bool:
-    """Whether the Minkowski sum A + B meets Q within ``margin`` (all convex, counter-clockwise, (n, 2), m).
+def sum_meets(A: np.ndarray, B: np.ndarray, Q: np.ndarray, margin: float = 0.0, C: np.ndarray | None = None) -> bool:
+    """Whether the Minkowski sum A + B (+ C) meets Q within ``margin`` (all convex, counter-clockwise, (n, 2), m).
 
     The blocking tests' filter (``convex.hpp`` ``sum_meets``): the separating-axis
-    test on the edge normals of A, B and Q, each at the sum's support, without
-    building the sum.
+    test on the edge normals of the terms and of Q, each at the sum's support,
+    without building the sum.
     """
-    return bool(_core.convex_sum_meets(*(np.ascontiguousarray(X, dtype=float).reshape(-1, 2) for X in (A, B, Q)), float(margin)))
+    C = np.zeros((0, 2)) if C is None else C
+    A, B, C, Q = (np.ascontiguousarray(X, dtype=float).reshape(-1, 2) for X in (A, B, C, Q))
+    return bool(_core.convex_sum_meets(A, B, C, Q, float(margin)))
 
 
 def reaches_all(Q: np.ndarray, C: np.ndarray, H: np.ndarray, ra, rb, margin: float = 0.0) -> bool:

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cmath>
+#include <initializer_list>
 #include <cstring>
 
 #include "common.hpp"
@@ -365,39 +366,50 @@ inline Poly sweeps_meet(const Poly& Q, Pt da, Pt db) {
     return K;
 }
 
-// The separating axes of the Minkowski sum A + B of convex polygons (CCW),
-// without building it: its edges are edges of A and of B, so its outward edge
+// The separating axes of the Minkowski sum of a few convex polygons (CCW),
+// without building it: its edges are edges of the terms, so its outward edge
 // normals are theirs, each at the sum's support (the edge's own offset plus the
-// other polygon's support), here plus the margin.
+// other terms' supports), here plus the margin.  (Terms with no vertex are left
+// out of the sum: a point at the origin.)
 struct SumAxes {
-    Pt n[2 * POLY_CAP];
-    double c[2 * POLY_CAP];
+    static constexpr int MAX_TERMS = 3;
+    Pt n[MAX_TERMS * POLY_CAP];
+    double c[MAX_TERMS * POLY_CAP];
     int count = 0;
-    void build(const Poly& A, const Poly& B, double margin) {
+    const Poly* terms[MAX_TERMS];
+    int n_terms = 0;
+    void build(std::initializer_list<const Poly*> parts, double margin) {
         count = 0;
-        for (int pass = 0; pass < 2; ++pass) {
-            const Poly& X = pass == 0 ? A : B;
-            const Poly& Y = pass == 0 ? B : A;
-            if (X.n < 2 || Y.n == 0) continue;
+        n_terms = 0;
+        for (const Poly* X : parts)
+            if (X->n > 0 && n_terms < MAX_TERMS) terms[n_terms++] = X;
+        for (int t = 0; t < n_terms; ++t) {
+            const Poly& X = *terms[t];
+            if (X.n < 2) continue;
             for (int i = 0; i < X.n; ++i) {
                 Pt p = X.v[i], q = X.v[i + 1 == X.n ? 0 : i + 1];
                 Pt en{q.y - p.y, p.x - q.x};
                 if (en.x == 0 && en.y == 0) continue;
-                double hy = -INF;
-                for (int j = 0; j < Y.n; ++j) hy = std::max(hy, dot(en, Y.v[j]));
+                double h = dot(en, p);
+                for (int u = 0; u < n_terms; ++u) {
+                    if (u == t) continue;
+                    double hy = -INF;
+                    for (int j = 0; j < terms[u]->n; ++j) hy = std::max(hy, dot(en, terms[u]->v[j]));
+                    h += hy;
+                }
                 n[count] = en;
-                c[count] = dot(en, p) + hy + margin * norm(en);
+                c[count] = h + margin * norm(en);
                 ++count;
             }
         }
     }
 };
 
-// Whether A + B (its axes built with the same margin) meets the convex polygon Q
-// within the margin: the separating-axis test of A + B against Q (as the cells'
-// polys_meet), on A's, B's and Q's edge normals, without the sum.
-inline bool sum_meets(const SumAxes& ax, const Poly& A, const Poly& B, const Poly& Q, double margin) {
-    if (A.n == 0 || B.n == 0 || Q.n == 0) return false;
+// Whether the sum (its axes built with the same margin) meets the convex polygon
+// Q within the margin: the separating-axis test of the sum against Q (as the
+// cells' polys_meet), on the terms' and Q's edge normals, without the sum.
+inline bool sum_meets(const SumAxes& ax, const Poly& Q, double margin) {
+    if (ax.n_terms == 0 || Q.n == 0) return false;
     for (int k = 0; k < ax.count; ++k) {
         bool separated = true;
         for (int j = 0; j < Q.n && separated; ++j) separated = dot(ax.n[k], Q.v[j]) > ax.c[k];
@@ -406,11 +418,13 @@ inline bool sum_meets(const SumAxes& ax, const Poly& A, const Poly& B, const Pol
     for (int i = 0; i < Q.n; ++i) {
         Pt p = Q.v[i], q = Q.v[i + 1 == Q.n ? 0 : i + 1];
         Pt en{q.y - p.y, p.x - q.x};
-        double c = dot(en, p) + margin * norm(en);
-        double la = INF, lb = INF;
-        for (int j = 0; j < A.n; ++j) la = std::min(la, dot(en, A.v[j]));
-        for (int j = 0; j < B.n; ++j) lb = std::min(lb, dot(en, B.v[j]));
-        if (la + lb > c) return false;
+        double low = 0;
+        for (int t = 0; t < ax.n_terms; ++t) {
+            double l = INF;
+            for (int j = 0; j < ax.terms[t]->n; ++j) l = std::min(l, dot(en, ax.terms[t]->v[j]));
+            low += l;
+        }
+        if (low > dot(en, p) + margin * norm(en)) return false;
     }
     return true;
 }
