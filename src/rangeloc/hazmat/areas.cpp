@@ -519,13 +519,21 @@ inline Point2 at(const Curve& C, double t) {
     return {x, y};
 }
 
-// A bound of |p''| over [t0, t1] (metres per radian^2, or 0 for lines).
-double curvature_bound(const Curve& C, double t0, double t1) {
+// A bound of |p''| over [t0, t1] (metres per radian^2, or 0 for lines).  A conchoid's
+// bound needs its pole's direction psi and distance h to the base line, which depend on
+// the curve only: ConchoidFrame holds them, computed once per curve (sampling evaluates
+// the bound once per bisection).
+struct ConchoidFrame {
+    double psi, h;
+    explicit ConchoidFrame(const Curve& C)
+        // T = h sec(alpha), alpha = t - psi, -n = (cos psi, sin psi), h = distance of the pole to the base line.
+        : psi(std::atan2(-C.ny, -C.nx)), h((C.nx * C.ox + C.ny * C.oy) - C.c) {}
+};
+
+double curvature_bound(const Curve& C, const ConchoidFrame& F, double t0, double t1) {
     if (C.kind == LINE) return 0.0;
     if (C.kind == CIRCLE) return C.r;
-    // T = h sec(alpha), alpha = t - psi, -n = (cos psi, sin psi), h = distance of the pole to the base line.
-    double psi = std::atan2(-C.ny, -C.nx);
-    double h = (C.nx * C.ox + C.ny * C.oy) - C.c;
+    double psi = F.psi, h = F.h;
     double a0 = std::remainder(t0 - psi, TWO_PI), a1 = std::remainder(t1 - psi, TWO_PI);
     double amax = std::max(std::fabs(a0), std::fabs(a1));
     if (a0 < 0 && a1 > 0) amax = std::max(amax, 0.0);
@@ -551,12 +559,13 @@ void sample_params(const Curve& C, double t0, double t1, double tol, std::vector
         return;
     }
     // Conchoids: halve until the bound of each stretch allows its chord.
+    const ConchoidFrame F(C);
     std::vector<std::pair<double, double>> stack{{t0, t1}};
     out.push_back(t0);
     while (!stack.empty()) {
         auto [a, b] = stack.back();
         stack.pop_back();
-        double M = curvature_bound(C, a, b);
+        double M = curvature_bound(C, F, a, b);
         double h = b - a;
         if (M * h * h / 8.0 <= tol || h <= 1e-12 * (1.0 + std::fabs(a))) {
             out.push_back(b);
@@ -1256,6 +1265,15 @@ struct Polylines {
     std::vector<double> t, x, y;
     std::vector<Chord> chords;
 
+    // Room for the polylines of curves [lo, hi), `points(C)` points each (a guess may be
+    // low: the vectors then grow) and their junctions: growing by doubling would copy them.
+    template <class F>
+    void reserve(const std::vector<Curve>& cs, const std::vector<std::vector<double>>& extra, size_t lo, size_t hi, F points) {
+        size_t n = 0;
+        for (size_t c = lo; c < hi; ++c) n += points(cs[c]) + extra[c].size();
+        start.reserve(start.size() + (hi - lo)), t.reserve(t.size() + n), x.reserve(x.size() + n), y.reserve(y.size() + n);
+        chords.reserve(chords.size() + n);
+    }
     void append(const Curve& C, int64_t c, const double* ts, size_t m) {
         size_t base = t.size();
         for (size_t k = 0; k < m; ++k) {
@@ -1268,8 +1286,54 @@ struct Polylines {
         }
         start.push_back(static_cast<int64_t>(t.size()));
     }
+    // The polyline through the sorted samples a (points ax, ay, already on the curve) and the
+    // sorted parameters e: what append gives for the sorted union of both, without evaluating
+    // the curve again at the samples it has (a wall's last point is its vertex, as in append).
+    void merge(const Curve& C, int64_t c, const double* a, const double* ax, const double* ay, size_t m, const double* e, size_t n) {
+        size_t base = t.size(), i = 0, j = 0;
+        while (i < m || j < n) {
+            bool old = j == n || (i < m && a[i] <= e[j]);
+            double tk = old ? a[i] : e[j];
+            if (old && j < n && e[j] == tk) ++j;  // a junction at a sample: the sample
+            if (t.size() > base && t.back() == tk) {  // repeated parameter: its first point stays
+                old ? ++i : ++j;
+                continue;
+            }
+            Point2 q = old ? Point2{ax[i], ay[i]} : at(C, tk);
+            old ? ++i : ++j;
+            t.push_back(tk);
+            x.push_back(q.x);
+            y.push_back(q.y);
+        }
+        size_t k1 = t.size();
+        if (C.role == WALL && k1 > base) {
+            // the vertex ends the wall; a sample that ended it before and no longer does is a point of the curve again
+            if (m > 0 && t.back() != a[m - 1]) {
+                for (size_t k = k1; k-- > base;) {
+                    if (t[k] == a[m - 1]) {
+                        Point2 q = at(C, t[k]);
+                        x[k] = q.x;
+                        y[k] = q.y;
+                        break;
+                    }
+                }
+            }
+            x.back() = C.nx;
+            y.back() = C.ny;
+        }
+        for (size_t k = base + 1; k < k1; ++k)
+            chords.push_back({c, static_cast<int64_t>(k - 1 - base), t[k - 1], t[k], x[k - 1], y[k - 1], x[k], y[k]});
+        start.push_back(static_cast<int64_t>(t.size()));
+    }
     // concatenate per-thread parts (curves in order)
     void join(std::vector<Polylines>& parts) {
+        size_t nt = t.size(), nch = chords.size(), ns = start.size();
+        for (const Polylines& q : parts) nt += q.t.size(), nch += q.chords.size(), ns += q.start.size() - 1;
+        if (t.empty() && !parts.empty()) {  // the first part becomes this one (no copy)
+            std::swap(*this, parts.front());
+            parts.front() = Polylines();
+        }
+        start.reserve(ns), t.reserve(nt), x.reserve(nt), y.reserve(nt), chords.reserve(nch);
         for (Polylines& q : parts) {
             int64_t off = static_cast<int64_t>(t.size());
             for (size_t k = 1; k < q.start.size(); ++k) start.push_back(q.start[k] + off);
@@ -1285,6 +1349,11 @@ struct Polylines {
         std::vector<size_t> used(parts.size(), 0);
         parallel_chunks(cs.size(), threads, [&](size_t lo, size_t hi, int k) {
             Polylines& P = parts[static_cast<size_t>(k)];
+            P.reserve(cs, extra, lo, hi, [&](const Curve& C) -> size_t {
+                if (C.kind == LINE || !(C.t1 > C.t0)) return 2;
+                if (C.kind == CIRCLE) return static_cast<size_t>(std::min((C.t1 - C.t0) / std::sqrt(8.0 * tol / C.r), 1048576.0)) + 2;
+                return 16;
+            });
             std::vector<double> ts;
             for (size_t c = lo; c < hi; ++c) {
                 sample_params(cs[c], cs[c].t0, cs[c].t1, tol, ts);
@@ -1304,6 +1373,7 @@ struct Polylines {
         std::vector<Polylines> parts(static_cast<size_t>(std::max(1, threads)));
         parallel_chunks(cs.size(), threads, [&](size_t lo, size_t hi, int k) {
             Polylines& P = parts[static_cast<size_t>(k)];
+            P.reserve(cs, extra, lo, hi, [&](const Curve& C) { return static_cast<size_t>(start[&C - cs.data() + 1] - start[&C - cs.data()]); });
             std::vector<double> ts;
             for (size_t c = lo; c < hi; ++c) {
                 const double* a = t.data() + start[c];
@@ -1319,11 +1389,9 @@ struct Polylines {
                     P.start.push_back(static_cast<int64_t>(P.t.size()));
                     continue;
                 }
-                ts.assign(a, a + m);
-                ts.insert(ts.end(), extra[c].begin(), extra[c].end());
+                ts.assign(extra[c].begin(), extra[c].end());
                 std::sort(ts.begin(), ts.end());
-                ts.erase(std::unique(ts.begin(), ts.end()), ts.end());
-                P.append(cs[c], static_cast<int64_t>(c), ts.data(), ts.size());
+                P.merge(cs[c], static_cast<int64_t>(c), a, x.data() + start[c], y.data() + start[c], m, ts.data(), ts.size());
             }
         });
         Polylines out;
@@ -1365,6 +1433,7 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
         Polylines L;
         L.build(cs, extra, tol, threads);
         std::vector<Split> specials;
+        specials.reserve(2 * nc + nk);
         for (size_t c = 0; c < nc; ++c) {
             specials.push_back({static_cast<int64_t>(c), cs[c].t0, L.x[L.start[c]], L.y[L.start[c]], 0.0});
             specials.push_back({static_cast<int64_t>(c), cs[c].t1, L.x[L.start[c + 1] - 1], L.y[L.start[c + 1] - 1], 0.0});

@@ -69,6 +69,9 @@ extern Tolerances TOL;
 
 // numpy's np.mod for floats: the result lies in [0, p) for p > 0 (it may round to p); NaN stays NaN.
 inline double pmod(double x, double p) {
+    // |x| < p (atan2's angles, differences of angles in [0, p)): fmod would return x itself,
+    // so the result is known without its division loop.
+    if (p > 0.0 && x > -p && x < p) return x > 0.0 ? x : (x < 0.0 ? x + p : 0.0);
     double m = std::fmod(x, p);
     if (m != 0.0) {
         if ((m < 0.0) != (p < 0.0)) m += p;
