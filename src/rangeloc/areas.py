@@ -303,7 +303,6 @@ def _assemble(ws, query, tol_out, snap, bounds, cf, ci, curve, t0, t1, coords, r
     # arrangement's vertices are one (stata_basement: rings of 1e-15 m2 along a wall were
     # answer faces and holes of none).
     alive = (count >= 4) & (np.abs(signed) > np.maximum(1e-9 * tol_out * tol_out, 0.5 * snap * perimeter))
-    rings = [coords[ring_start[k]:ring_start[k + 1]] for k in range(n_rings)]
     ext = np.flatnonzero(alive & (signed > 0))
     holes = np.flatnonzero(alive & (signed < 0))
     owner = np.full(n_rings, -1, dtype=np.int64)
@@ -312,8 +311,9 @@ def _assemble(ws, query, tol_out, snap, bounds, cf, ci, curve, t0, t1, coords, r
     live = np.flatnonzero(alive)
     if len(live):
         ids = np.repeat(np.arange(len(live)), count[live])
-        pts = np.concatenate([rings[k] for k in live])
-        ring_geoms[live] = shapely.linearrings(pts, indices=ids)
+        # the points of the live rings, in order: each ring's rows of coords
+        rows = np.arange(int(count[live].sum())) + np.repeat(ring_start[live] - np.concatenate([[0], np.cumsum(count[live])[:-1]]), count[live])
+        ring_geoms[live] = shapely.linearrings(coords[rows], indices=ids)
     if len(ext) and len(holes):
         ext_polys = shapely.polygons(ring_geoms[ext])
         inner = shapely.point_on_surface(shapely.polygons(ring_geoms[holes]))
@@ -321,24 +321,29 @@ def _assemble(ws, query, tol_out, snap, bounds, cf, ci, curve, t0, t1, coords, r
         # the querying geometry (one point-in-polygon index per exterior, not a full
         # test of a large exterior per point)
         ex_idx, hi_idx = shapely.STRtree(inner).query(ext_polys, predicate="contains")
-        by_hole = np.lexsort((ex_idx, hi_idx))
-        ex_idx, hi_idx = ex_idx[by_hole], hi_idx[by_hole]
-        best = np.full(len(holes), -1, dtype=np.int64)
-        best_area = np.full(len(holes), np.inf)
+        # each hole's owner: the smallest exterior around it that is larger than it (ties: the first)
         area_ext = signed[ext]
-        for h, e in zip(hi_idx.tolist(), ex_idx.tolist()):
-            if area_ext[e] < best_area[h] and area_ext[e] > -signed[holes[h]]:
-                best[h], best_area[h] = e, area_ext[e]
+        fits = area_ext[ex_idx] > -signed[holes[hi_idx]]
+        ex_idx, hi_idx = ex_idx[fits], hi_idx[fits]
+        pick = np.lexsort((ex_idx, area_ext[ex_idx], hi_idx))
+        ex_idx, hi_idx = ex_idx[pick], hi_idx[pick]
+        head = np.concatenate([[True], hi_idx[1:] != hi_idx[:-1]]) if len(hi_idx) else np.zeros(0, dtype=bool)
+        best = np.full(len(holes), -1, dtype=np.int64)
+        best[hi_idx[head]] = ex_idx[head]
         ok = best >= 0
         owner[holes[ok]] = ext[best[ok]]
         stats["orphan_holes"] = int((~ok).sum())
-    faces: list[tuple[int, list[int]]] = [(int(e), []) for e in ext]
-    face_of = {int(e): f for f, e in enumerate(ext)}
-    for h in holes:
-        if owner[h] >= 0:
-            faces[face_of[int(owner[h])]][1].append(int(h))
-    polys = [shapely.polygons(ring_geoms[e], ring_geoms[hs] if hs else None) for e, hs in faces]
-    valid = shapely.is_valid(polys) if polys else np.zeros(0, dtype=bool)
+    # each face's rings, exterior first, then its holes in increasing order; faces in the order of their exteriors
+    owned = holes[owner[holes] >= 0]
+    member = np.concatenate([ext, owned])
+    member_face = np.concatenate([np.arange(len(ext)), np.searchsorted(ext, owner[owned])])
+    is_hole = np.concatenate([np.zeros(len(ext), dtype=bool), np.ones(len(owned), dtype=bool)])
+    order = np.lexsort((member, is_hole, member_face))
+    member, member_face = member[order], member_face[order]
+    bounds_of = np.concatenate([[0], np.cumsum(np.bincount(member_face, minlength=len(ext)))]).astype(np.int64)
+    faces = [(int(member[bounds_of[f]]), member[bounds_of[f] + 1:bounds_of[f + 1]].tolist()) for f in range(len(ext))]
+    polys = shapely.polygons(ring_geoms[member], indices=member_face) if len(ext) else []
+    valid = shapely.is_valid(polys) if len(polys) else np.zeros(0, dtype=bool)
     stats["repaired_faces"] = int((~valid).sum())
     out_polys, out_rings = [], []
     for poly, ok, (e, hs) in zip(polys, valid, faces):
@@ -596,13 +601,11 @@ class AreaBlock(LocusBlock):
         """The block of faces ``polys`` (shapely Polygons), each from the kernel rings ``ring_ids``."""
         if not polys:
             return cls.empty(query, tol_out)
-        coords, ring_start, face_ring_start = [], [0], [0]
-        for p in polys:
-            for ring in [p.exterior, *p.interiors]:
-                c = np.asarray(ring.coords)
-                coords.append(c)
-                ring_start.append(ring_start[-1] + len(c))
-            face_ring_start.append(len(ring_start) - 1)
+        # every ring of every face (exterior first, then its holes), in face order
+        rings, ring_face = shapely.get_rings(polys, return_index=True)
+        coords = shapely.get_coordinates(rings)
+        ring_start = np.concatenate([[0], np.cumsum(shapely.get_num_coordinates(rings))]).astype(np.int64)
+        face_ring_start = np.concatenate([[0], np.cumsum(np.bincount(ring_face, minlength=len(polys)))]).astype(np.int64)
         area = shapely.area(polys)
         # witnesses: a point well inside each face, checked by the predicate and by ray casting;
         # else the face's probe point (just inside it, decided by the same predicate)
@@ -625,15 +628,18 @@ class AreaBlock(LocusBlock):
         stats_unverified = int((~_round_trip_ok(ws, poses, hit, bounds)).sum()) if (~ok).any() else 0
         keep = np.arange(len(polys))
         # exact boundary pieces per face
-        cface, cring, crow, cdir = [], [], [], []
-        for f, ids in enumerate(ring_ids):
-            for j, r in enumerate(ids):
-                s0, s1 = curve_start[r], curve_start[r + 1]
-                cface.append(np.full(s1 - s0, f))
-                cring.append(np.full(s1 - s0, j))
-                crow.append(ring_curve[s0:s1])
-                cdir.append(ring_dir[s0:s1])
-        cface, cring, crow, cdir = (np.concatenate(v) for v in (cface, cring, crow, cdir))
+        # (the kernel rings of face f are ring_ids[f]; ring r's pieces are rows curve_start[r]:curve_start[r + 1])
+        per_face = np.array([len(ids) for ids in ring_ids], dtype=np.int64)
+        rid = np.fromiter((r for ids in ring_ids for r in ids), dtype=np.int64, count=int(per_face.sum()))
+        first_of_face = np.concatenate([[0], np.cumsum(per_face)[:-1]])
+        r_face = np.repeat(np.arange(len(ring_ids)), per_face)
+        r_index = np.arange(len(rid)) - first_of_face[r_face]
+        curve_start = np.asarray(curve_start, dtype=np.int64)
+        n_piece = curve_start[rid + 1] - curve_start[rid]
+        cface, cring = np.repeat(r_face, n_piece), np.repeat(r_index, n_piece)
+        piece_start = np.concatenate([[0], np.cumsum(n_piece)[:-1]])
+        rows = np.arange(int(n_piece.sum())) - np.repeat(piece_start - curve_start[rid], n_piece)
+        crow, cdir = ring_curve[rows], ring_dir[rows]
         cid = curve[crow]
         rng = np.where((cdir > 0)[:, None], np.column_stack([t0[crow], t1[crow]]), np.column_stack([t1[crow], t0[crow]]))
         # consecutive stretches of one curve are one exact piece (their common end is no corner)
@@ -656,7 +662,7 @@ class AreaBlock(LocusBlock):
                 keep_rows = np.ones(len(cid), dtype=bool)
                 keep_rows[ends[wrap]] = False
                 rng, cid, cface, cring, cdir = rng[keep_rows], cid[keep_rows], cface[keep_rows], cring[keep_rows], cdir[keep_rows]
-        block = cls(query, tol_out, np.concatenate(coords), ring_start, face_ring_start, area, poses, hit, edge, cface, cring, ci[cid, 0],
+        block = cls(query, tol_out, coords, ring_start, face_ring_start, area, poses, hit, edge, cface, cring, ci[cid, 0],
                     ci[cid, 1], ci[cid, 2], ci[cid, 3], cf[cid, :8], rng)
         block.unverified_witnesses = stats_unverified
         return block if len(keep) == len(polys) else block.take(keep)
