@@ -1351,8 +1351,8 @@ struct Polylines {
             Polylines& P = parts[static_cast<size_t>(k)];
             P.reserve(cs, extra, lo, hi, [&](const Curve& C) -> size_t {
                 if (C.kind == LINE || !(C.t1 > C.t0)) return 2;
-                if (C.kind == CIRCLE) return static_cast<size_t>(std::min((C.t1 - C.t0) / std::sqrt(8.0 * tol / C.r), 1048576.0)) + 2;
-                return 16;
+                double n = C.kind == CIRCLE ? (C.t1 - C.t0) / std::sqrt(8.0 * tol / C.r) : 14.0;
+                return (n >= 0.0 && n < 1048576.0 ? static_cast<size_t>(n) : 14) + 2;  // (a guess only: NaN guessed too)
             });
             std::vector<double> ts;
             for (size_t c = lo; c < hi; ++c) {
