@@ -31,6 +31,13 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+
+def _noun(n: int, singular: str) -> str:
+    """``singular`` for one, its plural otherwise (loci: the Latin plural of locus)."""
+    if n == 1:
+        return singular
+    return "loci" if singular == "locus" else singular + "s"
+
 def run(args: argparse.Namespace) -> int:
     from .. import conditioning
     from ..solver import locate
@@ -63,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         + ", ".join(f"d{k + 1}={d:g}" for k, d in enumerate(readings))
         + (f" ± {noise.bound(readings[0]):g} m" if noise and single else "")
         + (f"; noise +-({noise.abs:g} m + {noise.rel:g} d), angle +-{math.degrees(noise.angle):g} deg" if noise and not single else "")
-        + f"; {len(result.loci)} {'areas' if single else 'regions' if noise else 'loci'} in {1000 * s['seconds']:.1f} ms",
+        + f"; {len(result.loci)} {_noun(len(result.loci), 'area' if single else 'region' if noise else 'locus')} in {1000 * s['seconds']:.1f} ms",
         file=table_out,
     )
     if noise is not None and s.get("coarse"):
