@@ -109,7 +109,7 @@ from . import tolerance as tol
 from .errors import InputError
 from .hazmat import areas as kernels
 from .hazmat.raycast import first_hits, first_hits_near
-from .loci import Locus, LocusBlock, Query, Witness, _no_gc, records, register_block
+from .loci import Locus, LocusBlock, Query, Witness, _no_gc, csr_rows, records, register_block
 from .noise import Noise, as_noise
 from .workspace import Workspace
 
@@ -311,9 +311,7 @@ def _assemble(ws, query, tol_out, snap, bounds, cf, ci, curve, t0, t1, coords, r
     live = np.flatnonzero(alive)
     if len(live):
         ids = np.repeat(np.arange(len(live)), count[live])
-        # the points of the live rings, in order: each ring's rows of coords
-        rows = np.arange(int(count[live].sum())) + np.repeat(ring_start[live] - np.concatenate([[0], np.cumsum(count[live])[:-1]]), count[live])
-        ring_geoms[live] = shapely.linearrings(coords[rows], indices=ids)
+        ring_geoms[live] = shapely.linearrings(coords[csr_rows(ring_start[live], count[live])], indices=ids)
     if len(ext) and len(holes):
         ext_polys = shapely.polygons(ring_geoms[ext])
         inner = shapely.point_on_surface(shapely.polygons(ring_geoms[holes]))
@@ -337,7 +335,7 @@ def _assemble(ws, query, tol_out, snap, bounds, cf, ci, curve, t0, t1, coords, r
     owned = holes[owner[holes] >= 0]
     member = np.concatenate([ext, owned])
     member_face = np.concatenate([np.arange(len(ext)), np.searchsorted(ext, owner[owned])])
-    is_hole = np.concatenate([np.zeros(len(ext), dtype=bool), np.ones(len(owned), dtype=bool)])
+    is_hole = np.arange(len(member)) >= len(ext)
     order = np.lexsort((member, is_hole, member_face))
     member, member_face = member[order], member_face[order]
     bounds_of = np.concatenate([[0], np.cumsum(np.bincount(member_face, minlength=len(ext)))]).astype(np.int64)
@@ -631,14 +629,12 @@ class AreaBlock(LocusBlock):
         # (the kernel rings of face f are ring_ids[f]; ring r's pieces are rows curve_start[r]:curve_start[r + 1])
         per_face = np.array([len(ids) for ids in ring_ids], dtype=np.int64)
         rid = np.fromiter((r for ids in ring_ids for r in ids), dtype=np.int64, count=int(per_face.sum()))
-        first_of_face = np.concatenate([[0], np.cumsum(per_face)[:-1]])
         r_face = np.repeat(np.arange(len(ring_ids)), per_face)
-        r_index = np.arange(len(rid)) - first_of_face[r_face]
+        r_index = np.arange(len(rid)) - (np.cumsum(per_face) - per_face)[r_face]
         curve_start = np.asarray(curve_start, dtype=np.int64)
         n_piece = curve_start[rid + 1] - curve_start[rid]
         cface, cring = np.repeat(r_face, n_piece), np.repeat(r_index, n_piece)
-        piece_start = np.concatenate([[0], np.cumsum(n_piece)[:-1]])
-        rows = np.arange(int(n_piece.sum())) - np.repeat(piece_start - curve_start[rid], n_piece)
+        rows = csr_rows(curve_start[rid], n_piece)
         crow, cdir = ring_curve[rows], ring_dir[rows]
         cid = curve[crow]
         rng = np.where((cdir > 0)[:, None], np.column_stack([t0[crow], t1[crow]]), np.column_stack([t1[crow], t0[crow]]))
@@ -706,18 +702,18 @@ class AreaBlock(LocusBlock):
 
     def take(self, rows: np.ndarray) -> "AreaBlock":
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
-        coords, ring_start, face_ring_start = [], [0], [0]
-        for f in rows.tolist():
-            for r in range(self.face_ring_start[f], self.face_ring_start[f + 1]):
-                c = self.coordinates[self.ring_start[r]:self.ring_start[r + 1]]
-                coords.append(c)
-                ring_start.append(ring_start[-1] + len(c))
-            face_ring_start.append(len(ring_start) - 1)
+        # the faces' rings, then the rings' points, in the order of rows
+        n_rings = np.diff(self.face_ring_start)[rows]
+        rings = csr_rows(self.face_ring_start[rows], n_rings)
+        n_points = np.diff(self.ring_start)[rings]
+        coords = self.coordinates[csr_rows(self.ring_start[rings], n_points)]
+        ring_start = np.concatenate([[0], np.cumsum(n_points)]).astype(np.int64)
+        face_ring_start = np.concatenate([[0], np.cumsum(n_rings)]).astype(np.int64)
         remap = np.full(len(self), -1, dtype=np.int64)
         remap[rows] = np.arange(len(rows))
         sel = np.flatnonzero(np.isin(self.curve_face, rows))
         order = sel[np.argsort(remap[self.curve_face[sel]], kind="stable")]
-        return AreaBlock(self.query, self.tolerance, np.concatenate(coords) if coords else np.zeros((0, 2)), ring_start, face_ring_start,
+        return AreaBlock(self.query, self.tolerance, coords, ring_start, face_ring_start,
                          self.area[rows], self.witness_pose[rows], self.witness_hit[rows], self.edges[rows], remap[self.curve_face[order]],
                          self.curve_ring[order], self.curve_kind[order], self.curve_role[order], self.curve_edge[order],
                          self.curve_vertex[order], self.curve_geo[order], self.curve_range[order])

@@ -462,6 +462,19 @@ def _witness_json(query: Query, poses: np.ndarray, hits_body: np.ndarray | None 
 
 # ----------------------------------------------------------------------
 # blocks: many loci of one kind, columnar
+def csr_rows(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The rows ``starts[i] .. starts[i] + counts[i] - 1`` of every range i, concatenated in order.
+
+    Blocks keep variable-length parts (a face's rings, a ring's points, a cell's
+    vertices) as one array with start offsets; these rows gather some of them,
+    in a chosen order, without a Python loop.
+    """
+    starts = np.asarray(starts, dtype=np.int64)
+    counts = np.asarray(counts, dtype=np.int64)
+    placed = np.cumsum(counts) - counts  # where each range starts in the output
+    return np.arange(int(counts.sum()), dtype=np.int64) + np.repeat(starts - placed, counts)
+
+
 class LocusBlock(ABC):
     """Many loci of one kind, one numpy array per field.
 

@@ -33,7 +33,7 @@ import numpy as np
 from . import tolerance as tol
 from .hazmat.grid import edge_grid
 from .hazmat.witnesses import region_witnesses
-from .loci import Locus, LocusBlock, Query, Witness, _no_gc, register_block
+from .loci import Locus, LocusBlock, Query, Witness, _no_gc, csr_rows, register_block
 
 TWO_PI = 2.0 * math.pi
 
@@ -275,7 +275,7 @@ class RegionBlock(LocusBlock):
         keep = np.flatnonzero(remap[self.cell_region] >= 0)
         keep = keep[np.argsort(remap[self.cell_region[keep]], kind="stable")]
         counts = np.diff(self.cell_start)[keep]
-        xy = np.concatenate([self.xy[self.cell_start[c] : self.cell_start[c + 1]] for c in keep]) if len(keep) else np.zeros((0, 2))
+        xy = self.xy[csr_rows(self.cell_start[keep], counts)]
         return RegionBlock(
             self.query, self.edges[rows], self.theta[rows], remap[self.cell_region[keep]], self.cell_theta[keep],
             np.concatenate([[0], np.cumsum(counts)]), xy, self.witness[rows], self.witness_readings[rows],
@@ -431,11 +431,9 @@ def _reorder(cells: dict, order: np.ndarray) -> dict:
     """The cells in a new order, their vertices moved along (vectorised)."""
     counts = np.diff(cells["start"])[order]
     starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    # Vertex v of new cell c comes from old start[order[c]] + v.
-    src = np.repeat(cells["start"][order], counts) + (np.arange(starts[-1]) - np.repeat(starts[:-1], counts))
     out = {k: cells[k][order] for k in ("row", "edges", "lo", "hi")}
     out["start"] = starts
-    out["xy"] = cells["xy"][src]
+    out["xy"] = cells["xy"][csr_rows(cells["start"][order], counts)]
     return out
 
 

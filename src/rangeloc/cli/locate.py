@@ -31,12 +31,12 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-
 def _noun(n: int, singular: str) -> str:
     """``singular`` for one, its plural otherwise (loci: the Latin plural of locus)."""
     if n == 1:
         return singular
     return "loci" if singular == "locus" else singular + "s"
+
 
 def run(args: argparse.Namespace) -> int:
     from .. import conditioning

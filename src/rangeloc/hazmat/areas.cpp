@@ -1265,12 +1265,12 @@ struct Polylines {
     std::vector<double> t, x, y;
     std::vector<Chord> chords;
 
-    // Room for the polylines of curves [lo, hi), `points(C)` points each (a guess may be
+    // Room for the polylines of curves [lo, hi), `points(c)` points each (a guess may be
     // low: the vectors then grow) and their junctions: growing by doubling would copy them.
     template <class F>
-    void reserve(const std::vector<Curve>& cs, const std::vector<std::vector<double>>& extra, size_t lo, size_t hi, F points) {
+    void reserve(const std::vector<std::vector<double>>& extra, size_t lo, size_t hi, F points) {
         size_t n = 0;
-        for (size_t c = lo; c < hi; ++c) n += points(cs[c]) + extra[c].size();
+        for (size_t c = lo; c < hi; ++c) n += points(c) + extra[c].size();
         start.reserve(start.size() + (hi - lo)), t.reserve(t.size() + n), x.reserve(x.size() + n), y.reserve(y.size() + n);
         chords.reserve(chords.size() + n);
     }
@@ -1349,7 +1349,8 @@ struct Polylines {
         std::vector<size_t> used(parts.size(), 0);
         parallel_chunks(cs.size(), threads, [&](size_t lo, size_t hi, int k) {
             Polylines& P = parts[static_cast<size_t>(k)];
-            P.reserve(cs, extra, lo, hi, [&](const Curve& C) -> size_t {
+            P.reserve(extra, lo, hi, [&](size_t c) -> size_t {
+                const Curve& C = cs[c];
                 if (C.kind == LINE || !(C.t1 > C.t0)) return 2;
                 double n = C.kind == CIRCLE ? (C.t1 - C.t0) / std::sqrt(8.0 * tol / C.r) : 14.0;
                 return (n >= 0.0 && n < 1048576.0 ? static_cast<size_t>(n) : 14) + 2;  // (a guess only: NaN guessed too)
@@ -1373,7 +1374,7 @@ struct Polylines {
         std::vector<Polylines> parts(static_cast<size_t>(std::max(1, threads)));
         parallel_chunks(cs.size(), threads, [&](size_t lo, size_t hi, int k) {
             Polylines& P = parts[static_cast<size_t>(k)];
-            P.reserve(cs, extra, lo, hi, [&](const Curve& C) { return static_cast<size_t>(start[&C - cs.data() + 1] - start[&C - cs.data()]); });
+            P.reserve(extra, lo, hi, [&](size_t c) { return static_cast<size_t>(start[c + 1] - start[c]); });
             std::vector<double> ts;
             for (size_t c = lo; c < hi; ++c) {
                 const double* a = t.data() + start[c];

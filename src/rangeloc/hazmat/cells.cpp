@@ -744,7 +744,6 @@ int CellMaker::block_test(const Poly& C, const BeamSpec& B, int64_t own, double 
     return state;
 }
 
-
 // The parts of cell c that no surely blocking edge removes, as convex pieces
 // (c minus each blocked region, by the half-planes of its edges).
 bool CellMaker::subtract_blocked(const Cell& c, const std::vector<Poly>* partial, std::vector<Cell>& pieces) {
@@ -1305,47 +1304,41 @@ void bind_cells(nb::module_& m) {
         "i"_a, "j"_a, "a"_a, "b"_a, "normals"_a, "directions"_a, "lengths"_a, "grid"_a, "ob_start"_a, "ob_xy"_a, "ob_grid"_a, "edge_piece"_a, "s_body"_a, "phi"_a, "lo"_a, "hi"_a, "ang"_a, "gbar"_a, "G"_a, "nG"_a, "k1"_a, "k2"_a, "kappa"_a, "max_span"_a,
         "min_span"_a, "block_depth"_a, "margin"_a, "budget"_a,
         "Bounded-noise cells of the edge pairs (i, j): see rangeloc.hazmat.cells.");
+    // The convex-geometry routines, bound for the kernel tests: polygons in and out as (n, 2) arrays.
+    auto poly_of = [](F2 X, const char* what, size_t min_n, size_t max_n) {
+        if (X.shape(1) != 2 || X.shape(0) < min_n || X.shape(0) > max_n)
+            throw nb::value_error((std::string(what) + " must be (n, 2) with " + std::to_string(min_n) + ".." + std::to_string(max_n) +
+                                   " vertices").c_str());
+        Poly out;
+        for (size_t i = 0; i < X.shape(0); ++i) out.push({X(i, 0), X(i, 1)});
+        return out;
+    };
+    auto xy_of = [](const Poly& P) {
+        std::vector<double> xy;
+        for (int i = 0; i < P.n; ++i) xy.insert(xy.end(), {P.v[i].x, P.v[i].y});
+        return to_numpy(std::move(xy), {static_cast<size_t>(P.n), 2});
+    };
     m.def(
         "convex_erode",
-        [](F2 K, F2 H) {
-            if (K.shape(1) != 2 || H.shape(1) != 2 || K.shape(0) > POLY_CAP || H.shape(0) > POLY_CAP || H.shape(0) == 0)
-                throw nb::value_error("convex_erode: K and H must be (n, 2) with 1..64 vertices");
-            Poly k, h;
-            for (size_t i = 0; i < K.shape(0); ++i) k.push({K(i, 0), K(i, 1)});
-            for (size_t i = 0; i < H.shape(0); ++i) h.push({H(i, 0), H(i, 1)});
-            Poly e = erode(without_short_edges(k), h);
-            std::vector<double> xy;
-            for (int i = 0; i < e.n; ++i) xy.insert(xy.end(), {e.v[i].x, e.v[i].y});
-            return to_numpy(std::move(xy), {static_cast<size_t>(e.n), 2});
+        [poly_of, xy_of](F2 K, F2 H) {
+            return xy_of(erode(without_short_edges(poly_of(K, "convex_erode: K", 0, POLY_CAP)), poly_of(H, "convex_erode: H", 1, POLY_CAP)));
         },
         "K"_a, "H"_a,
         "The convex polygon K (counter-clockwise) eroded by the convex polygon H: the points x with x + H inside K "
         "(convex.hpp erode, as the blocked regions of offset beams use it); for the kernel tests.");
     m.def(
         "convex_sweeps_meet",
-        [](F2 Q, double dax, double day, double dbx, double dby) {
-            if (Q.shape(1) != 2 || Q.shape(0) < 3 || Q.shape(0) + 2 > POLY_CAP)
-                throw nb::value_error("convex_sweeps_meet: Q must be (n, 2) with 3..62 vertices");
-            Poly q;
-            for (size_t i = 0; i < Q.shape(0); ++i) q.push({Q(i, 0), Q(i, 1)});
-            Poly k = sweeps_meet(q, {dax, day}, {dbx, dby});
-            std::vector<double> xy;
-            for (int i = 0; i < k.n; ++i) xy.insert(xy.end(), {k.v[i].x, k.v[i].y});
-            return to_numpy(std::move(xy), {static_cast<size_t>(k.n), 2});
+        [poly_of, xy_of](F2 Q, double dax, double day, double dbx, double dby) {
+            // (a sweep adds two vertices)
+            return xy_of(sweeps_meet(poly_of(Q, "convex_sweeps_meet: Q", 3, POLY_CAP - 2), {dax, day}, {dbx, dby}));
         },
         "Q"_a, "dax"_a, "day"_a, "dbx"_a, "dby"_a,
         "(Q + [0, da]) intersected with (Q + [0, db]) for the convex polygon Q (counter-clockwise) "
         "(convex.hpp sweeps_meet, as the blocked regions use it); for the kernel tests.");
-    auto poly_of = [](F2 X, const char* what) {
-        if (X.shape(1) != 2 || X.shape(0) > POLY_CAP) throw nb::value_error((std::string(what) + " must be (n, 2) with at most 64 vertices").c_str());
-        Poly out;
-        for (size_t i = 0; i < X.shape(0); ++i) out.push({X(i, 0), X(i, 1)});
-        return out;
-    };
     m.def(
         "convex_sum_meets",
         [poly_of](F2 A, F2 B, F2 C, F2 Q, double margin) {
-            Poly a = poly_of(A, "A"), b = poly_of(B, "B"), c = poly_of(C, "C"), q = poly_of(Q, "Q");
+            Poly a = poly_of(A, "A", 0, POLY_CAP), b = poly_of(B, "B", 0, POLY_CAP), c = poly_of(C, "C", 0, POLY_CAP), q = poly_of(Q, "Q", 0, POLY_CAP);
             SumAxes ax;
             ax.build({&a, &b, &c}, margin);
             return sum_meets(ax, q, margin);
@@ -1357,7 +1350,8 @@ void bind_cells(nb::module_& m) {
     m.def(
         "convex_reaches_all",
         [poly_of](F2 Q, F2 C, F2 H, double rax, double ray, double rbx, double rby, double margin) {
-            return reaches_all(poly_of(Q, "Q"), poly_of(C, "C"), poly_of(H, "H"), {rax, ray}, {rbx, rby}, margin);
+            return reaches_all(poly_of(Q, "Q", 0, POLY_CAP), poly_of(C, "C", 0, POLY_CAP), poly_of(H, "H", 0, POLY_CAP), {rax, ray}, {rbx, rby},
+                               margin);
         },
         "Q"_a, "C"_a, "H"_a, "rax"_a, "ray"_a, "rbx"_a, "rby"_a, "margin"_a,
         "Whether every segment [o, o + ra] and [o, o + rb], o a vertex of C + H, meets the convex polygon Q shrunk by "
