@@ -279,6 +279,28 @@ def test_wedge_below_a_hole_far_from_origin_is_not_in_the_region():
     assert_matches_reference(ws, 0.04110489742567642, None, n=18, tolerance=2e-4 * ws.scale)
 
 
+def test_conchoid_leaving_along_a_wall_does_not_tear_the_wall_from_its_vertex():
+    """Found by a randomized run of the single-reading property hunt (hypothesis): a convex room
+    with two holes, one exact reading of 206 m.  An occlusion conchoid about the triangle's corner
+    starts on the line of the triangle's wall beyond that corner, its first chord running back to
+    the corner along that line, end to end with the wall's last chord.  The chords' "crossing"
+    parameters described two points 1.5 m apart, Newton converged onto the wall's line 1.5 m past
+    its end, and the wall's last stretch ended there instead of at its vertex: the hole's
+    boundary opened, and the answer covered the whole triangular hole (1,860 m2)."""
+    shell = [(161.13864751415633, 134.66378977775904), (117.60493802546844, 173.98010964482611), (57.99046147578327, 201.8343538098153),
+             (-19.07933788613676, 209.1314870262884), (-123.27580538999959, 170.0090462459188), (46.157594528739615, -204.8645319896064),
+             (149.7679559593794, -147.20584012786102), (206.1528631636357, -40.01246067708528)]
+    holes = [
+        [(70.25808086770229, -19.596403956307817), (45.84206196715362, -29.73310793427992), (33.226291895922785, -50.49411840845477),
+         (33.383751416389224, -70.86538429685916), (44.32070577344044, -89.6021133012109), (112.68283039925382, -69.59417647925082)],
+        [(121.3711059690944, 88.60331777985897), (71.42823042186002, 119.57732680023683), (76.9073990190653, 41.68828909099026)],
+    ]
+    ws = Workspace([[shell, *holes]], source="random-holes_convex")
+    result, _ = assert_matches_reference(ws, 206.07296703577845, None, n=18, tolerance=2e-4 * ws.scale)
+    area, _ = region(result)
+    assert area.difference(ws.geometry).area < 1e-6 * ws.geometry.area
+
+
 @pytest.mark.parametrize("reading,noisy", [(5.81, False), (9.84, False), (7.33, True)])
 def test_office_1000_long_readings_match_the_membership_predicate(reading, noisy):
     """An office map of 1,000 edges (doorways: collinear walls with gaps) and readings of 6-10 m:

@@ -1565,6 +1565,13 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
                         double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
                         if (G.cy(iy) * G.nx + G.cx(ix) != cellid) continue;  // counted in its own cell only
+                        // Chords along one line to rounding (a conchoid leaving its pole along the
+                        // wall that ends there: the two chords meet end to end) have "crossing"
+                        // parameters that describe two different points; Newton may then converge
+                        // onto the wall's line beyond its end, and a split there would tear the wall
+                        // from its vertex.  As below, such chords make no crossing: their overlap's
+                        // ends are T-junctions or shared end points (random-holes_convex, 206 m).
+                        if (std::hypot(Q.x0 + be * d2x - ix, Q.y0 + be * d2y - iy) > 2.0 * tol) continue;
                         al = std::clamp(al, 0.0, 1.0);
                         be = std::clamp(be, 0.0, 1.0);
                         double s = P.s0 + al * (P.s1 - P.s0), u = Q.s0 + be * (Q.s1 - Q.s0);
