@@ -133,3 +133,29 @@ def test_nearly_parallel_walls_slide_poses_along_them():
     cast, free, _ = readings_at(Edges.of(ws), rig, np.array([[p[0], p[1], t]]))
     assert free[0] and np.abs(cast[0] - d).max() <= 16 * c["reading"]
     assert c["relative"] < tol.CONDITIONING and warning(c) is None
+
+
+def test_chord_nearly_across_parallel_walls_loosens_the_heading():
+    """Found by a randomized run of the property tests (hypothesis): a 5 cm room 8.2 km from the
+    origin, opposite beams (alpha = pi) hitting walls 4 and 1, parallel to 3e-11 rad, with the hit
+    chord 2.2e-4 rad off their normal.  The heading is then a nearly double root of
+    D |sin(omega - tau)| = W: the segment's heading came out 1.15e-7 rad from the true pose's
+    (whose readings it reproduces to 2e-12 m), while the estimate said 5e-11 rad."""
+    from reference import distance_to_loci
+
+    ring = [(8192.032179800522, 0.01464446784151028), (8192.02984967163, 0.008422368577293943), (8192.023412134182, -0.008767666340270187),
+            (8191.9997787749735, 8.284709122331345e-05), (8191.988293932909, 0.004383833170135094), (8191.99706159925, 0.027795967351915557),
+            (8191.978145908465, 0.034879749808798884), (8191.973649465068, 0.03656363369218575), (8191.982417131408, 0.05997576787396622),
+            (8191.991174125623, 0.056696340085762846), (8192.0050229162, 0.05151007325227516), (8192.017535332681, 0.046824268363560934),
+            (8192.00876766634, 0.023412134181780467), (8192.028182384534, 0.016141469752477232)]
+    ws = Workspace([[ring]], source="random-collinear")
+    rig = Rig.rotating(math.pi)
+    truth = np.array([[8191.9952353948265, 0.01563399253338915, 2.7834932775218877]])
+    d = simulate(ws, rig, truth[0])
+    res = locate(ws, rig, d)
+    c = res.stats["conditioning"]
+    seg = [L for L in res.loci if tuple(L.edges) == (4, 1)]
+    err = min(abs(L.theta - truth[0, 2]) for L in seg)
+    assert 1e-8 < err <= 16 * c["heading"] and c["heading"] > 1e3 * 2 * c["rounding"] / c["chord"]
+    assert distance_to_loci(res.loci, truth, theta_slack=16 * c["heading"], theta_tol=16 * c["heading"])[0] <= 1e-7 + 16 * c["position"]
+    assert "straight across two parallel walls" in warning(c)

@@ -23,6 +23,14 @@ amplify the rounding of the input (the map's coordinates, the readings):
   given heading is then known only to u (|c| + (1 + 2 pi) hypot(|u|, |v|)):
   the rounding of those terms and of the heading itself (up to 2 pi).  Every
   such pose still reproduces the readings: the error is along the walls.
+* **A chord nearly across two parallel walls.**  On parallel walls (a
+  segment locus) the heading is where the chord spans the gap between their
+  lines, ``D |sin(omega - tau)| = W`` (omega: the chord's direction in the
+  world, tau: the walls'), a root that turns double as the chord turns
+  perpendicular to the walls: a rounding error of D or W moves it by that
+  error over ``D |cos(omega - tau)|``.  A chord 2e-4 rad off the walls'
+  normal put the heading 1.2e-7 rad off, not the 5e-11 rad of the chord
+  alone; every such pose still reproduces the readings to rounding.
 
 :func:`estimate` returns first-order estimates (condition number times
 rounding; the property tests find the actual errors within a small multiple
@@ -38,12 +46,13 @@ of them), reported by :func:`rangeloc.locate` in ``stats["conditioning"]``:
 ``rounding``
     u * M, metres.
 ``heading``
-    2 u M / D: estimated heading error, radians.
+    2 u M / (D c): estimated heading error, radians; c is the smallest
+    |cos(omega - tau)| of the segment loci (1 with none).
 ``sliding``
     The largest hypot(|u|, |v|) of the answer's arcs, metres per radian (0
     with none).
 ``position``
-    u M (1 + 2 L / D), plus u (|c| + (1 + 2 pi) hypot(|u|, |v|)) of the arc
+    u M (1 + 2 L / (D c)), plus u (|c| + (1 + 2 pi) hypot(|u|, |v|)) of the arc
     where that is largest: estimated position error, metres.
 ``reading``
     u M (1 + 2 L / D) / grazing_sin, plus u (|c| + hypot(|u|, |v|)) / s of the
@@ -90,6 +99,7 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
     incidences = _incidences(workspace, query, blocks)
     grazing = min((float(inc.min()) for _, _, inc in incidences), default=1.0)
     sliding, arc_position, arc_reading = _arc_terms(incidences)
+    across = _chord_across(workspace, query, base, incidences)
     readings = np.asarray(query.readings)
     out = {
         "chord": D,
@@ -97,8 +107,8 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
         "grazing_sin": grazing,
         "rounding": rounding,
         "sliding": sliding,
-        "heading": 2.0 * rounding / D if D > 0 else math.inf,
-        "position": rounding * cond + arc_position,
+        "heading": 2.0 * rounding / (D * across) if D > 0 else math.inf,
+        "position": rounding * (1.0 + 2.0 * L / (D * across)) + arc_position if D > 0 else math.inf,
         "reading": rounding * cond / max(grazing, 1e-300) + arc_reading,
     }
     out["relative"] = max(out["position"] / max(workspace.scale, 1e-300), out["heading"],
@@ -137,6 +147,26 @@ def _incidences(workspace, query, blocks) -> list[tuple[str, dict, np.ndarray]]:
     return out
 
 
+def _chord_across(workspace, query, base: tuple[int, int], incidences) -> float:
+    """The smallest |cos(omega - tau)| over the segment loci (omega: the world direction of the
+    base beams' hit chord at the locus's heading, tau: its first wall's), floored at 1e-300; 1
+    with no segments.  (Where it is small the heading of a segment is a nearly double root.)"""
+    g = query.hits_body
+    i, j = base
+    chord = math.atan2(float(g[j, 1] - g[i, 1]), float(g[j, 0] - g[i, 0]))
+    tau = np.arctan2(workspace.directions[:, 1], workspace.directions[:, 0])
+    across = 1.0
+    for kind, cols, _ in incidences:
+        if kind != "segment":
+            continue
+        theta = np.asarray(cols["theta"], dtype=float)
+        e = np.asarray(cols["edges"])[:, i]
+        ok = e >= 0
+        if ok.any():
+            across = min(across, float(np.abs(np.cos(theta[ok] + chord - tau[e[ok]])).min()))
+    return max(across, 1e-300)
+
+
 def _arc_terms(incidences) -> tuple[float, float, float]:
     """What the arcs' own terms add: (largest hypot(|u|, |v|), m/rad; largest position error
     u (|c| + (1 + 2 pi) hypot(|u|, |v|)), m; largest reading error u (|c| + hypot(|u|, |v|)) / s
@@ -163,7 +193,10 @@ def warning(conditioning: dict) -> str | None:
         return None
     why = []
     if conditioning["heading"] > tol.CONDITIONING:
-        why.append(f"the readings' hit points are only {conditioning['chord']:.3g} m apart in the body frame")
+        if 2.0 * conditioning["rounding"] / conditioning["chord"] > tol.CONDITIONING:
+            why.append(f"the readings' hit points are only {conditioning['chord']:.3g} m apart in the body frame")
+        else:
+            why.append("the readings' hit chord runs nearly straight across two parallel walls")
     if conditioning["grazing_sin"] < 1e-3:
         why.append(f"a ray grazes its wall (incidence sine {conditioning['grazing_sin']:.2g})")
     if conditioning.get("sliding", 0.0) * UNIT_ROUNDOFF > conditioning["rounding"] * conditioning["heading_condition"]:
