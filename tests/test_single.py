@@ -156,6 +156,18 @@ def test_square_with_reading_1_is_the_square_minus_the_inner_square(square1):
             assert np.max(np.abs(p)) == pytest.approx(1.0, abs=1e-12)
 
 
+@pytest.mark.parametrize("bound", [0.25, 0.1, 0.3])
+def test_square_with_noise_is_the_square_minus_the_inner_square(square1, bound):
+    """D = 1 +- b in [-2, 2]^2: every position nearer than 1 + b to a wall reads within the bounds
+    (area 16 - (2 - 2 (1 + b))^2).  With b = 0.25 the four parallel lines meet at (+-0.75, +-0.75)
+    on the sides of the chord grid's cells; rounding put one crossing just outside a chord's box,
+    no cell counted it, and the inner square's face merged with the region (area 16)."""
+    result, _ = assert_matches_reference(square1, 1.0, Noise(abs=bound), n=41)
+    inner = 2.0 - (1.0 + bound)
+    assert len(result.loci) == 1 and len(result.loci[0].polygon().interiors) == 1
+    assert result.loci[0].area == pytest.approx(16.0 - (2.0 * inner) ** 2, abs=1e-9)
+
+
 def test_reading_beyond_every_visible_distance_gives_nothing(square1, square5):
     for ws in (square1, square5):
         diagonal = math.hypot(4.0, 4.0)

@@ -1564,7 +1564,17 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         double al = cross(wx, wy, d2x, d2y) / den, be = cross(wx, wy, d1x, d1y) / den;
                         if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
                         double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
-                        if (G.cy(iy) * G.nx + G.cx(ix) != cellid) continue;  // counted in its own cell only
+                        {
+                            // Counted in its own cell only: the crossing point's, within the cells
+                            // both chords are listed in (rounding may put a crossing on a cell's side
+                            // just beyond a chord's box: square [-2, 2]^2, D = 1 +- 0.25, the
+                            // crossing at (-0.75, 0.75) of two parallel lines was in no cell).
+                            int64_t gx = std::min(std::max(G.cx(ix), std::max(G.cx(std::min(P.x0, P.x1)), G.cx(std::min(Q.x0, Q.x1)))),
+                                                  std::min(G.cx(std::max(P.x0, P.x1)), G.cx(std::max(Q.x0, Q.x1))));
+                            int64_t gy = std::min(std::max(G.cy(iy), std::max(G.cy(std::min(P.y0, P.y1)), G.cy(std::min(Q.y0, Q.y1)))),
+                                                  std::min(G.cy(std::max(P.y0, P.y1)), G.cy(std::max(Q.y0, Q.y1))));
+                            if (gy * G.nx + gx != cellid) continue;
+                        }
                         // Chords along one line to rounding (a conchoid leaving its pole along the
                         // wall that ends there: the two chords meet end to end) have "crossing"
                         // parameters that describe two different points; Newton may then converge
