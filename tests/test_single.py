@@ -313,6 +313,49 @@ def test_conchoid_leaving_along_a_wall_does_not_tear_the_wall_from_its_vertex():
     assert area.difference(ws.geometry).area < 1e-6 * ws.geometry.area
 
 
+@pytest.mark.parametrize("reading", [4.5, math.sqrt(17.0)])
+def test_rows_of_collinear_walls_turned_and_far_from_origin(reading):
+    """Three unit holes in a row in a 9 x 3 room (their walls on the lines y = 1 and y = 2), turned
+    by 45 degrees and moved to (-2000, 5000); readings equal to corner distances, +- 0.5 m.  Two
+    ways the rounding of the turned coordinates tangled the arrangement (found by a sweep of such
+    maps): at (0, 1) a vertex circle touching the left wall had a first chord 1.5 um beyond the
+    wall's last, their "crossing" parameters describing two points, and the split moved the circle's
+    end onto the wall's vertex (0.74 m2 beside the room's corner answered as out); and on the line
+    y = 1 two bitangents and a grazing line "crossed" one another, Newton converging anywhere along
+    their overlap, 1.5e-8 m apart on each pair: overlapping stretches without common vertices, and
+    a hole's face leaked into a sliver below it (0.02 m2 out)."""
+    rings = [[(0, 0), (9, 0), (9, 3), (0, 3)], [(1, 1), (1, 2), (2, 2), (2, 1)], [(4, 1), (4, 2), (5, 2), (5, 1)],
+             [(7, 1), (7, 2), (8, 2), (8, 1)]]
+    c = s = math.cos(math.radians(45))
+    moved = [[(c * x - s * y - 2000.0, s * x + c * y + 5000.0) for x, y in r] for r in rings]
+    plain = Workspace([rings], source="three holes")
+    ws = Workspace([moved], source="three holes, turned and moved")
+    noise = Noise(abs=0.5)
+    assert_matches_reference(ws, reading, noise, n=37)
+    assert_matches_reference(ws, reading, noise, n=60)
+    same = locate(plain, Rig.single(), [reading], noise=noise)
+    got = locate(ws, Rig.single(), [reading], noise=noise)
+    assert sum(a.area for a in got.loci) == pytest.approx(sum(a.area for a in same.loci), abs=1e-6)
+
+
+def test_a_face_thin_along_its_long_stretches_is_probed_where_it_is_wide(maps_dir):
+    """Found by a run of tools/map_hunt.py single over the shared maps (seed 67): FDML's
+    09_symetric, D = 3.616 m +- 1 cm.  A face between the two conchoids of one pole onto one wall
+    (radii r_lo and r_hi, meeting at a point 2.6 m away) is a sliver along them and 1 cm wide beside
+    a short conchoid and a vertex circle.  Its probe, moved off the sliver where the face is thinner
+    than the chords' error, tried 64 sites along the longest conchoid alone, all on the sliver, and
+    the face was answered as out: positions 2-5 mm inside it that read within the bounds."""
+    ws = load_workspace(maps_dir / "fdml" / "09_symetric.json")
+    reading, noise = 3.616398461529149, Noise(abs=0.01)
+    result = locate(ws, Rig.single(), [reading], noise=noise)
+    pts = np.array([[0.40437298190302606, 0.6989246822744998], [0.3868499819522553, 0.812628260534565], [0.3810988408449126, 0.9200193810152383]])
+    lo, hi = noise.interval(reading)
+    assert AR.can_read(ws, pts, lo, hi).all()
+    area, _ = region(result)
+    assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).all()
+    assert_matches_membership(ws, result, lo, hi, n=6000, seed=67)
+
+
 @pytest.mark.parametrize("reading,noisy", [(5.81, False), (9.84, False), (7.33, True)])
 def test_office_1000_long_readings_match_the_membership_predicate(reading, noisy):
     """An office map of 1,000 edges (doorways: collinear walls with gaps) and readings of 6-10 m:

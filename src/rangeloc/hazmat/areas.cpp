@@ -1565,6 +1565,30 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         if (al < -ext || al > 1 + ext || be < -ext || be > 1 + ext) continue;
                         double ix = P.x0 + al * d1x, iy = P.y0 + al * d1y;
                         {
+                            // A crossing is a point of both chords, to the vertex snap.  Chords
+                            // along one line to rounding have "crossing" parameters that may
+                            // describe two different points (a conchoid leaving its pole along the
+                            // wall that ends there, the chords end to end: 1.5 m apart; a vertex
+                            // circle touching a wall, its first chord 1.5 um beyond the wall's
+                            // last), and a split at either would tear a curve from its vertex.
+                            // The point that lies on both chords is kept, if one does; else, as
+                            // below, such chords make no crossing: their overlap's ends are
+                            // T-junctions or shared end points.
+                            auto off_chord = [](const Chord& C, double x, double y) {
+                                double ex = C.x1 - C.x0, ey = C.y1 - C.y0, L2 = ex * ex + ey * ey;
+                                double f = L2 > 0 ? std::clamp(((x - C.x0) * ex + (y - C.y0) * ey) / L2, 0.0, 1.0) : 0.0;
+                                return std::hypot(C.x0 + f * ex - x, C.y0 + f * ey - y);
+                            };
+                            if (!(off_chord(Q, ix, iy) <= snap)) {
+                                double jx = Q.x0 + be * d2x, jy = Q.y0 + be * d2y;
+                                if (!(off_chord(P, jx, jy) <= snap)) continue;
+                                double L1 = d1x * d1x + d1y * d1y;
+                                al = L1 > 0 ? ((jx - P.x0) * d1x + (jy - P.y0) * d1y) / L1 : 0.0;
+                                ix = jx;
+                                iy = jy;
+                            }
+                        }
+                        {
                             // Counted in its own cell only: the crossing point's, within the cells
                             // both chords are listed in (rounding may put a crossing on a cell's side
                             // just beyond a chord's box: square [-2, 2]^2, D = 1 +- 0.25, the
@@ -1575,13 +1599,6 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                                                   std::min(G.cy(std::max(P.y0, P.y1)), G.cy(std::max(Q.y0, Q.y1))));
                             if (gy * G.nx + gx != cellid) continue;
                         }
-                        // Chords along one line to rounding (a conchoid leaving its pole along the
-                        // wall that ends there: the two chords meet end to end) have "crossing"
-                        // parameters that describe two different points; Newton may then converge
-                        // onto the wall's line beyond its end, and a split there would tear the wall
-                        // from its vertex.  As below, such chords make no crossing: their overlap's
-                        // ends are T-junctions or shared end points (random-holes_convex, 206 m).
-                        if (std::hypot(Q.x0 + be * d2x - ix, Q.y0 + be * d2y - iy) > 2.0 * tol) continue;
                         al = std::clamp(al, 0.0, 1.0);
                         be = std::clamp(be, 0.0, 1.0);
                         double s = P.s0 + al * (P.s1 - P.s0), u = Q.s0 + be * (Q.s1 - Q.s0);
@@ -1593,6 +1610,14 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         // (and within the chords' error of their crossing: the exact pieces then end
                         // within the tolerance of the vertex the rings are drawn through)
                         if (beside_shared_vertex(P, Q, ix, iy)) continue;
+                        // Two lines along one line (a bitangent and a grazing line on a row of
+                        // collinear walls): Newton "converges" anywhere along their overlap, and
+                        // splits there, a rounding apart on each pair of a stack of such lines,
+                        // left stretches overlapping without common vertices (their order about
+                        // the vertices then not mirrored: a hole's face leaked into a sliver).
+                        // As below, they make no crossing: the overlap's ends are T-junctions.
+                        if (A.kind == LINE && B.kind == LINE && std::fabs(den) <= ATOL.tangent_angle * std::hypot(d1x, d1y) * std::hypot(d2x, d2y))
+                            continue;
                         bool ok = refine_crossing(A, B, s_try, u_try, xr, yr, wa, wb, newton) &&
                                   s_try >= std::min(P.s0, P.s1) - wa && s_try <= std::max(P.s0, P.s1) + wa &&
                                   u_try >= std::min(Q.s0, Q.s1) - wb && u_try <= std::max(Q.s0, Q.s1) + wb &&
@@ -2061,11 +2086,16 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
                         if (c > cl) cl = c, prx = qx, pry = qy;
                         ++tried;
                     };
+                    // (At most eight sites per stretch, spread along it: a face that is thin along
+                    // its longest stretches and wide beside a short one -- two conchoids of one pole
+                    // meeting at a point, 09_symetric, D = 3.616 m +- 1 cm -- is probed where it is wide.)
                     if (CC.kind == LINE) {
-                        for (int64_t r = a2; r + 1 < b2 && cl < need && tried < 64; ++r)
+                        int64_t stride = std::max<int64_t>(1, (b2 - 1 - a2 + 7) / 8);
+                        for (int64_t r = a2; r + 1 < b2 && cl < need && tried < 64; r += stride)
                             consider(0.5 * (LP.x(r) + LP.x(r + 1)), 0.5 * (LP.y(r) + LP.y(r + 1)), LP.x(r + 1) - LP.x(r), LP.y(r + 1) - LP.y(r));
                     } else if (b2 - a2 >= 3) {
-                        for (int64_t r = a2 + 1; r + 1 < b2 && cl < need && tried < 64; ++r) {
+                        int64_t stride = std::max<int64_t>(1, (b2 - 2 - a2 + 7) / 8);
+                        for (int64_t r = a2 + 1; r + 1 < b2 && cl < need && tried < 64; r += stride) {
                             double ex_, ey_, tx, ty;
                             eval(CC, LT[r], ex_, ey_, tx, ty);
                             consider(LP.x(r), LP.y(r), tx, ty);  // interior samples lie on the curve
