@@ -493,3 +493,41 @@ def test_kernel_cells_come_sorted_by_pair_and_slice(maps, monkeypatch):
             locate(ws, rig, d, noise=noise)
     assert len(seen) == 6 and all(n > 10 for n, _ in seen)
     assert all(ok for _, ok in seen), seen
+
+
+def test_regions_whose_cells_geos_cannot_union_still_have_an_area(tmp_path):
+    """Found by a sweep of turned maps (three unit holes in a row, turned 30 degrees), a rotating
+    rig of 45 degrees reading sqrt(2) and 1 m, +-1 cm.  The 175 cells of one region are valid
+    convex polygons, but GEOS's union of them raised "TopologyException: side location conflict"
+    (sides of cells of different slices crossing a rounding apart), and so did the region's area,
+    its JSON and its GeoJSON: a traceback instead of an answer.  The union now falls back to the
+    cells grown by tolerance.UNION_MARGIN, which still holds every cell."""
+    from rangeloc import Workspace
+    from rangeloc.io.export import write_geojson
+    from rangeloc.regions import cells_union
+
+    rings = [[(0, 0), (9, 0), (9, 3), (0, 3)], [(1, 1), (1, 2), (2, 2), (2, 1)], [(4, 1), (4, 2), (5, 2), (5, 1)],
+             [(7, 1), (7, 2), (8, 2), (8, 1)]]
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    ws = Workspace([[[(c * x - s * y, s * x + c * y) for x, y in r] for r in rings]], source="three holes, turned")
+    rig = Rig.rotating(math.pi / 4)
+    pose = (4.196152422706632, 4.732050807568877, 6.021385919380437)
+    readings = np.array([1.4142135623730951, 1.0000000000000004])
+    res = locate(ws, rig, readings, noise=Noise(abs=0.01))
+    block = res.loci.blocks[0]
+    polys = block.polygons()
+    assert shapely.is_valid(polys).all()
+    order = np.argsort(block.cell_region, kind="stable")
+    first = polys[order[block.cell_region[order] == 0]]
+    with pytest.raises(shapely.errors.GEOSException):
+        shapely.union_all(first)  # (if GEOS learns to, this test has lost its case: find another)
+    union = cells_union(first)
+    grow = 1e-8 * (1.0 + float(np.abs(shapely.get_coordinates(first)).max()))
+    assert union.is_valid and all(union.buffer(grow).covers(p) for p in first)
+    assert union.area == pytest.approx(shapely.area(shapely.union_all(first, grid_size=1e-12)), rel=1e-6)
+    areas = block.area
+    assert np.isfinite(areas).all() and (areas > 0).all()
+    assert any(r.contains(pose) for r in res.loci)
+    json.dumps(res.to_json())
+    write_geojson(res, tmp_path / "regions.geojson")
+    assert len(json.loads((tmp_path / "regions.geojson").read_text())["features"]) >= len(res.loci)

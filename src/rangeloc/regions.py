@@ -112,13 +112,31 @@ class Region(Locus):
         """The xy union of the cells' polygons (shapely Polygon or MultiPolygon, metres)."""
         import shapely
 
-        return shapely.union_all([shapely.Polygon(poly) for _, _, poly in self.cells])
+        return cells_union(np.array([shapely.Polygon(poly) for _, _, poly in self.cells], dtype=object))
 
     def sample(self, n: int = 1) -> np.ndarray:
         return np.array([self.pose()])
 
     def to_json(self) -> dict:
         return RegionBlock.of([self]).to_json()[0]
+
+
+def cells_union(polys: np.ndarray):
+    """The xy union of cell polygons (shapely geometries), metres.
+
+    GEOS may fail to union valid convex cells whose sides cross a rounding
+    apart (a TopologyException, "side location conflict"); the cells are
+    then grown by :data:`rangeloc.tolerance.UNION_MARGIN` (relative to their
+    coordinates) before the union, which still holds every cell.
+    """
+    import shapely
+
+    try:
+        return shapely.union_all(polys)
+    except shapely.errors.GEOSException:
+        xy = shapely.get_coordinates(polys)
+        grow = tol.UNION_MARGIN * (1.0 + (float(np.abs(xy).max()) if len(xy) else 0.0))
+        return shapely.union_all(shapely.buffer(polys, grow, quad_segs=1, join_style="mitre"))
 
 
 def witness_points(query: Query, poses: np.ndarray, readings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -230,7 +248,7 @@ class RegionBlock(LocusBlock):
         order = np.argsort(self.cell_region, kind="stable")
         bounds = np.searchsorted(self.cell_region[order], np.arange(len(self) + 1))
         for r in range(len(self)):
-            out[r] = shapely.union_all(polys[order[bounds[r] : bounds[r + 1]]])
+            out[r] = cells_union(polys[order[bounds[r] : bounds[r + 1]]])
         return out
 
     @cached_property

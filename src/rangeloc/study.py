@@ -99,6 +99,7 @@ from . import tolerance as tol
 from .errors import InputError
 from .loci import Query, Result, arc_lengths
 from .noise import Noise, as_noise
+from .regions import cells_union
 from .rig import Rig
 from .solver import beam_rays, locate, simulate
 from .workspace import Workspace
@@ -359,7 +360,7 @@ def pose_metrics(result: Result, pose: Sequence[float], scale: float) -> PoseMet
     found = False
     for block in result.loci.blocks:
         if block.kind == "region" and len(block):
-            area += float(shapely.area(shapely.union_all(block.polygons())))
+            area += float(shapely.area(cells_union(block.polygons())))
             found = found or bool(block.contains((x, y, th), slack=max(slack, reach)).any())
     for kind, cols in result.arrays().items():
         if kind == "region":

@@ -199,6 +199,12 @@ SHORT_EDGE = 1.0e-12
 #: construction never shrinks them.
 NOISE_MARGIN = 1e-11
 
+#: Where GEOS cannot union a region's cells (a TopologyException: cells of
+#: different pairs whose sides cross a rounding apart), each cell is grown by
+#: this, relative to 1 plus the cells' largest coordinate, and the grown cells
+#: are united: an outward union, so it still holds every cell.
+UNION_MARGIN = 1e-9
+
 # ----------------------------------------------------------------------
 # single readings: areas (rangeloc.areas)
 
