@@ -313,6 +313,30 @@ def test_conchoid_leaving_along_a_wall_does_not_tear_the_wall_from_its_vertex():
     assert area.difference(ws.geometry).area < 1e-6 * ws.geometry.area
 
 
+def test_a_crossing_beside_a_shared_vertex_of_a_small_map_is_kept():
+    """Found by a randomized run of the single-reading property hunt (hypothesis): a 1 m convex
+    room with three holes, one exact reading of 0.542 m.  A vertex circle, a wall's parallel line
+    and a conchoid meet tangentially within the chords' error (1.1e-4 m at this tolerance); the
+    conchoid's next chord crossed the circle's 5e-5 m from the vertex the two share, and that
+    crossing was skipped as "the shared vertex again" (meant for crossings whose stretch from the
+    vertex would be shorter than the rounding of its direction: 2.5e-8 m at 8 km).  The polylines
+    crossed without a vertex, a face leaked across them, and positions that read nothing at 0.542 m
+    were answered as in."""
+    shell = [(1.407938628870328, -0.09993035112215347), (1.1247238443095047, -0.4010535658246394), (0.6610652929908986, -0.24803883644432487),
+             (0.6894116995385892, 0.28272762089419623), (0.8312463913735472, 0.38460657765507594), (1.321564356522776, 0.2701783940549151)]
+    holes = [
+        [(0.8223939483708479, -0.043857027555897855), (0.8966823648752721, -0.18492131608654033), (0.7491244414508875, -0.14724390361433431),
+         (0.7522589545212977, -0.09934957210024122)],
+        [(1.148192443249443, -0.12627603213271618), (1.1508478837563465, -0.12982711025691715), (1.1567601596199413, -0.1347025614320772),
+         (1.1380611216664807, -0.16285650494045867), (1.1291910128577631, -0.13243655177960395)],
+        [(1.2173490022494609, 0.1630076778202426), (1.2125194210796282, 0.11352339556600369), (1.162752822568117, 0.10879675182205689),
+         (1.1420268084776775, 0.09782058046510053), (1.1571882495454793, 0.16806628312980001)],
+    ]
+    ws = Workspace([[shell, *holes]], source="random-holes_convex")
+    assert_matches_reference(ws, 0.5420059134594921, None, n=18, tolerance=2e-4 * ws.scale)
+    assert_matches_reference(ws, 0.5420059134594921, None, n=50, tolerance=2e-4 * ws.scale)
+
+
 @pytest.mark.parametrize("reading", [4.5, math.sqrt(17.0)])
 def test_rows_of_collinear_walls_turned_and_far_from_origin(reading):
     """Three unit holes in a row in a 9 x 3 room (their walls on the lines y = 1 and y = 2), turned

@@ -1521,7 +1521,13 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
         // leave a micro-stretch whose direction is rounding, and the angular order about the
         // two vertices (all the faces are made of) would be anyone's.
         auto beside_shared_vertex = [&](const Chord& P, const Chord& Q, double x, double y) {
-            double reach = 2.0 * tol + snap;
+            // (Only where a stretch from that vertex to (x, y) would have a direction known to
+            // worse than 1e-6 rad, direction_ulps of the coordinates over its length: farther
+            // out the crossing is real, and skipping it left two polylines crossing without a
+            // vertex -- a circle, a parallel line and a conchoid tangent within the chords' error
+            // of a 1 m map, 5e-5 m from their shared vertex, and a face leaked across them.)
+            double unsure = ATOL.direction_ulps * std::numeric_limits<double>::epsilon() * (std::fabs(x) + std::fabs(y) + tol) * 1e6;
+            double reach = std::min(2.0 * tol + snap, std::max(snap, unsure));
             // (squared distances: the comparisons are those of the distances, but for rounding at the thresholds)
             double reach2 = reach * reach, snap2 = snap * snap;
             auto d2 = [](double ex, double ey) { return ex * ex + ey * ey; };
