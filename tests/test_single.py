@@ -837,7 +837,7 @@ def test_prune_kernel_cuts_only_arcs_with_region_points_on_both_sides():
 @pytest.mark.parametrize("name,reading,bound", [("office", 0.6, 0.0), ("office", 1.3, 0.0), ("office", 0.9, 0.1), ("square5", 1.5, 0.0)])
 def test_pruning_keeps_the_answer(square5, name, reading, bound):
     """The faces with the vertex circles pruned are those of the full arrangement: as many, the same region within
-    the tolerance (the reference tests above run with pruning, the default)."""
+    the tolerance (pruning is off by default since a case where it is not: below)."""
     from rangeloc.areas import single_reading_area
     from rangeloc.loci import Query
 
@@ -848,6 +848,33 @@ def test_pruning_keeps_the_answer(square5, name, reading, bound):
     assert s_pruned["stretches"] < s_full["stretches"] if name == "office" else s_pruned["stretches"] <= s_full["stretches"]
     assert_same_region(ws, full, pruned)
 
+
+
+TURTLEBOT3_READING = 0.491643395314182
+
+
+def test_turtlebot3_world_reading_where_pruning_lost_a_hole(maps_dir):
+    """Found by tools/map_hunt.py's single-reading check on the shared maps turned and moved
+    (and then on the map as given): ROS's turtlebot3_world at D = 0.4916 m, exact.  Positions
+    close to the small pillars, whose circle of that radius encloses a pillar whole, read nothing;
+    the default answer (now the full arrangement) holds that hole, as the membership predicate
+    says (449 of the random positions were misclassified with the vertex circles pruned)."""
+    ws = load_workspace(maps_dir / "ros" / "turtlebot3_world.yaml")
+    result = locate(ws, Rig.single(), [TURTLEBOT3_READING])
+    assert_matches_membership(ws, result, TURTLEBOT3_READING, TURTLEBOT3_READING, n=12000, seed=0)
+
+
+@pytest.mark.xfail(strict=True, reason="the pruned arrangement loses a hole of the region here (circles about vertices 108 "
+                                      "and 115 pruned together); pruning is off by default until this is understood")
+def test_pruning_keeps_the_turtlebot3_world_hole(maps_dir):
+    from rangeloc.areas import single_reading_area
+    from rangeloc.loci import Query
+
+    ws = load_workspace(maps_dir / "ros" / "turtlebot3_world.yaml")
+    query = Query(Rig.single(), (TURTLEBOT3_READING,), None)
+    full, _ = single_reading_area(ws, query, prune=False)
+    pruned, _ = single_reading_area(ws, query, prune=True)
+    assert_same_region(ws, full, pruned)
 
 
 @pytest.mark.parametrize("reading,bound", [(0.8, 0.0), (4.0, 0.0), (7.5, 0.0), (4.0, 0.3)])

@@ -229,8 +229,14 @@ def single_reading_area(
     return block, stats
 
 
-#: Whether single_reading_area prunes vertex circles by default.
-PRUNE = True
+#: Whether single_reading_area prunes vertex circles by default.  Off: on
+#: ROS's turtlebot3_world at D = 0.491643395314182 m (exact) the pruned
+#: arrangement lost a hole of the region (449 of 10,000 random positions that
+#: read nothing answered as in; the full arrangement classifies all of them
+#: right), and the cause -- the pruned circles about vertices 108 and 115
+#: together -- is not yet understood.  Pruning saved about 2 % of a query's
+#: time (office-1000: 69.8 vs 71.2 ms median, 36,000 vs 43,000 stretches).
+PRUNE = False
 #: The pruned arcs of vertex circles are shrunk at each end by this many
 #: chords' errors (half the tolerance): their ends lie on other curves.
 PRUNE_MARGIN = 20.0
