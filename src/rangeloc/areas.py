@@ -56,7 +56,8 @@ The algorithm
    where the ray grazes the vertex (both it and its reverse in the free cone),
    hits wall e within R and the reverse ray is free for ``R - T`` (a convex
    condition, solved for its roots); grazing lines up to the first wall.
-   Vertex circles lose the arcs where the crossing through the vertex only
+   Optionally (``prune=True``; off by default, see :data:`PRUNE`), vertex
+   circles lose the arcs where the crossing through the vertex only
    passes from one of its edges to the other (C++ ``area_prune``: the
    position is strictly in front of both edges and the distance runs
    monotonically along them through the vertex; then a visible wall point
