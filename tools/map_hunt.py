@@ -16,6 +16,7 @@ Usage (from the repository root, the test extras installed)::
 
     python tools/map_hunt.py poses 0                       # every map, seed 0
     python tools/map_hunt.py single 1 depot.yaml lab.poly  # some maps, seed 1
+    python tools/map_hunt.py single 1 --turned             # every map turned 30 deg, and 45 deg far out
 
 Each bug it found became a regression test citing "a run ... over the shared maps". Exit
 status 0 when every check passed, 1 otherwise. The ROS maps take minutes each in ``poses``
@@ -110,19 +111,37 @@ def hunt_single(ws, rng) -> tuple[int, int]:
     return 4, fails
 
 
+def _variants(ws, name: str, turned: bool):
+    """The map as given, or (``--turned``) turned by 30 degrees about the origin and by 45 degrees
+    and moved to (3000, -2000): every collinear wall and corner then sits at rounded coordinates."""
+    if not turned:
+        yield ws, name, []
+        return
+    from rangeloc import Workspace
+
+    for deg, off in ((30.0, (0.0, 0.0)), (45.0, (3000.0, -2000.0))):
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        rings = [[np.column_stack([c * r[:, 0] - s * r[:, 1] + off[0], s * r[:, 0] + c * r[:, 1] + off[1]]) for r in poly]
+                 for poly in ws.rings]
+        label = f"{name} turned {deg:g} deg at {off}"
+        yield Workspace(rings, source=label), label, [int(deg)]
+
+
 def main(argv: list[str]) -> int:
     if len(argv) < 2 or argv[0] not in ("poses", "single") or not argv[1].isdigit():
         print(__doc__.split("Usage")[1].split("Each bug")[0].strip(), file=sys.stderr)
         return 2
     mode, seed, names = argv[0], int(argv[1]), argv[2:]
+    turned = "--turned" in names
+    names = [n for n in names if n != "--turned"]
     total_fails = 0
     for f in map_files(names):
-        ws = load_workspace(f)
-        rng = np.random.default_rng([seed, sum(map(ord, f.name))])
-        t0 = time.time()
-        checks, fails = (hunt_poses if mode == "poses" else hunt_single)(ws, rng)
-        total_fails += fails
-        print(f"{f.name}: {ws.n_edges} edges, {checks} checks, {fails} failed, {time.time() - t0:.1f} s", flush=True)
+        for ws, label, key in _variants(load_workspace(f), f.name, turned):
+            rng = np.random.default_rng([seed, sum(map(ord, f.name))] + key)
+            t0 = time.time()
+            checks, fails = (hunt_poses if mode == "poses" else hunt_single)(ws, rng)
+            total_fails += fails
+            print(f"{label}: {ws.n_edges} edges, {checks} checks, {fails} failed, {time.time() - t0:.1f} s", flush=True)
     print(f"{mode}: {total_fails} failed")
     return 1 if total_fails else 0
 
