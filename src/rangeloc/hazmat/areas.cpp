@@ -1580,14 +1580,10 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                             // The point that lies on both chords is kept, if one does; else, as
                             // below, such chords make no crossing: their overlap's ends are
                             // T-junctions or shared end points.
-                            auto off_chord = [](const Chord& C, double x, double y) {
-                                double ex = C.x1 - C.x0, ey = C.y1 - C.y0, L2 = ex * ex + ey * ey;
-                                double f = L2 > 0 ? std::clamp(((x - C.x0) * ex + (y - C.y0) * ey) / L2, 0.0, 1.0) : 0.0;
-                                return std::hypot(C.x0 + f * ex - x, C.y0 + f * ey - y);
-                            };
-                            if (!(off_chord(Q, ix, iy) <= snap)) {
+                            double snap2 = snap * snap;
+                            if (!(point_segment_dist2(ix, iy, Q.x0, Q.y0, Q.x1, Q.y1) <= snap2)) {
                                 double jx = Q.x0 + be * d2x, jy = Q.y0 + be * d2y;
-                                if (!(off_chord(P, jx, jy) <= snap)) continue;
+                                if (!(point_segment_dist2(jx, jy, P.x0, P.y0, P.x1, P.y1) <= snap2)) continue;
                                 double L1 = d1x * d1x + d1y * d1y;
                                 al = L1 > 0 ? ((jx - P.x0) * d1x + (jy - P.y0) * d1y) / L1 : 0.0;
                                 ix = jx;
@@ -1622,8 +1618,8 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         // left stretches overlapping without common vertices (their order about
                         // the vertices then not mirrored: a hole's face leaked into a sliver).
                         // As below, they make no crossing: the overlap's ends are T-junctions.
-                        if (A.kind == LINE && B.kind == LINE && std::fabs(den) <= ATOL.tangent_angle * std::hypot(d1x, d1y) * std::hypot(d2x, d2y))
-                            continue;
+                        bool along = std::fabs(den) <= ATOL.tangent_angle * std::hypot(d1x, d1y) * std::hypot(d2x, d2y);  // one line, to rounding
+                        if (A.kind == LINE && B.kind == LINE && along) continue;
                         bool ok = refine_crossing(A, B, s_try, u_try, xr, yr, wa, wb, newton) &&
                                   s_try >= std::min(P.s0, P.s1) - wa && s_try <= std::max(P.s0, P.s1) + wa &&
                                   u_try >= std::min(Q.s0, Q.s1) - wb && u_try <= std::max(Q.s0, Q.s1) + wb &&
@@ -1631,7 +1627,7 @@ nb::tuple area_splits(const Mat& cf, const IMat& ci, IVec known_c, Vec known_t, 
                         if (ok) {
                             s = s_try;
                             u = u_try;
-                        } else if (std::fabs(den) <= ATOL.tangent_angle * std::hypot(d1x, d1y) * std::hypot(d2x, d2y)) {
+                        } else if (along) {
                             // Chords along one line (a curve ending on a wall at both ends of a
                             // chord that lies on it, say) and curves that do not cross there: the
                             // chords' "crossing" is anywhere along their overlap, and its two
