@@ -96,10 +96,11 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
     M = max(abs(x0), abs(y0), abs(x1), abs(y1), L)
     rounding = UNIT_ROUNDOFF * M
     cond = 1.0 + 2.0 * L / D if D > 0 else math.inf
-    incidences = _incidences(workspace, query, blocks)
+    tau = np.arctan2(workspace.directions[:, 1], workspace.directions[:, 0])  # the walls' directions
+    incidences = _incidences(query, blocks, tau)
     grazing = min((float(inc.min()) for _, _, inc in incidences), default=1.0)
     sliding, arc_position, arc_reading = _arc_terms(incidences)
-    across = _chord_across(workspace, query, base, incidences)
+    across = _chord_across(query, base, incidences, tau)
     readings = np.asarray(query.readings)
     out = {
         "chord": D,
@@ -116,7 +117,7 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
     return out
 
 
-def _incidences(workspace, query, blocks) -> list[tuple[str, dict, np.ndarray]]:
+def _incidences(query, blocks, tau: np.ndarray) -> list[tuple[str, dict, np.ndarray]]:
     """Per block with loci: (kind, its columns, each locus's smallest |sin| between a ray and
     the wall it hits at the locus's witness heading).
 
@@ -125,7 +126,6 @@ def _incidences(workspace, query, blocks) -> list[tuple[str, dict, np.ndarray]]:
     many arcs end where a ray turns parallel to its wall.)
     """
     phi = query.rig.angles
-    tau = np.arctan2(workspace.directions[:, 1], workspace.directions[:, 0])
     out = []
     for block in blocks:
         cols = block.arrays()
@@ -147,14 +147,13 @@ def _incidences(workspace, query, blocks) -> list[tuple[str, dict, np.ndarray]]:
     return out
 
 
-def _chord_across(workspace, query, base: tuple[int, int], incidences) -> float:
+def _chord_across(query, base: tuple[int, int], incidences, tau: np.ndarray) -> float:
     """The smallest |cos(omega - tau)| over the segment loci (omega: the world direction of the
     base beams' hit chord at the locus's heading, tau: its first wall's), floored at 1e-300; 1
     with no segments.  (Where it is small the heading of a segment is a nearly double root.)"""
     g = query.hits_body
     i, j = base
     chord = math.atan2(float(g[j, 1] - g[i, 1]), float(g[j, 0] - g[i, 0]))
-    tau = np.arctan2(workspace.directions[:, 1], workspace.directions[:, 0])
     across = 1.0
     for kind, cols, _ in incidences:
         if kind != "segment":
