@@ -554,6 +554,27 @@ def test_checkpoint_band_read_at_grazing_incidence_past_a_row_of_nearly_collinea
     assert_matches_membership(ws, res, lo, hi, n=20000, seed=2, both_kinds=False)
 
 
+@pytest.mark.parametrize("reading,bound", [(9.357470639574302, 0.05), (8.73, 0.0), (9.74, 0.01)])
+def test_checkpoint_far_from_origin_conchoid_ends_on_its_vertex_circle(maps_dir, reading, bound):
+    """FDML's checkpoint turned 45 degrees and moved to (3000, -2000): the pole of the band's
+    conchoids above (corner 252) lies 6.8 micrometres from the line of wall 231.  That distance
+    came from the wall's offset minus the pole's, two numbers of 3.6 km, and lost 8e-8 of itself:
+    the conchoid onto wall 231 ended 4e-7 m off the vertex circle of the wall's end, where the
+    conchoid onto the next wall starts, far beyond the vertex snap (4.9e-8 m).  Its end dangled,
+    and the sliver between the conchoids of the lower and upper bound was joined to a face read
+    as out (11 of 13,576 random positions; 13 with the exact reading 8.73 m).  Found by
+    tools/map_hunt.py single 1 --turned.  A point's distance to a wall's line is now taken from
+    its differences to the wall's start."""
+    ws = transformed(load_workspace(maps_dir / "fdml" / "checkpoint.json"), math.radians(45.0), (3000.0, -2000.0), "checkpoint far")
+    noise = Noise(abs=bound) if bound else None
+    lo, hi = (reading, reading) if noise is None else noise.interval(reading)
+    res = locate(ws, Rig.single(), [reading], noise=noise)
+    if reading < 9:
+        pts = np.array([[3014.216338800162, -1993.1228692148125], [3014.682126332405, -1992.5107720079318]])
+        assert AR.can_read(ws, pts, lo, hi).tolist() == [True, True]
+    assert_matches_membership(ws, res, lo, hi, n=30000, seed=0)
+
+
 @pytest.mark.parametrize("reading,noisy", [(2.9830062927369854, False), (2.842427432309447, True)])
 def test_no_zero_width_faces_along_walls(maps_dir, reading, noisy):
     """stata_basement: rings of 1e-15 m2 along a wall (points of nearly coincident curves, a
@@ -908,7 +929,7 @@ def test_split_kernel_polylines_are_within_the_chord_tolerance(square5):
             c = {"kind": kernels.KINDS[ci[curve[k], 0]], "range": [t0[k], t1[k]]}
             geo = cf[curve[k]]
             c.update(origin=geo[0:2], direction=geo[2:4], center=geo[0:2], radius=geo[4], pole=geo[0:2], normal=geo[5:7],
-                     offset=geo[7], distance=geo[4])
+                     offset=geo[7] + geo[5:7] @ geo[0:2], distance=geo[4])
             if t1[k] > t0[k]:
                 dense = curve_points(c, 400)
                 line = shapely.LineString(pts) if len(pts) > 1 else shapely.Point(pts[0])

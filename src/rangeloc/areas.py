@@ -283,7 +283,7 @@ def _curve_points(cf: np.ndarray, ci: np.ndarray, c: np.ndarray, t: np.ndarray) 
     if con.any():
         w = np.column_stack([np.cos(t[con]), np.sin(t[con])])
         n = f[con, 5:7]
-        T = (f[con, 7] - np.einsum("ij,ij->i", n, f[con, 0:2])) / np.einsum("ij,ij->i", n, w)
+        T = f[con, 7] / np.einsum("ij,ij->i", n, w)
         out[con] = f[con, 0:2] + (T - f[con, 4])[:, None] * w
     return out
 
@@ -753,8 +753,10 @@ class AreaBlock(LocusBlock):
             elif kind == kernels.CIRCLE:
                 recs = records(len(rows), **common, vertex=self.curve_vertex[rows], center=g[rows, 0:2], radius=g[rows, 4])
             else:
+                # (the table's offset is the pole's, the JSON's the origin's: see rangeloc.hazmat.areas)
+                offset = g[rows, 7] + np.einsum("ij,ij->i", g[rows, 5:7], g[rows, 0:2])
                 recs = records(len(rows), **common, edge=self.curve_edge[rows], vertex=self.curve_vertex[rows], pole=g[rows, 0:2],
-                               normal=g[rows, 5:7], offset=g[rows, 7], distance=g[rows, 4])
+                               normal=g[rows, 5:7], offset=offset, distance=g[rows, 4])
             for r, rec in zip(rows.tolist(), recs):
                 out[r] = rec
         return out
@@ -798,7 +800,8 @@ def _geo_of_json(c: dict) -> list[float]:
         return [*c["origin"], *c["direction"], 0.0, 0.0, 0.0, 0.0]
     if c["kind"] == "circle":
         return [*c["center"], 0.0, 0.0, c["radius"], 0.0, 0.0, 0.0]
-    return [*c["pole"], 0.0, 0.0, c["distance"], *c["normal"], c["offset"]]
+    n, o = c["normal"], c["pole"]
+    return [*o, 0.0, 0.0, c["distance"], *n, c["offset"] - (n[0] * o[0] + n[1] * o[1])]
 
 
 def curve_points(curve: dict, n: int = 64) -> np.ndarray:

@@ -69,7 +69,11 @@ struct Map {
     double dirx(int64_t e) const { return b.x(e) - a.x(e); }
     double diry(int64_t e) const { return b.y(e) - a.y(e); }
     double len(int64_t e) const { return std::hypot(dirx(e), diry(e)); }
-    double offset(int64_t e) const { return n.x(e) * a.x(e) + n.y(e) * a.y(e); }
+    // Signed distance of (x, y) from the line of edge e, positive on its free side: from the
+    // differences to the edge's start, which are exact near it, and not as n . (x, y) minus the
+    // line's offset n . a, which cancel far from the origin (a pole 6.8e-6 m from a wall's line
+    // at 3.6 km came out 5e-13 m off, a conchoid's end 4e-7 m off the circle it ends on).
+    double side(int64_t e, double x, double y) const { return n.x(e) * (x - a.x(e)) + n.y(e) * (y - a.y(e)); }
 };
 
 // Per-thread scratch: a stamp per edge (each edge looked at once per query).
@@ -448,13 +452,14 @@ void visibility(const Map& M, double ox, double oy, double R, double c0, double 
 // Distance from point (ox, oy) along the unit direction (ux, uy) to the line of edge e (INF if parallel or behind).
 inline double line_distance(const Map& M, int64_t e, double ox, double oy, double ux, double uy) {
     double den = M.n.x(e) * ux + M.n.y(e) * uy;
-    double k = M.offset(e) - (M.n.x(e) * ox + M.n.y(e) * oy);
-    double t = k / den;
+    double t = -M.side(e, ox, oy) / den;
     return t > 0 ? t : INF;
 }
 
 // ----------------------------------------------------------------------
 // curves
+// (A conchoid's c is its base line's offset from the pole, n . (x - o) = c: rangeloc.hazmat.areas
+// describes the table.)
 struct Curve {
     int64_t kind, role, edge, vertex;
     double ox, oy, dx, dy, r, nx, ny, c, t0, t1;
@@ -500,7 +505,7 @@ inline void eval(const Curve& C, double t, double& x, double& y, double& dx, dou
             double cw, sw;
             sin_cos(t, sw, cw);
             double den = C.nx * cw + C.ny * sw;
-            double k = C.c - (C.nx * C.ox + C.ny * C.oy);
+            double k = C.c;
             double T = k / den;
             double Tp = -k * (C.ny * cw - C.nx * sw) / (den * den);
             double f = T - C.r;
@@ -527,7 +532,7 @@ struct ConchoidFrame {
     double psi, h;
     explicit ConchoidFrame(const Curve& C)
         // T = h sec(alpha), alpha = t - psi, -n = (cos psi, sin psi), h = distance of the pole to the base line.
-        : psi(std::atan2(-C.ny, -C.nx)), h((C.nx * C.ox + C.ny * C.oy) - C.c) {}
+        : psi(std::atan2(-C.ny, -C.nx)), h(-C.c) {}
 };
 
 double curvature_bound(const Curve& C, const ConchoidFrame& F, double t0, double t1) {
@@ -903,7 +908,7 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                 // A pole on the wall's line (a collinear wall seen edge-on): every ray through v
                 // meets that line at v itself (T = 0), so no hit goes behind v -- and the curve's
                 // formula would divide 0 by 0.
-                double off = M.n.x(p.e) * v.x + M.n.y(p.e) * v.y - M.offset(p.e);
+                double off = M.side(p.e, v.x, v.y);
                 if (std::fabs(off) <= ATOL.direction_ulps * std::numeric_limits<double>::epsilon() *
                                           (std::max(std::fabs(v.x), std::fabs(v.y)) + M.scale))
                     continue;
@@ -972,7 +977,7 @@ void curves_of_edge(const Map& M, const int64_t* nxt, int64_t e, double r_lo, do
                     }
                     for (auto& [y0, y1] : valid) {
                         if (!(y1 > y0)) continue;
-                        Curve C{CONCHOID, OCCLUSION, p.e, e, v.x, v.y, 0.0, 0.0, R, M.n.x(p.e), M.n.y(p.e), M.offset(p.e), y0, y1};
+                        Curve C{CONCHOID, OCCLUSION, p.e, e, v.x, v.y, 0.0, 0.0, R, M.n.x(p.e), M.n.y(p.e), -off, y0, y1};
                         if (!out.curves.empty()) {
                             Curve& last = out.curves.back();
                             if (last.kind == CONCHOID && last.vertex == e && last.edge == p.e && last.r == R && last.t1 == y0) {

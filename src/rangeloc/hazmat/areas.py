@@ -9,8 +9,12 @@ Curve tables (one row per candidate boundary curve):
 * ``cf`` (n, 10) float: ``ox, oy, dx, dy, r, nx, ny, c, t0, t1`` -- a line is
   ``o + t d`` (d unit); a circle ``o + r (cos t, sin t)``; a conchoid
   ``o + (T(t) - r) w(t)`` with ``w(t) = (cos t, sin t)`` and
-  ``T(t) = (c - n . o) / (n . w(t))`` (pole o, base line ``n . x = c``, n the
+  ``T(t) = c / (n . w(t))`` (pole o, base line ``n . (x - o) = c``, n the
   free-side normal of the base wall); ``[t0, t1]`` the parameter range.
+  A conchoid's ``c`` is measured from its pole, not from the origin as the
+  JSON's ``offset`` is (``c = offset - n . o``): a pole micrometres from its
+  base wall's line far from the origin would otherwise lose that distance
+  to the cancellation of two offsets of kilometres.
 * ``ci`` (n, 4) int: ``kind`` (:data:`LINE`, :data:`CIRCLE`,
   :data:`CONCHOID`), ``role`` (index in :data:`ROLES`), ``edge`` (the wall of
   a wall, parallel line, grazing line or conchoid; -1 for circles) and
