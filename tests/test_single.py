@@ -80,6 +80,20 @@ def assert_matches_membership(ws, result, lo: float, hi: float, n: int, seed: in
         assert truth.sum() > 100 and (~truth).sum() > 100
 
 
+def assert_classified_like_membership_polygons(ws, polys, n: int, seed: int, reading: float) -> None:
+    """As assert_matches_membership, for an exact reading and the polygons of an area block."""
+    rng = np.random.default_rng(seed)
+    x0, y0, x1, y1 = ws.bounds
+    pts = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+    pts = pts[ws.contains(pts)]
+    truth = kernels.member(ws, pts, reading, reading)[0]
+    area = shapely.union_all(polys)
+    got = shapely.contains_xy(area, pts[:, 0], pts[:, 1])
+    far = shapely.distance(area.boundary, shapely.points(pts)) > 0.002
+    wrong = pts[(truth != got) & far]
+    assert len(wrong) == 0, f"{len(wrong)} of {len(pts)} positions misclassified, e.g. {wrong[:3].tolist()}"
+
+
 def assert_classified_like_membership(ws, result, pts: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """The positions of pts in free space and more than 2 mm from the answer's boundary are
     classified as the membership predicate classifies them; returns its classes of the
@@ -874,19 +888,24 @@ def test_pruning_keeps_the_answer(square5, name, reading, bound):
 TURTLEBOT3_READING = 0.491643395314182
 
 
-def test_turtlebot3_world_reading_where_pruning_lost_a_hole(maps_dir):
+@pytest.mark.parametrize("prune", [True, False])
+def test_turtlebot3_world_hole_probed_outside_a_lens_the_polylines_miss(maps_dir, prune):
     """Found by tools/map_hunt.py's single-reading check on the shared maps turned and moved
     (and then on the map as given): ROS's turtlebot3_world at D = 0.4916 m, exact.  Positions
-    close to the small pillars, whose circle of that radius encloses a pillar whole, read nothing;
-    the default answer (now the full arrangement) holds that hole, as the membership predicate
-    says (449 of the random positions were misclassified with the vertex circles pruned)."""
+    close to the small pillars, whose circle of that radius encloses a pillar whole, read nothing.
+    The vertex circles of two corners 0.98299 m apart (2D = 0.98329 m) cross as a lens 24 mm long
+    and 0.3 mm deep, shallower than the chords' error: with the circles pruned, their polylines,
+    sampled afresh, did not cross, the lens was in no face of its own, and the hole's probe, on
+    the exact circle, lay in it and read in (449 of the random positions misclassified, the whole
+    hole lost).  A probe now stands clear of every polyline, not only its face's."""
+    from rangeloc.areas import single_reading_area
+    from rangeloc.loci import Query
+
     ws = load_workspace(maps_dir / "ros" / "turtlebot3_world.yaml")
-    result = locate(ws, Rig.single(), [TURTLEBOT3_READING])
-    assert_matches_membership(ws, result, TURTLEBOT3_READING, TURTLEBOT3_READING, n=12000, seed=0)
+    block, _ = single_reading_area(ws, Query(Rig.single(), (TURTLEBOT3_READING,), None), prune=prune)
+    assert_classified_like_membership_polygons(ws, list(block.polygons()), 12000, 0, TURTLEBOT3_READING)
 
 
-@pytest.mark.xfail(strict=True, reason="the pruned arrangement loses a hole of the region here (circles about vertices 108 "
-                                      "and 115 pruned together); pruning is off by default until this is understood")
 def test_pruning_keeps_the_turtlebot3_world_hole(maps_dir):
     from rangeloc.areas import single_reading_area
     from rangeloc.loci import Query
@@ -896,6 +915,19 @@ def test_pruning_keeps_the_turtlebot3_world_hole(maps_dir):
     full, _ = single_reading_area(ws, query, prune=False)
     pruned, _ = single_reading_area(ws, query, prune=True)
     assert_same_region(ws, full, pruned)
+
+
+def test_willow_turned_probe_clear_of_a_polyline_of_another_face(maps_dir):
+    """ROS's willow turned 30 degrees about the origin, D = 1.3003 m exact: a position 16 mm inside
+    the region was answered as out (tools/map_hunt.py single 83 --turned); fixed with the probes'
+    clearance from every polyline (above)."""
+    ws = transformed(load_workspace(maps_dir / "ros" / "willow.yaml"), math.radians(30.0), (0.0, 0.0), "willow turned")
+    reading = 1.3003310932056946
+    res = locate(ws, Rig.single(), [reading])
+    pt = np.array([[9.462068862918326, 23.268527887875102]])
+    assert AR.can_read(ws, pt, reading).tolist() == [True]
+    area, _ = region(res)
+    assert shapely.contains_xy(area, pt[:, 0], pt[:, 1]).tolist() == [True]
 
 
 @pytest.mark.parametrize("reading,bound", [(0.8, 0.0), (4.0, 0.0), (7.5, 0.0), (4.0, 0.3)])

@@ -56,7 +56,7 @@ The algorithm
    where the ray grazes the vertex (both it and its reverse in the free cone),
    hits wall e within R and the reverse ray is free for ``R - T`` (a convex
    condition, solved for its roots); grazing lines up to the first wall.
-   Optionally (``prune=True``; off by default, see :data:`PRUNE`), vertex
+   Unless ``prune=False`` (see :data:`PRUNE`), vertex
    circles lose the arcs where the crossing through the vertex only
    passes from one of its edges to the other (C++ ``area_prune``: the
    position is strictly in front of both edges and the distance runs
@@ -230,14 +230,14 @@ def single_reading_area(
     return block, stats
 
 
-#: Whether single_reading_area prunes vertex circles by default.  Off: on
-#: ROS's turtlebot3_world at D = 0.491643395314182 m (exact) the pruned
-#: arrangement lost a hole of the region (449 of 10,000 random positions that
-#: read nothing answered as in; the full arrangement classifies all of them
-#: right), and the cause -- the pruned circles about vertices 108 and 115
-#: together -- is not yet understood.  Pruning saved about 2 % of a query's
-#: time (office-1000: 69.8 vs 71.2 ms median, 36,000 vs 43,000 stretches).
-PRUNE = False
+#: Whether single_reading_area prunes vertex circles by default.  (It was off
+#: for a while: on ROS's turtlebot3_world at D = 0.491643395314182 m the
+#: pruned arrangement lost a hole.  The cause was not the pruning but a probe
+#: in a lens of two nearly tangent circles that the polylines, sampled
+#: afresh on the pruned arcs, did not see; probes now stand clear of every
+#: polyline.)  Pruning saves about 2 % of a query's time (office-1000:
+#: 36,000 instead of 43,000 stretches).
+PRUNE = True
 #: The pruned arcs of vertex circles are shrunk at each end by this many
 #: chords' errors (half the tolerance): their ends lie on other curves.
 PRUNE_MARGIN = 20.0

@@ -1950,6 +1950,83 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         auto polylen = [&](size_t k) { return plen[k]; };
         auto exact_site = [&](size_t k) { return site[k] != 0; };
         std::vector<int64_t> face_hs, by_len;
+        // A uniform grid over the segments of the live stretches' polylines (CSR: cell -> first
+        // point of the segment), for the probes' clearance from every polyline, not only their
+        // face's: two exact curves nearly tangent over a stretch (vertex circles of vertices
+        // 2r apart, to 3e-4 m) may cross as a lens shallower than the chords' error, which the
+        // polylines, depending on their samples, miss; the lens is then in no face of its own,
+        // and a probe on the exact curve there lies in it (turtlebot3_world, D = 0.4916 m: a
+        // hole's probe in such a lens read in, and the whole hole was lost).
+        std::vector<int64_t> seg_start, seg_items;
+        double sg_x0 = 0, sg_y0 = 0, sg_inv = 1;
+        int64_t sg_nx = 1, sg_ny = 1;
+        {
+            double x1 = -INF, y1 = -INF;
+            sg_x0 = sg_y0 = INF;
+            size_t nseg = 0;
+            for (size_t k = 0; k < n; ++k) {
+                if (origin[2 * k] < 0) continue;
+                for (int64_t q = LS[k]; q < LS[k + 1]; ++q) {
+                    sg_x0 = std::min(sg_x0, LP.x(q)), sg_y0 = std::min(sg_y0, LP.y(q));
+                    x1 = std::max(x1, LP.x(q)), y1 = std::max(y1, LP.y(q));
+                }
+                nseg += static_cast<size_t>(LS[k + 1] - LS[k] - 1);
+            }
+            if (nseg == 0) sg_x0 = sg_y0 = x1 = y1 = 0;
+            double w = std::max(x1 - sg_x0, 1e-12), h = std::max(y1 - sg_y0, 1e-12);
+            double cell = std::max(std::sqrt(w * h / std::max<double>(1.0, static_cast<double>(nseg))), 1e-9 * std::max(w, h));
+            sg_nx = std::max<int64_t>(1, std::min<int64_t>(4096, static_cast<int64_t>(std::ceil(w / cell))));
+            sg_ny = std::max<int64_t>(1, std::min<int64_t>(4096, static_cast<int64_t>(std::ceil(h / cell))));
+            sg_inv = 1.0 / std::max(w / sg_nx, h / sg_ny);
+        }
+        auto sg_cx = [&](double x) { return std::clamp<int64_t>(static_cast<int64_t>((x - sg_x0) * sg_inv), 0, sg_nx - 1); };
+        auto sg_cy = [&](double y) { return std::clamp<int64_t>(static_cast<int64_t>((y - sg_y0) * sg_inv), 0, sg_ny - 1); };
+        {
+            seg_start.assign(static_cast<size_t>(sg_nx * sg_ny + 1), 0);
+            for (int pass = 0; pass < 2; ++pass) {
+                std::vector<int64_t> fill;
+                if (pass == 1) {
+                    for (size_t c = 1; c < seg_start.size(); ++c) seg_start[c] += seg_start[c - 1];
+                    fill.assign(seg_start.begin(), seg_start.end() - 1);
+                    seg_items.assign(static_cast<size_t>(seg_start.back()), 0);
+                }
+                for (size_t k = 0; k < n; ++k) {
+                    if (origin[2 * k] < 0) continue;
+                    for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) {
+                        int64_t ix0 = sg_cx(std::min(LP.x(q), LP.x(q + 1))), ix1 = sg_cx(std::max(LP.x(q), LP.x(q + 1)));
+                        int64_t iy0 = sg_cy(std::min(LP.y(q), LP.y(q + 1))), iy1 = sg_cy(std::max(LP.y(q), LP.y(q + 1)));
+                        for (int64_t iy = iy0; iy <= iy1; ++iy)
+                            for (int64_t ix = ix0; ix <= ix1; ++ix) {
+                                if (pass == 0) ++seg_start[static_cast<size_t>(iy * sg_nx + ix + 1)];
+                                else seg_items[static_cast<size_t>(fill[static_cast<size_t>(iy * sg_nx + ix)]++)] = q;
+                            }
+                    }
+                }
+            }
+        }
+        // The clearance of (qx, qy) from the polylines other than stretch own's, as the least
+        // distance over what it needs: 4 chords' errors from the polylines of face id (two of its
+        // exact curves may run closer together than their polylines say), 2 from the others
+        // (their exact curves lie within one error of them); INF beyond both.
+        double need_face = 4.0 * chord, need_other = 2.0 * chord;
+        auto clearance_of = [&](double qx, double qy, size_t own, int64_t id) {
+            double best = INF;
+            int64_t o0 = LS[own], o1 = LS[own + 1] - 1;
+            for (int64_t iy = sg_cy(qy - need_face); iy <= sg_cy(qy + need_face); ++iy)
+                for (int64_t ix = sg_cx(qx - need_face); ix <= sg_cx(qx + need_face); ++ix) {
+                    size_t c = static_cast<size_t>(iy * sg_nx + ix);
+                    for (int64_t s = seg_start[c]; s < seg_start[c + 1]; ++s) {
+                        int64_t q = seg_items[static_cast<size_t>(s)];
+                        if (q >= o0 && q < o1) continue;
+                        double e2 = point_segment_dist2(qx, qy, LP.x(q), LP.y(q), LP.x(q + 1), LP.y(q + 1));
+                        if (!(e2 < need_face * need_face)) continue;
+                        size_t kk = static_cast<size_t>(std::upper_bound(LS, LS + n + 1, q) - LS - 1);
+                        bool of_face = cycle[2 * kk] == id || cycle[2 * kk + 1] == id;
+                        best = std::min(best, std::sqrt(e2) / (of_face ? need_face : need_other));
+                    }
+                }
+            return best;
+        };
         for (size_t h0 = 0; h0 < nh; ++h0) {
             if (origin[h0] < 0 || cycle[h0] >= 0) continue;
             int64_t id = static_cast<int64_t>(probes.size() / 2);
@@ -2063,17 +2140,13 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
             // Where that site is the face may be thinner than the chords' error: two of its exact
             // curves closer than its polylines say (warehouse: a sliver between a vertex circle and
             // a conchoid, pinched in the middle of its longest stretch, its probe beyond the
-            // conchoid).  The probe must stand farther than that from the face's other polylines;
-            // if it does not, the face's other exact sites are tried, longest stretches first, and
-            // the one standing farthest from them is kept.
-            double need = 4.0 * chord;
-            auto clearance = [&](double qx, double qy, int64_t own) {
-                double d2 = INF;
-                for (int64_t hh : face_hs)
-                    if (hh != own && hh != (own ^ 1)) d2 = std::min(d2, dist2_polyline(static_cast<size_t>(hh / 2), qx, qy));
-                return std::sqrt(d2);
-            };
-            double cl = face_hs.size() > 1 ? clearance(prx, pry, best) : INF;
+            // conchoid).  The probe must stand farther than that from every other polyline (its
+            // face's, and others' where exact curves cross unseen: the segment grid); if it does
+            // not, the face's other exact sites are tried, longest stretches first, and the one
+            // standing farthest from them is kept.
+            double need = 1.0;  // (clearances are in units of what they need: clearance_of)
+            auto clearance = [&](double qx, double qy, int64_t own) { return clearance_of(qx, qy, static_cast<size_t>(own / 2), id); };
+            double cl = clearance(prx, pry, best);
             if (cl < need) {
                 by_len.assign(face_hs.begin(), face_hs.end());
                 std::sort(by_len.begin(), by_len.end(), [&](int64_t p, int64_t q) {
