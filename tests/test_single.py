@@ -917,6 +917,24 @@ def test_pruning_keeps_the_turtlebot3_world_hole(maps_dir):
     assert_same_region(ws, full, pruned)
 
 
+@pytest.mark.xfail(strict=True, reason="the pruned arrangement misclassifies positions here (cause not found); pruning is "
+                                      "off by default until it is understood")
+def test_pruning_keeps_willow_turned_and_far_from_origin(maps_dir):
+    """Found by tools/map_hunt.py single 84 --turned: willow turned 45 degrees at (3000, -2000),
+    D = 12.829 m +- 1 cm; with the vertex circles pruned 24 of 13,000 random positions are
+    answered wrong (positions 0.2-0.7 m inside the region answered as out), without none."""
+    from rangeloc.areas import single_reading_area
+    from rangeloc.loci import Query
+
+    ws = transformed(load_workspace(maps_dir / "ros" / "willow.yaml"), math.radians(45.0), (3000.0, -2000.0), "willow far")
+    reading, noise = 12.829067326248028, Noise(abs=0.01)
+    pts = np.array([[2987.0976612972277, -1965.9163235581866], [2986.1734486040095, -1966.7906388893239]])
+    assert AR.can_read(ws, pts, *noise.interval(reading)).tolist() == [True, True]
+    block, _ = single_reading_area(ws, Query(Rig.single(), (reading,), noise), prune=True)
+    area = shapely.union_all(list(block.polygons()))
+    assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
+
+
 def test_willow_turned_probe_clear_of_a_polyline_of_another_face(maps_dir):
     """ROS's willow turned 30 degrees about the origin, D = 1.3003 m exact: a position 16 mm inside
     the region was answered as out (tools/map_hunt.py single 83 --turned); fixed with the probes'
