@@ -37,7 +37,8 @@ def _far_room(offset: float) -> Workspace:
 def test_reported_for_every_query(square5):
     res = locate(square5, Rig.rotating(math.radians(45)), [1.0, 1.2])
     c = res.stats["conditioning"]
-    assert set(c) == {"chord", "heading_condition", "grazing_sin", "rounding", "sliding", "heading", "position", "reading", "relative"}
+    assert set(c) == {"chord", "heading_condition", "grazing_sin", "rounding", "sliding", "pose_gain", "heading", "position", "reading",
+                      "relative"}
     g = res.query.hits_body
     assert c["chord"] == pytest.approx(float(np.hypot(*(g[1] - g[0]))))
     assert c["rounding"] == pytest.approx(UNIT_ROUNDOFF * max(np.abs(square5.a).max(), np.hypot(*g.T).max()))
@@ -159,3 +160,28 @@ def test_chord_nearly_across_parallel_walls_loosens_the_heading():
     assert 1e-8 < err <= 16 * c["heading"] and c["heading"] > 1e3 * 2 * c["rounding"] / c["chord"]
     assert distance_to_loci(res.loci, truth, theta_slack=16 * c["heading"], theta_tol=16 * c["heading"])[0] <= 1e-7 + 16 * c["position"]
     assert "straight across two parallel walls" in warning(c)
+
+
+def test_isolated_pose_barely_pinned_by_its_readings_loosens_the_position():
+    """Found by tools/map_hunt.py poses 59 --turned: FDML's 09_symetric turned 45 degrees and
+    moved to (3000, -2000), three beams, two of them on wall 1, the third on wall 27, 1.16e-4 rad
+    from parallel to it.  Sliding along the walls barely moves the readings (1.16e-4 m per
+    metre, on one beam only): the isolated pose came out 1.19e-7 m from the true one, its
+    readings agreeing to 6e-12 m, while the estimate said 7.5e-13 m.  The estimate now adds the
+    readings' error times the position rows of the Jacobian's pseudo-inverse."""
+    from reference import distance_to_loci
+
+    ws0 = load_workspace(MAPS / "fdml" / "09_symetric.json")
+    c, s = math.cos(math.radians(45.0)), math.sin(math.radians(45.0))
+    ws = Workspace([[np.column_stack([c * r[:, 0] - s * r[:, 1] + 3000.0, s * r[:, 0] + c * r[:, 1] - 2000.0]) for r in poly]
+                    for poly in ws0.rings], source="09_symetric far")
+    rig = Rig.from_beams([((0, 0), 0.0), ((0, 0), 3.0278660160079953), ((0, 0), 3.6463966849574305)])
+    truth = np.array([[3000.3369712427907, -1998.725418520534, 4.5646869412099775]])
+    d = simulate(ws, rig, truth[0])
+    res = locate(ws, rig, d)
+    cond = res.stats["conditioning"]
+    near = min(math.hypot(L.position[0] - truth[0, 0], L.position[1] - truth[0, 1]) for L in res.loci)
+    assert 1e-8 < near <= 16 * cond["position"]
+    assert cond["pose_gain"] > 1e4 and cond["position"] > 1e4 * cond["rounding"]
+    assert distance_to_loci(res.loci, truth, theta_slack=1e-7 + 16 * cond["heading"], theta_tol=1e-7 + 16 * cond["heading"])[0] \
+        <= 1e-7 + 16 * cond["position"]

@@ -32,6 +32,13 @@ amplify the rounding of the input (the map's coordinates, the readings):
   normal put the heading 1.2e-7 rad off, not the 5e-11 rad of the chord
   alone; every such pose still reproduces the readings to rounding.
 
+* **Isolated poses barely pinned.**  Three or more readings fix a pose where
+  the readings' Jacobian J with respect to (x, y, theta) is regular; a pose
+  that reproduces its readings to e is then known to e times J+ (its
+  pseudo-inverse).  Walls 1.16e-4 rad from parallel, with two of three beams
+  on one of them, leave a direction that the readings barely see: a pose
+  1.2e-7 m off reproduced its readings to 6e-12 m.
+
 :func:`estimate` returns first-order estimates (condition number times
 rounding; the property tests find the actual errors within a small multiple
 of them), reported by :func:`rangeloc.locate` in ``stats["conditioning"]``:
@@ -46,14 +53,20 @@ of them), reported by :func:`rangeloc.locate` in ``stats["conditioning"]``:
 ``rounding``
     u * M, metres.
 ``heading``
-    2 u M / (D c): estimated heading error, radians; c is the smallest
-    |cos(omega - tau)| of the segment loci (1 with none).
+    2 u M / (D c), plus the heading row's norm of J+ times ``reading``:
+    estimated heading error, radians; c is the smallest |cos(omega - tau)| of
+    the segment loci (1 with none).
 ``sliding``
     The largest hypot(|u|, |v|) of the answer's arcs, metres per radian (0
     with none).
+``pose_gain``
+    The largest norm of the position rows of J+ over the answer's isolated
+    poses (J: the readings' Jacobian with respect to (x, y, theta)), metres
+    of pose per metre of reading (0 with none).
 ``position``
     u M (1 + 2 L / (D c)), plus u (|c| + (1 + 2 pi) hypot(|u|, |v|)) of the arc
-    where that is largest: estimated position error, metres.
+    where that is largest, plus ``pose_gain`` times ``reading``: estimated
+    position error, metres.
 ``reading``
     u M (1 + 2 L / D) / grazing_sin, plus u (|c| + hypot(|u|, |v|)) / s of the
     arc where that is largest (s: its incidence sine at mid-range): how
@@ -112,9 +125,62 @@ def estimate(workspace, query, base: tuple[int, int], blocks) -> dict:
         "position": rounding * (1.0 + 2.0 * L / (D * across)) + arc_position if D > 0 else math.inf,
         "reading": rounding * cond / max(grazing, 1e-300) + arc_reading,
     }
+    # Isolated poses (three or more readings): the readings' own sensitivity to the pose.
+    pos_gain, head_gain = _point_gains(workspace, query, incidences)
+    out["pose_gain"] = pos_gain
+    out["position"] += pos_gain * out["reading"]
+    out["heading"] += head_gain * out["reading"]
     out["relative"] = max(out["position"] / max(workspace.scale, 1e-300), out["heading"],
                           out["reading"] / float(readings.min()))
     return out
+
+
+def _point_gains(workspace, query, incidences) -> tuple[float, float]:
+    """The largest position and heading gains of the isolated poses of the answer (three or
+    more readings): the norms of the rows of J+ (J: the readings' Jacobian with respect to the
+    pose (x, y, theta)) for the position and for the heading, metres and radians per metre of
+    reading; zeros with no poses, infinite where J is singular.
+
+    A pose reproduces its readings only to the ``reading`` estimate, and a pose error moves the
+    readings by J times it.  Where J is nearly singular (the hit walls nearly parallel along a
+    direction no reading sees) the pose is known only to that error times J+: on FDML's
+    09_symetric turned 45 degrees and moved to (3000, -2000), with walls 1.16e-4 rad from
+    parallel and two of three beams on one of them, a pose came out 1.2e-7 m off while its
+    readings agreed to 6e-12 m.  For a hit on wall e's line at distance d along
+    w = (cos, sin)(theta + phi_k) from o = p + R(theta) s_k: d (n . w) = c_e - n . o, so
+    dd/dp = -n / (n . w) and dd/dtheta = -(n . R'(theta) s_k + d n . w') / (n . w)."""
+    phi = np.asarray(query.rig.angles, dtype=float)
+    s = np.asarray(query.rig.origins, dtype=float).reshape(-1, 2)
+    d = np.asarray(query.readings, dtype=float)
+    pos_gain = head_gain = 0.0
+    for kind, cols, _ in incidences:
+        if kind != "point":
+            continue
+        pose = np.asarray(cols["pose"], dtype=float)
+        edges = np.asarray(cols["edges"])
+        ok = np.all(edges >= 0, axis=1)
+        if not ok.any():
+            continue
+        pose, edges = pose[ok], edges[ok]
+        n = workspace.normals[edges]  # (m, K, 2)
+        a = pose[:, 2:3] + phi[None, :]
+        w = np.stack([np.cos(a), np.sin(a)], axis=-1)
+        wp = np.stack([-np.sin(a), np.cos(a)], axis=-1)
+        c, sn = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+        rs = np.stack([-sn * s[None, :, 0] - c * s[None, :, 1], c * s[None, :, 0] - sn * s[None, :, 1]], axis=-1)
+        nw = np.einsum("mkj,mkj->mk", n, w)
+        if np.any(nw == 0):
+            return math.inf, math.inf
+        dth = -(np.einsum("mkj,mkj->mk", n, rs) + d[None, :] * np.einsum("mkj,mkj->mk", n, wp)) / nw
+        J = np.concatenate([-n / nw[..., None], dth[..., None]], axis=-1)  # (m, K, 3)
+        U, S, Vt = np.linalg.svd(J, full_matrices=False)
+        if not np.all(S[:, -1] > 0):
+            return math.inf, math.inf
+        # J+ = V S^-1 U^T; the norm of a block of its rows is that of V's rows scaled by S^-1
+        Vs = np.swapaxes(Vt, 1, 2) / S[:, None, :]  # (m, 3, 3): rows x, y, theta
+        pos_gain = max(pos_gain, float(np.linalg.norm(Vs[:, :2, :], ord=2, axis=(1, 2)).max()))
+        head_gain = max(head_gain, float(np.linalg.norm(Vs[:, 2, :], axis=1).max()))
+    return pos_gain, head_gain
 
 
 def _incidences(query, blocks, tau: np.ndarray) -> list[tuple[str, dict, np.ndarray]]:
@@ -200,6 +266,10 @@ def warning(conditioning: dict) -> str | None:
         why.append(f"a ray grazes its wall (incidence sine {conditioning['grazing_sin']:.2g})")
     if conditioning.get("sliding", 0.0) * UNIT_ROUNDOFF > conditioning["rounding"] * conditioning["heading_condition"]:
         why.append(f"two walls are so nearly parallel that poses slide along them by {conditioning['sliding']:.3g} m per radian")
+    gain = conditioning.get("pose_gain", 0.0)
+    if gain * conditioning["reading"] > 0.5 * conditioning["position"]:
+        why.append(f"an isolated pose barely moves its readings (as little as {1.0 / gain:.2g} m per metre: "
+                   "walls nearly parallel along a direction no reading sees)")
     if not why:
         why.append(f"the map lies {conditioning['rounding'] / UNIT_ROUNDOFF:.3g} m from (0, 0)")
     return (
