@@ -173,13 +173,17 @@ def _point_gains(workspace, query, incidences) -> tuple[float, float]:
             return math.inf, math.inf
         dth = -(np.einsum("mkj,mkj->mk", n, rs) + d[None, :] * np.einsum("mkj,mkj->mk", n, wp)) / nw
         J = np.concatenate([-n / nw[..., None], dth[..., None]], axis=-1)  # (m, K, 3)
-        U, S, Vt = np.linalg.svd(J, full_matrices=False)
-        if not np.all(S[:, -1] > 0):
+        # J+ J+^T = (J^T J)^-1: the gains from the inverse of the 3 x 3 normal matrix, in closed
+        # form (its position block's largest eigenvalue, its heading entry)
+        G = np.einsum("mki,mkj->mij", J, J)
+        a, b, c3, dd, e, f = G[:, 0, 0], G[:, 0, 1], G[:, 0, 2], G[:, 1, 1], G[:, 1, 2], G[:, 2, 2]
+        det = a * (dd * f - e * e) - b * (b * f - c3 * e) + c3 * (b * e - c3 * dd)
+        if not np.all(det > 0):
             return math.inf, math.inf
-        # J+ = V S^-1 U^T; the norm of a block of its rows is that of V's rows scaled by S^-1
-        Vs = np.swapaxes(Vt, 1, 2) / S[:, None, :]  # (m, 3, 3): rows x, y, theta
-        pos_gain = max(pos_gain, float(np.linalg.norm(Vs[:, :2, :], ord=2, axis=(1, 2)).max()))
-        head_gain = max(head_gain, float(np.linalg.norm(Vs[:, 2, :], axis=1).max()))
+        i00, i01, i11, i22 = (dd * f - e * e) / det, (c3 * e - b * f) / det, (a * f - c3 * c3) / det, (a * dd - b * b) / det
+        lam = 0.5 * (i00 + i11) + np.sqrt((0.5 * (i00 - i11)) ** 2 + i01 * i01)
+        pos_gain = max(pos_gain, float(np.sqrt(np.maximum(lam, 0.0)).max()))
+        head_gain = max(head_gain, float(np.sqrt(np.maximum(i22, 0.0)).max()))
     return pos_gain, head_gain
 
 
