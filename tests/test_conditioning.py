@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -185,3 +186,36 @@ def test_isolated_pose_barely_pinned_by_its_readings_loosens_the_position():
     assert cond["pose_gain"] > 1e4 and cond["position"] > 1e4 * cond["rounding"]
     assert distance_to_loci(res.loci, truth, theta_slack=1e-7 + 16 * cond["heading"], theta_tol=1e-7 + 16 * cond["heading"])[0] \
         <= 1e-7 + 16 * cond["position"]
+
+
+def test_pose_gains_match_a_numeric_jacobian():
+    """The isolated poses' gains (position rows and heading row of J+) against a central-difference
+    Jacobian of simulate(), on a rig with offset beam origins."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from bench import office_map
+
+    from rangeloc.conditioning import _point_gains
+
+    ws = office_map(100)
+    rig = Rig.from_beams([((0, 0), 0.0), ((0.3, -0.2), 1.9), ((-0.1, 0.25), 4.0)])
+    rng = np.random.default_rng(5)
+    checked = 0
+    while checked < 3:
+        pose = np.array([*rng.uniform(ws.bounds[:2], ws.bounds[2:]), rng.uniform(0, 2 * math.pi)])
+        if not ws.contains(pose[None, :2])[0]:
+            continue
+        d = simulate(ws, rig, pose)
+        res = locate(ws, rig, d)
+        points = [b for b in res.loci.blocks if getattr(b, "kind", None) == "point"]
+        if not points:
+            continue
+        cols = points[0].arrays()
+        k = int(np.argmin(np.hypot(*(cols["pose"][:, :2] - pose[:2]).T)))
+        if np.hypot(*(cols["pose"][k, :2] - pose[:2])) > 1e-6:
+            continue
+        J = np.column_stack([(np.array(simulate(ws, rig, pose + h)) - np.array(simulate(ws, rig, pose - h))) / 2e-6
+                             for h in 1e-6 * np.eye(3)])
+        Jp = np.linalg.pinv(J)
+        got = _point_gains(ws, res.query, [("point", {"pose": cols["pose"][k:k + 1], "edges": cols["edges"][k:k + 1]}, None)])
+        assert got == pytest.approx((np.linalg.norm(Jp[:2], 2), np.linalg.norm(Jp[2])), rel=1e-4)
+        checked += 1
