@@ -917,12 +917,14 @@ def test_pruning_keeps_the_turtlebot3_world_hole(maps_dir):
     assert_same_region(ws, full, pruned)
 
 
-@pytest.mark.xfail(strict=True, reason="the pruned arrangement misclassifies positions here (cause not found); pruning is "
-                                      "off by default until it is understood")
 def test_pruning_keeps_willow_turned_and_far_from_origin(maps_dir):
     """Found by tools/map_hunt.py single 84 --turned: willow turned 45 degrees at (3000, -2000),
-    D = 12.829 m +- 1 cm; with the vertex circles pruned 24 of 13,000 random positions are
-    answered wrong (positions 0.2-0.7 m inside the region answered as out), without none."""
+    D = 12.829 m +- 1 cm; with the vertex circles pruned 24 of 13,000 random positions were
+    answered wrong (positions 0.2-0.7 m inside the region answered as out), without none.  A
+    0.7 mm piece of the circle about vertex 3644 between an in-face and an out-face was pruned:
+    pole 4712 hides part of wall 3643 (its conchoid onto that wall crosses the circle there),
+    and the pruning argument assumes the vertex's walls seen.  Circles of vertices whose walls
+    carry a conchoid are now kept whole."""
     from rangeloc.areas import single_reading_area
     from rangeloc.loci import Query
 
@@ -933,6 +935,21 @@ def test_pruning_keeps_willow_turned_and_far_from_origin(maps_dir):
     block, _ = single_reading_area(ws, Query(Rig.single(), (reading,), noise), prune=True)
     area = shapely.union_all(list(block.polygons()))
     assert shapely.contains_xy(area, pts[:, 0], pts[:, 1]).tolist() == [True, True]
+
+
+def test_pruning_keeps_stata_basement_turned_and_far_from_origin(maps_dir):
+    """tools/map_hunt.py single 85 --turned: stata_basement turned 45 degrees at (3000, -2000),
+    D = 10.807 m +- 1 cm, a position inside the region answered as out with the circles pruned."""
+    from rangeloc.areas import single_reading_area
+    from rangeloc.loci import Query
+
+    ws = transformed(load_workspace(maps_dir / "ros" / "stata_basement.yaml"), math.radians(45.0), (3000.0, -2000.0), "stata far")
+    reading, noise = 10.807409895455935, Noise(abs=0.01)
+    pt = np.array([[3001.410517376833, -2003.082073131674]])
+    assert AR.can_read(ws, pt, *noise.interval(reading)).tolist() == [True]
+    block, _ = single_reading_area(ws, Query(Rig.single(), (reading,), noise), prune=True)
+    area = shapely.union_all(list(block.polygons()))
+    assert shapely.contains_xy(area, pt[:, 0], pt[:, 1]).tolist() == [True]
 
 
 def test_willow_turned_probe_clear_of_a_polyline_of_another_face(maps_dir):

@@ -56,7 +56,7 @@ The algorithm
    where the ray grazes the vertex (both it and its reverse in the free cone),
    hits wall e within R and the reverse ray is free for ``R - T`` (a convex
    condition, solved for its roots); grazing lines up to the first wall.
-   Optionally (``prune=True``; off by default, see :data:`PRUNE`), vertex
+   Unless ``prune=False`` (see :data:`PRUNE`), vertex
    circles lose the arcs where the crossing through the vertex only
    passes from one of its edges to the other (C++ ``area_prune``: the
    position is strictly in front of both edges and the distance runs
@@ -230,16 +230,16 @@ def single_reading_area(
     return block, stats
 
 
-#: Whether single_reading_area prunes vertex circles by default.  Off.  On
-#: ROS's turtlebot3_world at D = 0.491643395314182 m the pruned arrangement
-#: lost a hole; that cause was a probe in a lens of two nearly tangent circles
-#: the polylines did not see, not the pruning, and it is fixed (probes stand
-#: clear of every polyline).  But on willow turned 45 degrees and moved to
-#: (3000, -2000), D = 12.829067326248028 m +- 1 cm, the pruned arrangement
-#: still answers 24 of 13,000 random positions wrong (the full one none),
-#: for a cause not yet found.  Pruning saves about 2 % of a query's time
-#: (office-1000: 36,000 instead of 43,000 stretches).
-PRUNE = False
+#: Whether single_reading_area prunes vertex circles by default.  (It was off
+#: for most of 25 Dec.  On ROS's turtlebot3_world at D = 0.491643395314182 m
+#: the pruned arrangement lost a hole: a probe in a lens of two nearly
+#: tangent circles the polylines did not see, fixed by probes clear of every
+#: polyline.  On willow turned 45 degrees at (3000, -2000), D = 12.829 m
+#: +- 1 cm, a pruned circle piece was boundary: a pole hid part of the
+#: vertex's wall, which the pruning argument assumes seen; circles of
+#: vertices whose walls carry a conchoid are now kept whole.)  Pruning saves
+#: 5 % of the stretches and 8-16 % of a query's time on office-1000.
+PRUNE = True
 #: The pruned arcs of vertex circles are shrunk at each end by this many
 #: chords' errors (half the tolerance): their ends lie on other curves.
 PRUNE_MARGIN = 20.0

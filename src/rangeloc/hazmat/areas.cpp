@@ -2328,7 +2328,23 @@ nb::tuple area_prune(const MapArgs& A, const Mat& cf, const IMat& ci, IVec known
     Pieces P;
     {
         nb::gil_scoped_release unlocked;
-        P.build(cs, known_c, known_t, [&](const Curve& C, std::vector<std::pair<double, double>>& kept) { prune_circle(M, C, margin, kept); });
+        // prune_circle's argument needs the walls beside the vertex seen on both sides of the
+        // circle; a pole that hides part of one of them from positions at the reading's distance
+        // has a conchoid onto that wall, and where that conchoid crosses the circle the circle is
+        // boundary (willow turned 45 deg far out, D = 12.829 m +- 1 cm: a 0.7 mm piece of the
+        // circle about vertex 3644 between an in-face and an out-face, beside the conchoid of
+        // pole 4712 onto wall 3643, was pruned, and the two faces merged).  The circles of
+        // vertices whose walls carry a conchoid are kept whole.
+        std::vector<char> hidden(static_cast<size_t>(M.m), 0);
+        for (const Curve& C : cs)
+            if (C.kind == CONCHOID && C.edge >= 0 && C.edge < M.m) hidden[static_cast<size_t>(C.edge)] = 1;
+        P.build(cs, known_c, known_t, [&](const Curve& C, std::vector<std::pair<double, double>>& kept) {
+            if (C.kind == CIRCLE && C.vertex >= 0 && C.vertex < M.m && (hidden[static_cast<size_t>(C.vertex)] || hidden[static_cast<size_t>(M.prev[C.vertex])])) {
+                kept.push_back({C.t0, C.t1});
+                return;
+            }
+            prune_circle(M, C, margin, kept);
+        });
     }
     return nb::make_tuple(to_numpy(std::move(P.src)), to_numpy(std::move(P.t0)), to_numpy(std::move(P.t1)), to_numpy(std::move(P.kc)),
                           to_numpy(std::move(P.kt)));
