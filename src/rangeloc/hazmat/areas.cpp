@@ -1217,35 +1217,49 @@ struct ChordGrid {
     std::vector<int64_t> start, items;
     int64_t cx(double x) const { return std::clamp<int64_t>(static_cast<int64_t>((x - xmin) * inv), 0, nx - 1); }
     int64_t cy(double y) const { return std::clamp<int64_t>(static_cast<int64_t>((y - ymin) * inv), 0, ny - 1); }
-    void build(const std::vector<Chord>& chords) {
+    // Over n boxes, box(k, x0, y0, x1, y1) giving box k's extent.
+    template <typename Box>
+    void build_boxes(size_t n, Box box) {
         double xmax = -INF, ymax = -INF;
         xmin = INF;
         ymin = INF;
-        for (const Chord& c : chords) {
-            xmin = std::min({xmin, c.x0, c.x1});
-            ymin = std::min({ymin, c.y0, c.y1});
-            xmax = std::max({xmax, c.x0, c.x1});
-            ymax = std::max({ymax, c.y0, c.y1});
+        for (size_t k = 0; k < n; ++k) {
+            double x0, y0, x1, y1;
+            box(k, x0, y0, x1, y1);
+            xmin = std::min(xmin, x0);
+            ymin = std::min(ymin, y0);
+            xmax = std::max(xmax, x1);
+            ymax = std::max(ymax, y1);
         }
-        if (chords.empty()) xmin = ymin = xmax = ymax = 0;
+        if (n == 0) xmin = ymin = xmax = ymax = 0;
         double w = std::max(xmax - xmin, 1e-12), h = std::max(ymax - ymin, 1e-12);
-        double cell = std::sqrt(w * h / std::max<double>(1.0, static_cast<double>(chords.size())));
+        double cell = std::sqrt(w * h / std::max<double>(1.0, static_cast<double>(n)));
         cell = std::max(cell, 1e-9 * std::max(w, h));
         nx = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(w / cell))));
         ny = std::max<int64_t>(1, std::min<int64_t>(8192, static_cast<int64_t>(std::ceil(h / cell))));
         inv = 1.0 / std::max(w / nx, h / ny);
         start.assign(static_cast<size_t>(nx * ny + 1), 0);
-        for (const Chord& c : chords)
-            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
-                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) ++start[iy * nx + ix + 1];
+        for (size_t k = 0; k < n; ++k) {
+            double x0, y0, x1, y1;
+            box(k, x0, y0, x1, y1);
+            for (int64_t iy = cy(y0); iy <= cy(y1); ++iy)
+                for (int64_t ix = cx(x0); ix <= cx(x1); ++ix) ++start[iy * nx + ix + 1];
+        }
         for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
         std::vector<int64_t> fill(start.begin(), start.end() - 1);
         items.assign(static_cast<size_t>(start.back()), 0);
-        for (size_t k = 0; k < chords.size(); ++k) {
-            const Chord& c = chords[k];
-            for (int64_t iy = cy(std::min(c.y0, c.y1)); iy <= cy(std::max(c.y0, c.y1)); ++iy)
-                for (int64_t ix = cx(std::min(c.x0, c.x1)); ix <= cx(std::max(c.x0, c.x1)); ++ix) items[fill[iy * nx + ix]++] = static_cast<int64_t>(k);
+        for (size_t k = 0; k < n; ++k) {
+            double x0, y0, x1, y1;
+            box(k, x0, y0, x1, y1);
+            for (int64_t iy = cy(y0); iy <= cy(y1); ++iy)
+                for (int64_t ix = cx(x0); ix <= cx(x1); ++ix) items[fill[iy * nx + ix]++] = static_cast<int64_t>(k);
         }
+    }
+    void build(const std::vector<Chord>& chords) {
+        build_boxes(chords.size(), [&](size_t k, double& x0, double& y0, double& x1, double& y1) {
+            const Chord& c = chords[k];
+            x0 = std::min(c.x0, c.x1), y0 = std::min(c.y0, c.y1), x1 = std::max(c.x0, c.x1), y1 = std::max(c.y0, c.y1);
+        });
     }
 };
 
@@ -1950,60 +1964,23 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         auto polylen = [&](size_t k) { return plen[k]; };
         auto exact_site = [&](size_t k) { return site[k] != 0; };
         std::vector<int64_t> face_hs, by_len;
-        // A uniform grid over the segments of the live stretches' polylines (CSR: cell -> first
-        // point of the segment), for the probes' clearance from every polyline, not only their
-        // face's: two exact curves nearly tangent over a stretch (vertex circles of vertices
+        // A uniform grid over the segments of the live stretches' polylines (the chords' grid,
+        // ChordGrid), for the probes' clearance from every polyline, not only their face's: two
+        // exact curves nearly tangent over a stretch (vertex circles of vertices
         // 2r apart, to 3e-4 m) may cross as a lens shallower than the chords' error, which the
         // polylines, depending on their samples, miss; the lens is then in no face of its own,
         // and a probe on the exact curve there lies in it (turtlebot3_world, D = 0.4916 m: a
         // hole's probe in such a lens read in, and the whole hole was lost).
-        std::vector<int64_t> seg_start, seg_items;
-        double sg_x0 = 0, sg_y0 = 0, sg_inv = 1;
-        int64_t sg_nx = 1, sg_ny = 1;
-        {
-            double x1 = -INF, y1 = -INF;
-            sg_x0 = sg_y0 = INF;
-            size_t nseg = 0;
-            for (size_t k = 0; k < n; ++k) {
-                if (origin[2 * k] < 0) continue;
-                for (int64_t q = LS[k]; q < LS[k + 1]; ++q) {
-                    sg_x0 = std::min(sg_x0, LP.x(q)), sg_y0 = std::min(sg_y0, LP.y(q));
-                    x1 = std::max(x1, LP.x(q)), y1 = std::max(y1, LP.y(q));
-                }
-                nseg += static_cast<size_t>(LS[k + 1] - LS[k] - 1);
-            }
-            if (nseg == 0) sg_x0 = sg_y0 = x1 = y1 = 0;
-            double w = std::max(x1 - sg_x0, 1e-12), h = std::max(y1 - sg_y0, 1e-12);
-            double cell = std::max(std::sqrt(w * h / std::max<double>(1.0, static_cast<double>(nseg))), 1e-9 * std::max(w, h));
-            sg_nx = std::max<int64_t>(1, std::min<int64_t>(4096, static_cast<int64_t>(std::ceil(w / cell))));
-            sg_ny = std::max<int64_t>(1, std::min<int64_t>(4096, static_cast<int64_t>(std::ceil(h / cell))));
-            sg_inv = 1.0 / std::max(w / sg_nx, h / sg_ny);
-        }
-        auto sg_cx = [&](double x) { return std::clamp<int64_t>(static_cast<int64_t>((x - sg_x0) * sg_inv), 0, sg_nx - 1); };
-        auto sg_cy = [&](double y) { return std::clamp<int64_t>(static_cast<int64_t>((y - sg_y0) * sg_inv), 0, sg_ny - 1); };
-        {
-            seg_start.assign(static_cast<size_t>(sg_nx * sg_ny + 1), 0);
-            for (int pass = 0; pass < 2; ++pass) {
-                std::vector<int64_t> fill;
-                if (pass == 1) {
-                    for (size_t c = 1; c < seg_start.size(); ++c) seg_start[c] += seg_start[c - 1];
-                    fill.assign(seg_start.begin(), seg_start.end() - 1);
-                    seg_items.assign(static_cast<size_t>(seg_start.back()), 0);
-                }
-                for (size_t k = 0; k < n; ++k) {
-                    if (origin[2 * k] < 0) continue;
-                    for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) {
-                        int64_t ix0 = sg_cx(std::min(LP.x(q), LP.x(q + 1))), ix1 = sg_cx(std::max(LP.x(q), LP.x(q + 1)));
-                        int64_t iy0 = sg_cy(std::min(LP.y(q), LP.y(q + 1))), iy1 = sg_cy(std::max(LP.y(q), LP.y(q + 1)));
-                        for (int64_t iy = iy0; iy <= iy1; ++iy)
-                            for (int64_t ix = ix0; ix <= ix1; ++ix) {
-                                if (pass == 0) ++seg_start[static_cast<size_t>(iy * sg_nx + ix + 1)];
-                                else seg_items[static_cast<size_t>(fill[static_cast<size_t>(iy * sg_nx + ix)]++)] = q;
-                            }
-                    }
-                }
-            }
-        }
+        std::vector<int64_t> segs;  // the first point of each segment of a live stretch
+        for (size_t k = 0; k < n; ++k)
+            if (origin[2 * k] >= 0)
+                for (int64_t q = LS[k]; q + 1 < LS[k + 1]; ++q) segs.push_back(q);
+        ChordGrid SG;
+        SG.build_boxes(segs.size(), [&](size_t i, double& x0, double& y0, double& x1, double& y1) {
+            int64_t q = segs[i];
+            x0 = std::min(LP.x(q), LP.x(q + 1)), y0 = std::min(LP.y(q), LP.y(q + 1));
+            x1 = std::max(LP.x(q), LP.x(q + 1)), y1 = std::max(LP.y(q), LP.y(q + 1));
+        });
         // The clearance of (qx, qy) from the polylines other than stretch own's, as the least
         // distance over what it needs: 4 chords' errors from the polylines of face id (two of its
         // exact curves may run closer together than their polylines say), 2 from the others
@@ -2012,11 +1989,11 @@ nb::tuple area_arrangement(const Mat& cf, const IMat& ci, IVec pc, Vec pt0, Vec 
         auto clearance_of = [&](double qx, double qy, size_t own, int64_t id) {
             double best = INF;
             int64_t o0 = LS[own], o1 = LS[own + 1] - 1;
-            for (int64_t iy = sg_cy(qy - need_face); iy <= sg_cy(qy + need_face); ++iy)
-                for (int64_t ix = sg_cx(qx - need_face); ix <= sg_cx(qx + need_face); ++ix) {
-                    size_t c = static_cast<size_t>(iy * sg_nx + ix);
-                    for (int64_t s = seg_start[c]; s < seg_start[c + 1]; ++s) {
-                        int64_t q = seg_items[static_cast<size_t>(s)];
+            for (int64_t iy = SG.cy(qy - need_face); iy <= SG.cy(qy + need_face); ++iy)
+                for (int64_t ix = SG.cx(qx - need_face); ix <= SG.cx(qx + need_face); ++ix) {
+                    size_t c = static_cast<size_t>(iy * SG.nx + ix);
+                    for (int64_t s = SG.start[c]; s < SG.start[c + 1]; ++s) {
+                        int64_t q = segs[static_cast<size_t>(SG.items[static_cast<size_t>(s)])];
                         if (q >= o0 && q < o1) continue;
                         double e2 = point_segment_dist2(qx, qy, LP.x(q), LP.y(q), LP.x(q + 1), LP.y(q + 1));
                         if (!(e2 < need_face * need_face)) continue;
