@@ -656,6 +656,44 @@ def test_convex_erosion_equals_the_intersection_of_translates():
     assert erode(K, np.array([[0.0, 0.0], [3.0, 0.0]])).shape == (0, 2)
 
 
+def test_grown_holds_the_disk_sum_within_a_quarter_turn_corner():
+    """convex.hpp grown against the exact condition: a convex polygon R holds P + disk(r) if and
+    only if each edge line of R (unit outward normal n, offset c) has P's support h_P(n) + r <= c."""
+    import shapely
+
+    from rangeloc.hazmat.cells import grown
+
+    rng = np.random.default_rng(23)
+    cases = []
+    for trial in range(400):
+        pts = rng.normal(size=(3 + trial % 10, 2)) * (rng.uniform(0.01, 1.0, 2) if trial % 4 == 0 else 1.0)
+        P = np.asarray(shapely.convex_hull(shapely.multipoints(pts)).exterior.coords)[:-1]
+        cases.append((P[::-1] if _shoelace(P) < 0 else P, float(10.0 ** rng.uniform(-9, 0.5))))
+    # Needles (a turn a hair under pi at the tip), a square (quarter turns exactly), far from the origin.
+    for tip in (1e-3, 1e-6, 1e-9):
+        cases.append((np.array([[0.0, 0.0], [1.0, -tip], [1.0, tip]]), 1e-3))
+    cases.append((np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]), 0.25))
+    cases.append((np.array([[3000.0, -2000.0], [3001.0, -2000.0], [3000.5, -1999.0]]), 1e-7))
+    for k, (P, r) in enumerate(cases):
+        R = grown(P, r)
+        assert 3 <= len(R) <= len(P) + 3, (k, len(P), len(R))
+        assert _shoelace(R) > 0, k
+        e = np.roll(R, -1, axis=0) - R
+        nrm = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.hypot(*e.T)[:, None]
+        c = np.einsum("ij,ij->i", nrm, R)
+        support = (nrm @ P.T).max(axis=1)
+        slack = 1e-12 * (1.0 + np.abs(P).max())
+        assert np.all(support + r <= c + slack), (k, (support + r - c).max())
+        # Convex (every turn to the left) and each vertex within r / cos(pi / 4) of P.
+        assert np.all(e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0] >= -slack), k
+        poly = shapely.Polygon(P)
+        far = max(poly.distance(shapely.Point(v)) for v in R)
+        assert far <= r * math.sqrt(2.0) * (1 + 1e-9) + slack, (k, far / r)
+    # A square's quarter turns take one corner each: the square grown by r, as its own mitre.
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert np.allclose(grown(sq, 0.25), [[-0.25, -0.25], [1.25, -0.25], [1.25, 1.25], [-0.25, 1.25]], rtol=0, atol=1e-15)
+
+
 def test_two_sweeps_of_a_convex_polygon_meet_as_their_intersection():
     import shapely
 

@@ -15,6 +15,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,6 +29,8 @@ from conftest import MAPS
 from rangeloc import InputError, Rig, load_workspace, locate, simulate
 from rangeloc.noise import Noise
 
+#: Recorded inputs of regression tests (exact coordinates, JSON).
+DATA = Path(__file__).parent / "data"
 SQ1 = MAPS / "paper" / "square1.geojson"
 SQ5 = MAPS / "paper" / "square5.geojson"
 #: Figure 1 of the paper: (map, alpha in degrees, readings).
@@ -497,14 +500,27 @@ def test_kernel_cells_come_sorted_by_pair_and_slice(maps, monkeypatch):
 
 def test_regions_whose_cells_geos_cannot_union_still_have_an_area(tmp_path):
     """Found by a sweep of turned maps (three unit holes in a row, turned 30 degrees), a rotating
-    rig of 45 degrees reading sqrt(2) and 1 m, +-1 cm.  The 175 cells of one region are valid
+    rig of 45 degrees reading sqrt(2) and 1 m, +-1 cm.  The 175 cells of one region were valid
     convex polygons, but GEOS's union of them raised "TopologyException: side location conflict"
     (sides of cells of different slices crossing a rounding apart), and so did the region's area,
     its JSON and its GeoJSON: a traceback instead of an answer.  The union now falls back to the
-    cells grown by tolerance.UNION_MARGIN, which still holds every cell."""
+    cells grown by tolerance.UNION_MARGIN, which still holds every cell.
+
+    Those cells, as the build of the time made them, are kept in tests/data (cells with fewer
+    vertices no longer meet so); the query itself is still answered end to end."""
     from rangeloc import Workspace
     from rangeloc.io.export import write_geojson
     from rangeloc.regions import cells_union
+
+    doc = json.loads((DATA / "geos_side_location_conflict.json").read_text())
+    first = np.array([shapely.Polygon(c) for c in doc["cells"]], dtype=object)
+    assert len(first) == 175 and shapely.is_valid(first).all()
+    with pytest.raises(shapely.errors.GEOSException):
+        shapely.union_all(first)  # (if GEOS learns to, this test has lost its case: find another)
+    union = cells_union(first)
+    grow = 1e-8 * (1.0 + float(np.abs(shapely.get_coordinates(first)).max()))
+    assert union.is_valid and all(union.buffer(grow).covers(p) for p in first)
+    assert union.area == pytest.approx(shapely.area(shapely.union_all(first, grid_size=1e-12)), rel=1e-6)
 
     rings = [[(0, 0), (9, 0), (9, 3), (0, 3)], [(1, 1), (1, 2), (2, 2), (2, 1)], [(4, 1), (4, 2), (5, 2), (5, 1)],
              [(7, 1), (7, 2), (8, 2), (8, 1)]]
@@ -515,16 +531,7 @@ def test_regions_whose_cells_geos_cannot_union_still_have_an_area(tmp_path):
     readings = np.array([1.4142135623730951, 1.0000000000000004])
     res = locate(ws, rig, readings, noise=Noise(abs=0.01))
     block = res.loci.blocks[0]
-    polys = block.polygons()
-    assert shapely.is_valid(polys).all()
-    order = np.argsort(block.cell_region, kind="stable")
-    first = polys[order[block.cell_region[order] == 0]]
-    with pytest.raises(shapely.errors.GEOSException):
-        shapely.union_all(first)  # (if GEOS learns to, this test has lost its case: find another)
-    union = cells_union(first)
-    grow = 1e-8 * (1.0 + float(np.abs(shapely.get_coordinates(first)).max()))
-    assert union.is_valid and all(union.buffer(grow).covers(p) for p in first)
-    assert union.area == pytest.approx(shapely.area(shapely.union_all(first, grid_size=1e-12)), rel=1e-6)
+    assert shapely.is_valid(block.polygons()).all()
     areas = block.area
     assert np.isfinite(areas).all() and (areas > 0).all()
     assert any(r.contains(pose) for r in res.loci)

@@ -1327,6 +1327,13 @@ void bind_cells(nb::module_& m) {
         "The convex polygon K (counter-clockwise) eroded by the convex polygon H: the points x with x + H inside K "
         "(convex.hpp erode, as the blocked regions of offset beams use it); for the kernel tests.");
     m.def(
+        "convex_grown",
+        [poly_of, xy_of](F2 P, double r) { return xy_of(grown(poly_of(P, "convex_grown: P", 3, POLY_CAP - 3), r)); },
+        "P"_a, "r"_a,
+        "A convex polygon holding P + disk(r) for the convex polygon P (counter-clockwise, edges with a direction), "
+        "within r / cos(pi / 4) of P (convex.hpp grown, as the cells' chord-error growth and output margin use it); "
+        "for the kernel tests.");
+    m.def(
         "convex_sweeps_meet",
         [poly_of, xy_of](F2 Q, double dax, double day, double dbx, double dby) {
             // (a sweep adds two vertices)

@@ -177,6 +177,17 @@ def erode(K: np.ndarray, H: np.ndarray) -> np.ndarray:
     return _core.convex_erode(np.ascontiguousarray(K, dtype=float), np.ascontiguousarray(H, dtype=float))
 
 
+def grown(P: np.ndarray, r: float) -> np.ndarray:
+    """A convex polygon holding P + disk(r), P convex and counter-clockwise ((n, 2), m; r in m).
+
+    The cells' growth by their chord error and by the rounding margin
+    (``convex.hpp`` ``grown``): tangent half-planes of P + disk(r), at most two
+    per vertex, so every vertex of the result lies within r / cos(pi / 4) of P
+    and there are at most n + 3 of them.
+    """
+    return _core.convex_grown(np.ascontiguousarray(P, dtype=float), float(r))
+
+
 def sweeps_meet(Q: np.ndarray, da, db) -> np.ndarray:
     """(Q + [0, da]) intersected with (Q + [0, db]), Q convex and counter-clockwise ((n, 2), m).
 

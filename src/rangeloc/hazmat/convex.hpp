@@ -266,9 +266,12 @@ inline Poly minkowski(const Poly& A, const Poly& B) {
 // edges with a direction: see without_short_edges), with fewer vertices than
 // P + octagon(r).  It is the intersection of half-planes tangent to P + disk(r):
 // at each vertex v, the normal cone from the incoming edge's outward normal to
-// the outgoing one's is cut into turns of at most pi / 4, and consecutive
-// tangent lines {x : d . x = d . v + r} meet at v + r (d_a + d_b) / (1 + d_a . d_b)
-// (within r / cos(pi / 8) of v, as the octagon's corners).  Every tangent half-
+// the outgoing one's is cut into turns of at most pi / 2 (at its bisector where
+// it is wider), and consecutive tangent lines {x : d . x = d . v + r} meet at
+// v + r (d_a + d_b) / (1 + d_a . d_b), within r / cos(pi / 4) of v.  (Cuts every
+// pi / 4, as the octagon's corners, came within r / cos(pi / 8) but tripled the
+// vertices of every cell: each later clip, separating-axis test and output row
+// paid for them, for an area of r^2 (tan(pi / 4) - pi / 4) per quarter turn.)  Every tangent half-
 // plane holds P + disk(r) (v is where d . x is largest over P for d in v's cone),
 // and so does their intersection.  Rounding off convex (a negative turn) falls
 // back to the Minkowski sum with the circumscribed octagon.
@@ -498,34 +501,27 @@ inline Poly grown(const Poly& P, double r) {
         if (a.y < 0 && b.y >= 0) ++passes;
     }
     if (passes != 1) return minkowski(P, octagon(r));
-    constexpr double COS_EIGHTH = 0.70710678118654752440;  // cos(pi / 4)
+    // At most two tangent lines per vertex: each corner lies within r / cos(pi / 4) of v.
     Pt pts[2 * POLY_CAP + 2];
     int m = 0;
     for (int i = 0; i < n; ++i) {
         Pt a = nrm[i == 0 ? n - 1 : i - 1], b = nrm[i];  // incoming, outgoing edge normals at v_i
         double ab = dot(a, b);
-        if (ab >= COS_EIGHTH) {
-            // (A turn of at most pi / 4: one tangent corner.)
-            if (m + 1 > 2 * POLY_CAP + 2) return minkowski(P, octagon(r));
+        if (m + 2 > 2 * POLY_CAP + 2) return minkowski(P, octagon(r));
+        if (ab >= 0) {
+            // (A turn of at most pi / 2: one tangent corner.)
             pts[m++] = P.v[i] + (r / (1.0 + ab)) * (a + b);
             continue;
         }
-        // A larger turn (less than pi): steps of pi / 4 from a while more than pi / 4
-        // (plus a hair, for rounding) is left to b, then the rest -- each intermediate
-        // direction strictly inside the normal cone, each step at most pi / 4 (the
-        // corners within r / cos(pi / 8) of v_i), without atan2, cos or sin.
-        Pt d = a;
-        for (int q = 0; q < 4; ++q) {
-            if (m + 1 > 2 * POLY_CAP + 2) return minkowski(P, octagon(r));
-            double db = dot(d, b);
-            if (q == 3 || db >= COS_EIGHTH - 1e-9) {
-                pts[m++] = P.v[i] + (r / (1.0 + db)) * (d + b);
-                break;
-            }
-            Pt next = rot(d, COS_EIGHTH, COS_EIGHTH);
-            pts[m++] = P.v[i] + (r / (1.0 + dot(d, next))) * (d + next);
-            d = next;
-        }
+        // A turn in (pi / 2, pi): cut at its bisector d, the sum of a turned a quarter
+        // left and b turned a quarter right -- well conditioned where a + b is not (a
+        // turn near pi) -- so that each half is under pi / 2.
+        Pt d{b.y - a.y, a.x - b.x};
+        double l = norm(d);
+        if (!(l > 0)) return minkowski(P, octagon(r));
+        d = (1.0 / l) * d;
+        pts[m++] = P.v[i] + (r / (1.0 + dot(a, d))) * (a + d);
+        pts[m++] = P.v[i] + (r / (1.0 + dot(d, b))) * (d + b);
     }
     // (Counter-clockwise by construction; exact repeats dropped.)
     Poly h;
