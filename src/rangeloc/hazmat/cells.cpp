@@ -252,6 +252,7 @@ class CellMaker {
     Poly wall_box(const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly wall_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly strip_clip(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const;
+    double strip_sweep(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const;
     Poly origin_region(const Poly& C, const BeamSpec& B, double ta, double tb) const;
     int block_test(const Poly& C, const BeamSpec& B, int64_t own, double ta, double tb, const int64_t* known, int64_t n_known,
                    std::vector<int64_t>& ids, std::vector<Poly>& partial);
@@ -553,6 +554,27 @@ Poly CellMaker::strip_clip(const Poly& C, const BeamSpec& B, int64_t e, double t
     Poly out = clip(C, -1.0 * t, -(a0 - thi) + P.margin);
     out = clip(out, t, a0 + W.len[e] - tlo + P.margin);
     return out.overflow ? C : out;
+}
+
+// How far the ends of strip_clip's strip move over the slice, relative to C's length
+// along the edge: the width of t . R(theta) g over the slice and G, less its width over G
+// at mid-slice, over C's extent along t.  A region's end cuts its cell by about that
+// fraction more than a single heading would: what sub-slices of the end can win back.
+double CellMaker::strip_sweep(const Poly& C, const BeamSpec& B, int64_t e, double ta, double tb) const {
+    if (C.n == 0) return 0.0;
+    Pt t = T(e), ua = U(ta), ub = U(tb);
+    auto [tlo, thi] = form_range(t, B, ta, tb, ua, ub);
+    double c, s;
+    mid_unit(ta, tb, ua, ub, c, s);
+    auto [mlo, mhi] = form_range_at(t, B, c, s);
+    double lo = INF, hi = -INF;
+    for (int i = 0; i < C.n; ++i) {
+        double v = dot(t, C.v[i]);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+    double sweep = std::max(0.0, (thi - tlo) - (mhi - mlo));
+    return hi > lo ? sweep / (hi - lo) : INF;
 }
 
 // The beam origins O = p + R(theta) s of the poses of a cell.
@@ -1081,13 +1103,21 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
         }
         // A slice where a hit leaves its edge ends a region: it is refined like a partly blocked one.
         bool at_end = false;
-        double end_cut = 0;
+        double end_cut = 0, end_sweep = 0;
         if (!sector_mode) {
             double before = area(cell);
+            Poly swept = cell;
             cell = strip_clip(cell, B1, ei, cur.ta, cur.tb);
+            bool cut1 = cell.n == 0 || area(cell) < before * (1 - 1e-9);
+            double mid = area(cell);
             if (cell.n) cell = strip_clip(cell, B2, ej, cur.ta, cur.tb);
+            bool cut2 = cell.n && area(cell) < mid * (1 - 1e-9);
             end_cut = cell.n == 0 ? 1.0 : 1.0 - area(cell) / std::max(before, 1e-300);
             at_end = end_cut > END_CUT;
+            if (at_end) {
+                if (cut1) end_sweep = std::max(end_sweep, strip_sweep(swept, B1, ei, cur.ta, cur.tb));
+                if (cut2) end_sweep = std::max(end_sweep, strip_sweep(swept, B2, ej, cur.ta, cur.tb));
+            }
         }
         // (Nearly parallel walls: each sub-slice's rectangles carry the on-edge limits, and
         // halving them where a region ends added cells, not tightness.)
@@ -1182,10 +1212,12 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
             // Halved where an edge blocks in part, block_depth times: the halves get
             // blocking tests of their own.  Where a region ends (a hit leaves its
             // edge), what tightens the cell is the sweep and the on-edge strips of
-            // narrower slices, not more blocking tests: such a slice is emitted in as
-            // many sub-slices as the halvings would have made (2^(block_depth - depth)),
-            // each with its own sweep and strips, intersected with what the slice's
-            // blocking left.
+            // narrower slices, not more blocking tests: such a slice is emitted in
+            // sub-slices, each with its own sweep and strips, intersected with what the
+            // slice's blocking left -- as many as bring the strips' ends' movement over a
+            // sub-slice within kappa of the cell's length (strip_sweep), and at most as
+            // many as the halvings would have made (2^(block_depth - depth)).  (Always the
+            // most: 1.1 % less area on office-1000 and 10 % more instructions at 10,000 edges.)
             bool refine = active && part.depth < P.block_depth && dt > P.min_span * 2;
             if (K > 2 && dt > BRANCH_SPAN * (1 + 1e-9)) refine = true;
             if (refine && n_slices >= P.budget) {
@@ -1230,7 +1262,13 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
                     stack.push_back(a);
                 }
             } else {
-                int min_sub = at_end ? 1 << std::max(0, std::min(P.block_depth - part.depth, 8)) : 1;
+                // (At a region's end: as many sub-slices as bring the strips' sweep within
+                // kappa of the cell's length, at most as many as the halvings would have made.)
+                int min_sub = 1;
+                if (at_end) {
+                    int most = 1 << std::max(0, std::min(P.block_depth - part.depth, 8));
+                    min_sub = std::max(1, std::min(most, static_cast<int>(std::ceil(end_sweep / P.kappa - 1e-9))));
+                }
                 emit_fine(row, part, pieces, dt_target, min_sub);
             }
         }

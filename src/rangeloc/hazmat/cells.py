@@ -52,8 +52,10 @@ Construction (every step enlarges, none shrinks):
    the cell's transverse width, and (``block_depth`` more times) where an edge
    blocks part of a cell; a child cell is intersected with its parent's.  A
    slice where a region ends (the on-edge strips cut its cell) is emitted in
-   2^(block_depth - depth) sub-slices or more, each with its own sweep and
-   strips, intersected with what the slice's blocking left.  Past
+   sub-slices, each with its own sweep and strips, intersected with what the
+   slice's blocking left: enough that the strips' ends move over each by at
+   most ``kappa`` of the cell's length along the edge, at most
+   2^(block_depth - depth) (and more where the chord error asks).  Past
    ``budget`` slices no slice is halved any more: the answer stays sound,
    only coarser (``coarse`` in the result).
 
