@@ -439,17 +439,20 @@ inline bool sum_meets(const SumAxes& ax, const Poly& Q, double margin) {
 inline bool reaches_all(const Poly& Q, const Poly& C, const Poly& H, Pt ra, Pt rb, double margin) {
     if (Q.n < 3 || C.n == 0) return false;
     Pt qn[POLY_CAP];
-    double qc[POLY_CAP];
+    double qc[POLY_CAP], qa[POLY_CAP], qb[POLY_CAP];
     for (int i = 0; i < Q.n; ++i) {
         Pt a = Q.v[i], e = Q.v[i + 1 == Q.n ? 0 : i + 1] - a;
         qn[i] = {e.y, -e.x};
         qc[i] = dot(qn[i], a) - margin * norm(qn[i]);
+        // (Each direction's rate along every normal, once for all origins.)
+        qa[i] = dot(qn[i], ra);
+        qb[i] = dot(qn[i], rb);
     }
     // (Cyrus-Beck: the segment's parameters inside every half-plane.)
-    auto reaches = [&](Pt o, Pt r) {
+    auto reaches = [&](Pt o, const double* rate) {
         double t0 = 0, t1 = 1;
         for (int i = 0; i < Q.n; ++i) {
-            double f0 = dot(qn[i], o) - qc[i], fr = dot(qn[i], r);
+            double f0 = dot(qn[i], o) - qc[i], fr = rate[i];
             if (fr == 0) {
                 if (f0 > 0) return false;
                 continue;
@@ -465,7 +468,7 @@ inline bool reaches_all(const Poly& Q, const Poly& C, const Poly& H, Pt ra, Pt r
     for (int i = 0; i < C.n; ++i)
         for (int h = 0; h < nh; ++h) {
             Pt o = H.n > 0 ? C.v[i] + H.v[h] : C.v[i];
-            if (!reaches(o, ra) || !reaches(o, rb)) return false;
+            if (!reaches(o, qa) || !reaches(o, qb)) return false;
         }
     return true;
 }
