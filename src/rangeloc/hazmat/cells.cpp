@@ -1267,7 +1267,9 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
                 int min_sub = 1;
                 if (at_end) {
                     int most = 1 << std::max(0, std::min(P.block_depth - part.depth, 8));
-                    min_sub = std::max(1, std::min(most, static_cast<int>(std::ceil(end_sweep / P.kappa - 1e-9))));
+                    // (In doubles first: a cell with no length along its edge sweeps without bound.)
+                    double want = std::ceil(end_sweep / P.kappa - 1e-9);
+                    min_sub = want >= most ? most : std::max(1, static_cast<int>(want));
                 }
                 emit_fine(row, part, pieces, dt_target, min_sub);
             }
