@@ -183,6 +183,7 @@ class CellMaker {
               int k2, const Params& P)
         : obs(obs), pgrid(pgrid), pseen(static_cast<size_t>(obs.n), -1), W(W), grid(grid), beams(beams), K(K), k1(k1), k2(k2), P(P),
           seen(static_cast<size_t>(W.a.n), -1) {
+        for (int k = 0; k < MAX_NOISE_BEAMS; ++k) kill_order[k] = k;
         // Each piece's bounding box (world frame), for box tests before its vertices are copied.
         pbox.resize(4 * static_cast<size_t>(obs.n));
         for (int64_t q = 0; q < obs.n; ++q) {
@@ -285,6 +286,8 @@ class CellMaker {
     std::vector<Cell> stack, pieces, parts, next_parts, next_pieces;
     std::vector<int64_t> cand_hits, hits, near;
     std::vector<Poly> partial[MAX_NOISE_BEAMS];
+    int64_t kills[MAX_NOISE_BEAMS] = {};  // cells each beam's blocking test has killed
+    int kill_order[MAX_NOISE_BEAMS];      // beams by decreasing kills
     std::vector<int64_t> pids[MAX_NOISE_BEAMS];
 };
 
@@ -1190,11 +1193,16 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
         }
         for (Cell& part : parts) {
             bool dead = false;
-            for (int k = 0; k < K; ++k) {
+            // (Beams in the order of how often each has killed a cell so far: a slice that one
+            // beam kills needs no other beam's test, and the answer does not depend on the order.)
+            for (int q = 0; q < K; ++q) {
+                int k = kill_order[q];
                 const int64_t* known = part.blk_off[k] >= 0 ? blockers.data() + part.blk_off[k] : nullptr;
                 int64_t n_known = part.blk_off[k] >= 0 ? part.blk_len[k] : -1;
                 if (block_test(part.poly, beams[k], part.edges[k], part.ta, part.tb, known, n_known, pids[k], partial[k]) == 2) {
                     dead = true;
+                    ++kills[k];
+                    for (int r = q; r > 0 && kills[kill_order[r - 1]] < kills[kill_order[r]]; --r) std::swap(kill_order[r - 1], kill_order[r]);
                     break;
                 }
             }
