@@ -84,6 +84,7 @@ import math
 import numpy as np
 
 from . import tolerance as tol
+from .traits import reading_jacobian
 
 #: Unit roundoff of double precision.
 UNIT_ROUNDOFF = float(np.finfo(float).eps) / 2.0
@@ -146,9 +147,9 @@ def _point_gains(workspace, query, incidences) -> tuple[float, float]:
     direction no reading sees) the pose is known only to that error times J+: on FDML's
     09_symetric turned 45 degrees and moved to (3000, -2000), with walls 1.16e-4 rad from
     parallel and two of three beams on one of them, a pose came out 1.2e-7 m off while its
-    readings agreed to 6e-12 m.  For a hit on wall e's line at distance d along
-    w = (cos, sin)(theta + phi_k) from o = p + R(theta) s_k: d (n . w) = c_e - n . o, so
-    dd/dp = -n / (n . w) and dd/dtheta = -(n . R'(theta) s_k + d n . w') / (n . w)."""
+    readings agreed to 6e-12 m.  J is :func:`rangeloc.traits.reading_jacobian` of the walls
+    hit, at the readings."""
+
     phi = np.asarray(query.rig.angles, dtype=float)
     s = np.asarray(query.rig.origins, dtype=float).reshape(-1, 2)
     d = np.asarray(query.readings, dtype=float)
@@ -163,16 +164,13 @@ def _point_gains(workspace, query, incidences) -> tuple[float, float]:
             continue
         pose, edges = pose[ok], edges[ok]
         n = workspace.normals[edges]  # (m, K, 2)
-        a = pose[:, 2:3] + phi[None, :]
-        w = np.stack([np.cos(a), np.sin(a)], axis=-1)
-        wp = np.stack([-np.sin(a), np.cos(a)], axis=-1)
+        beam = pose[:, 2:3] + phi[None, :]
+        w = np.stack([np.cos(beam), np.sin(beam)], axis=-1)
         c, sn = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-        rs = np.stack([-sn * s[None, :, 0] - c * s[None, :, 1], c * s[None, :, 0] - sn * s[None, :, 1]], axis=-1)
-        nw = np.einsum("mkj,mkj->mk", n, w)
-        if np.any(nw == 0):
+        rs = np.stack([c * s[None, :, 0] - sn * s[None, :, 1], sn * s[None, :, 0] + c * s[None, :, 1]], axis=-1)  # R(theta) s_k
+        if np.any(np.einsum("mkj,mkj->mk", n, w) == 0):
             return math.inf, math.inf
-        dth = -(np.einsum("mkj,mkj->mk", n, rs) + d[None, :] * np.einsum("mkj,mkj->mk", n, wp)) / nw
-        J = np.concatenate([-n / nw[..., None], dth[..., None]], axis=-1)  # (m, K, 3)
+        J = reading_jacobian(n, w, rs, np.broadcast_to(d, edges.shape))  # (m, K, 3)
         # J+ J+^T = (J^T J)^-1: the gains from the inverse of the 3 x 3 normal matrix, in closed
         # form (its position block's largest eigenvalue, its heading entry)
         G = np.einsum("mki,mkj->mij", J, J)

@@ -34,6 +34,7 @@ from . import tolerance as tol
 from .hazmat.grid import edge_grid
 from .hazmat.witnesses import region_witnesses
 from .loci import Locus, LocusBlock, Query, Witness, _no_gc, csr_rows, register_block
+from .traits import reading_jacobian
 
 TWO_PI = 2.0 * math.pi
 
@@ -549,10 +550,8 @@ def fit_poses(ws, query: Query, start: np.ndarray, bbox: np.ndarray, cast, itera
     """Least-squares poses: minimise sum_k (reading_k(pose) - d_k)^2 from ``start`` (n, 3), kept within ``bbox``.
 
     Gauss-Newton; a step is taken only where it lowers the cost.  The Jacobian
-    is that of the walls the rays hit: a reading on the line n . x = c from the
-    origin o = p + R(theta) s_k along u = u(theta + phi_k) is r = (c - n . o) / (n . u),
-    so dr/dp = -n / (n . u) and dr/dtheta = -(n . (R(theta) s_k)^perp + r n . u^perp) / (n . u)
-    (one ray cast per iteration, where central differences took seven; they agree
+    is that of the walls the rays hit (:func:`rangeloc.traits.reading_jacobian`;
+    one ray cast per iteration, where central differences took seven; they agree
     except within a step of a wall's end, where the cost test still decides).
     """
     d = np.asarray(query.readings)
@@ -575,16 +574,12 @@ def fit_poses(ws, query: Query, start: np.ndarray, bbox: np.ndarray, cast, itera
         hit = np.isfinite(dist) & (edge >= 0)
         res = np.where(hit, dist - d, 1e3 * ws.scale)
         nrm = ws.normals[np.where(hit, edge, 0)]
+        u = np.stack([ux, uy], axis=-1)
         nu = nrm[..., 0] * ux + nrm[..., 1] * uy
         ok = hit & (np.abs(nu) > 1e-12)
-        inv = np.where(ok, -1.0 / np.where(ok, nu, 1.0), 0.0)
-        r = np.where(ok, dist, 0.0)
-        # (R(theta) s_k)^perp = (-(o - p)_y, (o - p)_x); u^perp = (-u_y, u_x).
-        rsx, rsy = ox - Q[:, 0, None], oy - Q[:, 1, None]
-        J = np.empty((n, K, 3))
-        J[..., 0] = inv * nrm[..., 0]
-        J[..., 1] = inv * nrm[..., 1]
-        J[..., 2] = inv * ((nrm[..., 1] * rsx - nrm[..., 0] * rsy) + r * (nrm[..., 1] * ux - nrm[..., 0] * uy))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            J = reading_jacobian(nrm, u, np.stack([ox - Q[:, 0, None], oy - Q[:, 1, None]], axis=-1), np.where(ok, dist, 0.0))
+        J[~ok] = 0.0  # (no wall, or one the ray runs along: no step from that beam)
         return res, np.sum(res * res, axis=1), J
 
     res, f, J_all = cast_all(P)

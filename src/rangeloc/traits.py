@@ -34,6 +34,23 @@ def perp(v: np.ndarray) -> np.ndarray:
     return np.stack([-v[..., 1], v[..., 0]], axis=-1)
 
 
+def reading_jacobian(n: np.ndarray, u: np.ndarray, rs: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Derivatives of a reading with respect to the pose (x, y, theta): (..., 3).
+
+    A beam from o = p + R(theta) s along the unit vector u = u(theta + phi)
+    reads r = (c - n . o) / (n . u) on the line n . x = c (n its unit normal),
+    so dr/dp = -n / (n . u) and dr/dtheta = -(n . (R(theta) s)^perp + r n . u^perp) / (n . u),
+    v^perp = (-v_y, v_x).  ``n``, ``u`` and ``rs`` (= R(theta) s, metres) are
+    (..., 2), ``r`` (...,) metres; rows with n . u = 0 come out infinite or NaN.
+    """
+    inv = -1.0 / (n[..., 0] * u[..., 0] + n[..., 1] * u[..., 1])
+    J = np.empty(inv.shape + (3,))
+    J[..., 0] = inv * n[..., 0]
+    J[..., 1] = inv * n[..., 1]
+    J[..., 2] = inv * ((n[..., 1] * rs[..., 0] - n[..., 0] * rs[..., 1]) + r * (n[..., 1] * u[..., 0] - n[..., 0] * u[..., 1]))
+    return J
+
+
 class ArcFamily:
     """Pieces of ellipses p(theta) = c + cos u + sin v, theta in [lo, hi]."""
 
