@@ -1111,11 +1111,12 @@ void CellMaker::pair_cells(int64_t row, int64_t i, int64_t j) {
             double before = area(cell);
             Poly swept = cell;
             cell = strip_clip(cell, B1, ei, cur.ta, cur.tb);
-            bool cut1 = cell.n == 0 || area(cell) < before * (1 - 1e-9);
             double mid = area(cell);
+            bool cut1 = cell.n == 0 || mid < before * (1 - 1e-9);
             if (cell.n) cell = strip_clip(cell, B2, ej, cur.ta, cur.tb);
-            bool cut2 = cell.n && area(cell) < mid * (1 - 1e-9);
-            end_cut = cell.n == 0 ? 1.0 : 1.0 - area(cell) / std::max(before, 1e-300);
+            double after = area(cell);
+            bool cut2 = cell.n && after < mid * (1 - 1e-9);
+            end_cut = cell.n == 0 ? 1.0 : 1.0 - after / std::max(before, 1e-300);
             at_end = end_cut > END_CUT;
             if (at_end) {
                 if (cut1) end_sweep = std::max(end_sweep, strip_sweep(swept, B1, ei, cur.ta, cur.tb));
